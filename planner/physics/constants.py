@@ -1,0 +1,136 @@
+"""Physical constants and the conversion between SI and nondimensional Hill units.
+
+Hill units (DESIGN section 2): time ``1/n``, length ``L_H = (mu_E / n^2)^(1/3)``,
+acceleration ``L_H n^2``. Relative satellite positions are kept in metres with time in
+Hill units, so the relative acceleration unit is ``m n^2`` and the force unit
+``kg m n^2``. This module is the only place where these numbers are written down.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+SIDEREAL_YEAR_S = 365.256363 * 86400.0
+"""Sidereal year in seconds (IERS conventions)."""
+
+N_EARTH_RADPS = 2.0 * math.pi / SIDEREAL_YEAR_S
+"""Mean motion of the Earth about the Sun, rad/s (1.990986e-7)."""
+
+MU_EARTH_M3PS2 = 3.986004418e14
+"""Earth's gravitational parameter, m^3/s^2 (IERS 2010)."""
+
+MU_EARTH_MOON_M3PS2 = 4.0350e14
+"""Earth + Moon gravitational parameter, m^3/s^2 (a common alternative)."""
+
+SECONDS_PER_DAY = 86400.0
+
+
+@dataclass(frozen=True)
+class Units:
+    """Hill-unit system for a given mean motion and primary gravitational parameter.
+
+    Parameters
+    ----------
+    n_radps
+        Mean motion of the rotating frame, rad/s.
+    mu_m3ps2
+        Gravitational parameter of the small primary, m^3/s^2.
+    """
+
+    n_radps: float = N_EARTH_RADPS
+    mu_m3ps2: float = MU_EARTH_M3PS2
+
+    def __post_init__(self) -> None:
+        for name in ("n_radps", "mu_m3ps2"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"{name} must be a positive finite number, got {value!r}")
+
+    @property
+    def length_m(self) -> float:
+        """Hill length unit ``L_H = (mu / n^2)^(1/3)`` in metres."""
+        return (self.mu_m3ps2 / self.n_radps**2) ** (1.0 / 3.0)
+
+    @property
+    def time_s(self) -> float:
+        """Hill time unit ``1/n`` in seconds."""
+        return 1.0 / self.n_radps
+
+    @property
+    def velocity_mps(self) -> float:
+        """Hill velocity unit ``L_H n`` in m/s."""
+        return self.length_m * self.n_radps
+
+    @property
+    def acceleration_mps2(self) -> float:
+        """Hill acceleration unit ``L_H n^2`` in m/s^2."""
+        return self.length_m * self.n_radps**2
+
+    def time_to_hill(self, t_s: float) -> float:
+        """Seconds to Hill time."""
+        return t_s * self.n_radps
+
+    def time_to_s(self, t_hill: float) -> float:
+        """Hill time to seconds."""
+        return t_hill / self.n_radps
+
+    def days_to_hill(self, t_days: float) -> float:
+        """Days to Hill time."""
+        return t_days * SECONDS_PER_DAY * self.n_radps
+
+    def hill_to_days(self, t_hill: float) -> float:
+        """Hill time to days."""
+        return t_hill / self.n_radps / SECONDS_PER_DAY
+
+    def length_to_hill(self, x_m: float) -> float:
+        """Metres to Hill length."""
+        return x_m / self.length_m
+
+    def km_to_hill(self, x_km: float) -> float:
+        """Kilometres to Hill length."""
+        return x_km * 1.0e3 / self.length_m
+
+    def hill_to_km(self, x_hill: float) -> float:
+        """Hill length to kilometres."""
+        return x_hill * self.length_m / 1.0e3
+
+    def rate_to_hill(self, w_radps: float) -> float:
+        """Angular rate in rad/s to multiples of n."""
+        return w_radps / self.n_radps
+
+    def rate_to_radps(self, w_hill: float) -> float:
+        """Angular rate in multiples of n to rad/s."""
+        return w_hill * self.n_radps
+
+    def speed_mps_to_rel(self, v_mps: float) -> float:
+        """Relative speed in m/s to metres per Hill time."""
+        return v_mps / self.n_radps
+
+    def speed_rel_to_mps(self, v_rel: float) -> float:
+        """Metres per Hill time to m/s."""
+        return v_rel * self.n_radps
+
+    def accel_mps2_to_rel(self, a_mps2: float) -> float:
+        """Acceleration in m/s^2 to metres per Hill time squared."""
+        return a_mps2 / self.n_radps**2
+
+    def accel_rel_to_mps2(self, a_rel: float) -> float:
+        """Metres per Hill time squared to m/s^2."""
+        return a_rel * self.n_radps**2
+
+    def force_n_to_rel(self, f_n: float) -> float:
+        """Force in newtons to the relative force unit ``kg m n^2``."""
+        return f_n / self.n_radps**2
+
+    def force_rel_to_n(self, f_rel: float) -> float:
+        """Relative force unit ``kg m n^2`` to newtons."""
+        return f_rel * self.n_radps**2
+
+    def as_dict(self) -> dict[str, float]:
+        """The constants in the keys that exports use."""
+        return {"n_radps": self.n_radps, "L_H_m": self.length_m, "mu_E_m3ps2": self.mu_m3ps2}
+
+
+DEFAULT_UNITS = Units()
+"""Sun-Earth Hill units with the Earth-only gravitational parameter."""

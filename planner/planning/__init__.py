@@ -1,0 +1,1 @@
+"""Planning layer: problem specifications, simulator, transcription, solve and verification."""

@@ -1,0 +1,1 @@
+"""Surfaces: command-line interface, exports, plots and sweeps."""

@@ -1,0 +1,1 @@
+"""Named maneuver problems (TOML data files), installed as ``planner.problems``."""
