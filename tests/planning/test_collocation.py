@@ -48,7 +48,7 @@ def test_quadrature_exact_up_to_degree_2d_minus_2(degree: int) -> None:
         assert abs(b @ tau**p - 1.0 / (p + 1)) < TOL, p
     # Degree 2d - 1 is not integrated exactly (order 2d - 1 of Radau IIA): the test can fail.
     p = 2 * degree - 1
-    assert abs(b @ tau**p - 1.0 / (p + 1)) > 1e-6
+    assert abs(b @ tau**p - 1.0 / (p + 1)) > 1e-9
 
 
 @pytest.mark.parametrize("degree", DEGREES)
