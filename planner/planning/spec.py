@@ -67,17 +67,28 @@ class OrbitSpec:
 
 @dataclass(frozen=True)
 class HorizonSpec:
-    """Maneuver duration; with ``free_final_time`` the duration is a decision variable."""
+    """Maneuver duration; with ``free_final_time`` the duration is a decision variable.
+
+    ``duration_s`` is always resolved (with a free final time it is the initial guess).
+    ``duration_periods`` records a duration that the file gave in periods of the
+    reference orbit (``duration_s`` is then that many periods).
+    """
 
     duration_s: float
     free_final_time: bool = False
     duration_min_s: float | None = None
     duration_max_s: float | None = None
+    duration_periods: float | None = None
 
 
 @dataclass(frozen=True)
 class BoundsSpec:
-    """Path bounds. ``None`` means unbounded. Per-tether tuples follow the tether order."""
+    """Path bounds. ``None`` means unbounded. Per-tether tuples follow the tether order.
+
+    ``triangle_margin`` (triangles only) requires ``l_i + l_j >= (1 + triangle_margin) l_k``
+    for every side ``k``; ``cm_box_km`` is the half-width of a box (along each Hill-frame
+    axis) about the reference orbit that the CM must stay in.
+    """
 
     tension_min_N: float
     length_min_m: tuple[float, ...]
