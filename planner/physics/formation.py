@@ -146,7 +146,7 @@ def tether_accelerations(formation: Formation, r: Expr, T: Expr) -> Expr:
     s = formation.graph.incidence()
     cols = []
     for i in range(formation.n_satellites):
-        f = 0
+        f = 0.0 * r[:, i]  # a satellite without tethers gets a zero 3-vector, not a scalar
         for k in range(formation.n_tethers):
             if s[i, k] != 0.0:
                 f = f + s[i, k] * T[k] * d[:, k] / ca.norm_2(d[:, k])
