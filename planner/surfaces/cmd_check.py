@@ -1,0 +1,41 @@
+"""``tetherplan check FILE``: validate a problem file without solving.
+
+Prints ``ok: NAME (summary)`` and exits 0 for a valid file; an invalid one is one line on
+stderr and exit code 2 (raised as :class:`planner.errors.ProblemFileError` and reported by
+the dispatcher). The reference orbit is computed too (an amplitude outside its family's
+range is an error) unless ``--no-orbit`` is given.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from planner.planning.problem_file import load_problem
+from planner.planning.spec import Problem
+
+
+def summary(problem: Problem) -> str:
+    """One-line description of a validated problem, for the ``ok:`` line."""
+    orbit = problem.orbit
+    where = "CM at L2" if orbit.family == "l2" else f"{orbit.family} {orbit.parameter}={orbit.value:g}"
+    days = problem.horizon.duration_s / 86400.0
+    horizon = f"free final time, guess {days:.4g} d" if problem.horizon.free_final_time else f"{days:.4g} d"
+    return (f"{len(problem.formation.masses_kg)} satellites, {problem.n_tethers} tethers, {where}, "
+            f"{horizon}, mesh {problem.mesh.intervals}x{problem.mesh.degree}")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Validate ``args.file`` and print the ``ok:`` line (errors propagate as InputError)."""
+    problem = load_problem(args.file, check_orbit=not args.no_orbit)
+    print(f"ok: {problem.name} ({summary(problem)})")
+    return 0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``check`` sub-command."""
+    parser = subparsers.add_parser("check", help="validate a problem file without solving",
+                                   description=__doc__.splitlines()[0])
+    parser.add_argument("file", metavar="FILE", help="problem file (.toml) or the name of a named problem")
+    parser.add_argument("--no-orbit", action="store_true",
+                        help="skip computing the reference orbit (faster; amplitudes are not range-checked)")
+    parser.set_defaults(handler=run)
