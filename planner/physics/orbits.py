@@ -140,9 +140,10 @@ def _check_value(family: str, quantity: str, value: float, scale: float = 1.0, u
     start, end, text = _range_text(family, quantity, scale, unit)
     inside = start < value <= end if start < end else end <= value < start
     if not inside:
-        what = "the halo bifurcation and the continued range" if family == "halo" else "the continued range"
+        span = "from its bifurcation off the Lyapunov family" if family == "halo" else "from L2"
         raise InputError(
-            f"{name} {value * scale:.6g}{unit} is outside the {family} family ({what}): valid {text}"
+            f"{name} {value * scale:.6g}{unit} is outside the {family} family: valid {text} "
+            f"({span} to the end of the continued range)"
         )
 
 
