@@ -1,0 +1,273 @@
+"""Solve a problem: transcription, IPOPT through CasADi, and the :class:`Solution` (DESIGN section 5).
+
+IPOPT runs with the exact Hessian and MUMPS; the defaults below are overridden by the
+problem's ``solver.options`` (data: IPOPT option names, with or without the ``ipopt.``
+prefix). Build time (transcription and solver construction, derivatives included) and
+solve time are measured separately. ``solve`` never raises for a non-converged or
+infeasible run: it returns the Solution with its status, and
+:meth:`Solution.raise_for_status` raises the typed error.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from planner.planning.guess import Guess, simulated_guess, warm_start_guess
+from planner.planning.initial import InitialState, initial_state
+from planner.planning.kkt import violations_by_family
+from planner.planning.reference import reference_orbit
+from planner.planning.solution import Solution
+from planner.planning.spec import Problem
+from planner.planning.transcription import Transcription
+
+OPTIMAL_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+INFEASIBLE_STATUSES = ("Infeasible_Problem_Detected",)
+INFEASIBLE_IF_VIOLATED = ("Restoration_Failed", "Error_In_Step_Computation",
+                          "Search_Direction_Becomes_Too_Small")
+PRIMAL_TOL = 1e-6
+"""Scaled constraint violation above which a stalled run counts as infeasible."""
+
+IterationCallback = Callable[[int, float, float, float], None]
+"""Called after every IPOPT iteration with ``(iteration, objective, inf_pr, inf_du)``."""
+
+DEFAULT_OPTIONS: dict[str, object] = {
+    "ipopt.linear_solver": "mumps",
+    "ipopt.hessian_approximation": "exact",
+    "ipopt.mu_strategy": "adaptive",
+    "ipopt.mumps_pivtol": 1e-8,
+    "ipopt.tol": 1e-8,
+    "ipopt.max_iter": 500,
+    "ipopt.print_level": 0,
+    "ipopt.sb": "yes",
+    "print_time": False,
+}
+"""Measured on bench-planar-deploy (see benchmarks/bench_solve.py): the adaptive barrier
+update cuts the iterations from ~50 to ~16 and a small MUMPS pivot tolerance avoids
+repeated factorizations."""
+
+WARM_START_OPTIONS: dict[str, object] = {
+    "ipopt.warm_start_init_point": "yes",
+    "ipopt.mu_init": 1e-6,
+    "ipopt.warm_start_bound_push": 1e-9,
+    "ipopt.warm_start_mult_bound_push": 1e-9,
+    "ipopt.warm_start_slack_bound_push": 1e-9,
+}
+"""Used when the warm start carries multipliers on the same mesh."""
+
+_CASADI_LEVEL = {"print_time", "expand", "record_time", "error_on_fail", "verbose", "calc_lam_p"}
+
+
+def solver_options(problem: Problem, extra: dict[str, object] | None = None) -> dict[str, object]:
+    """IPOPT/CasADi options: defaults, then the problem's data, then ``extra``."""
+    opts = dict(DEFAULT_OPTIONS)
+    for key, value in [*problem.solver.options, *(extra or {}).items()]:
+        name = key if ("." in key or key in _CASADI_LEVEL) else f"ipopt.{key}"
+        opts[name] = value
+    return opts
+
+
+@dataclass
+class Prepared:
+    """A transcription with its initial state and the solver built for it."""
+
+    transcription: Transcription
+    initial: InitialState
+    solver: ca.Function
+    build_time_s: float
+
+
+class _ProgressCallback(ca.Callback):
+    """IPOPT iteration hook reporting ``(iteration, objective, inf_pr, inf_du)``.
+
+    ``inf_pr`` is the largest bound violation of ``g`` and ``inf_du`` the largest entry of
+    ``grad f + J^T lam_g + lam_x``, both in the scaled NLP, computed at the iterate.
+    """
+
+    def __init__(self, tr: Transcription, user: IterationCallback) -> None:
+        ca.Callback.__init__(self)
+        self.tr, self.user, self.count = tr, user, 0
+        x = tr.nlp["x"]
+        lg = (ca.MX if isinstance(x, ca.MX) else ca.SX).sym("lg", tr.ng)
+        grad = ca.gradient(tr.nlp["f"] + ca.dot(lg, tr.nlp["g"]), x)
+        self.grad_l = ca.Function("grad_l", [x, lg], [grad])
+        self.construct("progress", {})
+
+    def get_n_in(self) -> int:
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self) -> int:
+        return 1
+
+    def get_name_in(self, i: int) -> str:
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i: int) -> str:
+        return "ret"
+
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        name = ca.nlpsol_out(i)
+        size = {"f": 1, "x": self.tr.nw, "lam_x": self.tr.nw, "g": self.tr.ng, "lam_g": self.tr.ng}.get(name)
+        return ca.Sparsity.dense(size, 1) if size is not None else ca.Sparsity(0, 0)
+
+    def eval(self, arg: list[ca.DM]) -> list[int]:
+        x, f, g, lam_x, lam_g = (np.asarray(arg[k]).ravel() for k in range(5))
+        viol = np.maximum(self.tr.lbg - g, g - self.tr.ubg)
+        inf_pr = float(np.max(viol, initial=0.0))
+        inf_du = float(np.max(np.abs(np.asarray(self.grad_l(x, lam_g)).ravel() + lam_x), initial=0.0))
+        self.user(self.count, float(f[0]), inf_pr, inf_du)
+        self.count += 1
+        return [0]
+
+
+def prepare(problem: Problem, *, intervals: int | None = None, degree: int | None = None,
+            breaks: np.ndarray | None = None, callback: IterationCallback | None = None,
+            options: dict[str, object] | None = None) -> Prepared:
+    """Build the transcription and the IPOPT solver (timed as the build)."""
+    start = time.perf_counter()
+    reference = reference_orbit(problem.orbit, problem.units)
+    initial = initial_state(problem, reference)
+    tr = Transcription(problem, initial, reference, intervals=intervals, degree=degree, breaks=breaks)
+    opts = solver_options(problem, options)
+    if callback is not None:
+        tr.progress_callback = _ProgressCallback(tr, callback)  # kept alive with the transcription
+        opts["iteration_callback"] = tr.progress_callback
+    solver = ca.nlpsol("tetherplan", "ipopt", tr.nlp, opts)
+    return Prepared(tr, initial, solver, time.perf_counter() - start)
+
+
+def run(prep: Prepared, guess: Guess) -> Solution:
+    """Solve a prepared NLP from ``guess`` and package the result."""
+    tr = prep.transcription
+    x0 = np.clip(guess.x, tr.lbx, tr.ubx)
+    args: dict[str, object] = {"x0": x0, "lbx": tr.lbx, "ubx": tr.ubx, "lbg": tr.lbg, "ubg": tr.ubg}
+    if guess.lam_g is not None and guess.lam_x is not None:
+        args.update(lam_g0=guess.lam_g, lam_x0=guess.lam_x)
+    start = time.perf_counter()
+    res = prep.solver(**args)
+    solve_time = time.perf_counter() - start
+    stats = prep.solver.stats()
+    x = np.asarray(res["x"]).ravel()
+    status = classify(stats["return_status"], tr, x)
+    message = failure_message(status, stats["return_status"], tr, x, np.asarray(res["lam_x"]).ravel())
+    return package(tr, x, res, stats, status, message, prep.build_time_s, solve_time)
+
+
+def package(tr: Transcription, x: np.ndarray, res: dict, stats: dict, status: str, message: str,
+            build_time_s: float, solve_time_s: float) -> Solution:
+    """The :class:`Solution` of a transcription at the primal point ``x``."""
+    X, U, Z = tr.unpack(x)
+    t_hill = tr.node_times_hill(x)
+    it = stats.get("iterations", {})
+    hist = np.column_stack([np.arange(len(it.get("obj", []))), it.get("obj", []), it.get("inf_pr", []),
+                            it.get("inf_du", [])]) if it else np.zeros((0, 4))
+    breaks = tr.breaks * float(tr.tau_final(x)) * tr.scales.t_ref_hill
+    lay = tr.layout
+    return Solution(
+        problem=tr.problem.name, status=status, solver_status=str(stats["return_status"]), message=message,
+        iterations=int(stats.get("iter_count", 0)), objective=float(res["f"]), build_time_s=build_time_s,
+        solve_time_s=solve_time_s, degree=tr.degree, n_sat=lay.n_sat, n_teth=lay.n_teth,
+        cm_states=lay.cm_states, station_keeping=lay.station_keeping, n_radps=tr.problem.units.n_radps,
+        breaks_hill=breaks, t_hill=t_hill, X=X, U=U, Z=Z,
+        R_ref=tr.reference_states(t_hill.ravel()).reshape(*t_hill.shape, 6), x=x,
+        lam_g=np.asarray(res["lam_g"]).ravel(), lam_x=np.asarray(res["lam_x"]).ravel(),
+        lbx=tr.lbx.copy(), ubx=tr.ubx.copy(), lbg=tr.lbg.copy(), ubg=tr.ubg.copy(),
+        x_scale=lay.x_scale.copy(), u_scale=lay.u_scale.copy(), z_scale=lay.z_scale.copy(), history=hist,
+    )
+
+
+def solve(problem: Problem, *, intervals: int | None = None, degree: int | None = None,
+          warm_start: Solution | None = None, callback: IterationCallback | None = None,
+          guess: Guess | None = None, options: dict[str, object] | None = None) -> Solution:
+    """Transcribe and solve ``problem``; see the module docstring.
+
+    Parameters
+    ----------
+    problem
+        The maneuver.
+    intervals, degree
+        Mesh (defaults from ``problem.mesh``).
+    warm_start
+        A previous solution: reused as it is on the same mesh, interpolated otherwise.
+    callback
+        Progress hook ``(iteration, objective, inf_pr, inf_du)``.
+    guess
+        An explicit starting point (overrides ``warm_start`` and the simulated guess).
+    options
+        Extra solver options (after the problem's own).
+    """
+    opts = dict(options or {})
+    n_int = int(intervals or problem.mesh.intervals)
+    deg = int(degree or problem.mesh.degree)
+    same_mesh = warm_start is not None and warm_start.intervals == n_int and warm_start.degree == deg
+    if guess is None and same_mesh:
+        opts = {**WARM_START_OPTIONS, **opts}
+    prep = prepare(problem, intervals=n_int, degree=deg, callback=callback, options=opts)
+    if guess is None:
+        tr = prep.transcription
+        if warm_start is not None:
+            guess = warm_start_guess(tr, warm_start)
+        else:
+            guess = simulated_guess(tr, prep.initial)
+    return run(prep, guess)
+
+
+def _g_values(tr: Transcription, x: np.ndarray) -> np.ndarray:
+    if not hasattr(tr, "g_fn"):
+        tr.g_fn = ca.Function("g", [tr.nlp["x"]], [tr.nlp["g"]])
+    return np.asarray(tr.g_fn(x)).ravel()
+
+
+def classify(solver_status: str, tr: Transcription, x: np.ndarray) -> str:
+    """``optimal``, ``infeasible`` or ``failed`` from IPOPT's status and the returned point."""
+    if solver_status in OPTIMAL_STATUSES:
+        return "optimal"
+    if solver_status in INFEASIBLE_STATUSES:
+        return "infeasible"
+    if solver_status in INFEASIBLE_IF_VIOLATED:
+        g = _g_values(tr, x)
+        if np.max(np.maximum(tr.lbg - g, g - tr.ubg), initial=0.0) > PRIMAL_TOL:
+            return "infeasible"
+    return "failed"
+
+
+def failure_message(status: str, solver_status: str, tr: Transcription, x: np.ndarray,
+                    lam_x: np.ndarray) -> str:
+    """One line naming the most violated constraint family, where, and the binding bounds."""
+    if status == "optimal":
+        return ""
+    fams = violations_by_family(_g_values(tr, x), tr.lbg, tr.ubg, tr.g_family, x, tr.lbx, tr.ubx, tr.x_family)
+    t_days = tr.problem.units.hill_to_days(1.0) * tr.node_times_hill(x)
+    parts = []
+    if fams:
+        top = fams[0]
+        i, j = tr.x_node[top.index] if top.is_bound else tr.g_node[top.index]
+        size = f"{top.violation:.3g} (scaled)"
+        if top.is_bound and top.family.startswith("tension"):
+            scale = tr.layout.z_scale[0]
+            size = f"{tr.problem.units.force_rel_to_n(top.violation * scale):.3g} N"
+        parts.append(f"{top.family} cannot be met: deepest violation {size} at t = {t_days[i, j]:.4g} d")
+    else:
+        parts.append("no constraint is violated at the returned point")
+    binding = _binding_bounds(tr, lam_x)
+    if binding:
+        parts.append("largest bound multipliers on " + ", ".join(binding))
+    verb = "reports an infeasible problem" if status == "infeasible" else "did not converge"
+    return "; ".join(parts) + f"; IPOPT {verb} ({solver_status}): relax the named constraint or the horizon"
+
+
+def _binding_bounds(tr: Transcription, lam_x: np.ndarray, count: int = 2) -> list[str]:
+    """Families of the simple bounds with the largest multipliers (the ones pushing back)."""
+    order = np.argsort(-np.abs(lam_x))
+    names: list[str] = []
+    for k in order:
+        if abs(lam_x[k]) <= 0.0 or len(names) >= count:
+            break
+        fam = tr.x_family[k]
+        if fam not in names and fam not in ("initial state", "free"):
+            names.append(fam)
+    return names

@@ -1,0 +1,245 @@
+"""Radau IIA direct collocation of a :class:`Problem` into a scaled NLP (DESIGN section 5).
+
+Built once per mesh. Decision vector, ordered stage by stage (interval by interval, as a
+structure-exploiting solver needs): ``[tau_f]`` (free final time only), then for each
+interval ``i``: the state at its start ``X[i,0]``, then for each collocation point
+``j = 1..d``: ``X[i,j]``, the controls ``U[i,j]`` and the tensions ``Z[i,j]``. Constraints,
+in the same order: at each collocation point the collocation dynamics, the
+acceleration-level tether constraint ``A T = b`` and the path constraints, then the
+continuity ``X[i+1,0] = X[i,d]``; the terminal constraints come last. The initial state is
+fixed through equal bounds on ``X[0,0]``. With ``explicit_starts`` (the form a
+structure-exploiting solver needs) every ``X[i,0]`` is a variable tied by continuity
+constraints; by default ``X[i+1,0]`` is the same variable as ``X[i,d]`` (Radau includes the
+right end, continuity coefficients ``e_d``), which keeps the stage-wise order and removes
+the trivial rows; tension, length, rate, acceleration, CM-box and
+terminal length/rate/acceleration conditions are simple bounds.
+
+Time: ``tau = t / t_ref``; interval ``i`` spans ``[s_i, s_{i+1}] tau_f`` with the mesh
+breaks ``s`` in ``[0, 1]``. All variables are scaled by :mod:`planner.planning.scaling`.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Protocol
+
+import casadi as ca
+import numpy as np
+
+from planner.errors import InputError
+from planner.physics import formation as fm
+from planner.planning import collocation as co
+from planner.planning.spec import Problem
+from planner.planning.transcription_bounds import node_bounds
+from planner.planning.transcription_model import PointModel
+
+
+class InitialLike(Protocol):
+    """The consistent initial state: CM ``R, V`` (Hill units), ``r, v`` (3 x S, m, m per Hill time)."""
+
+    R: np.ndarray
+    V: np.ndarray
+    r: np.ndarray
+    v: np.ndarray
+
+
+class ReferenceLike(Protocol):
+    """A reference orbit: ``state(t_hill) -> (6,) or (N, 6)`` and a CasADi interpolant."""
+
+    def state(self, t_hill: float | np.ndarray) -> np.ndarray: ...
+
+    def casadi_interpolant(self) -> ca.Function: ...
+
+
+class Transcription:
+    """The NLP of one problem on one mesh: ``nlp = {x, f, g}`` with bounds and index maps."""
+
+    def __init__(self, problem: Problem, initial: InitialLike, reference: ReferenceLike, *,
+                 intervals: int | None = None, degree: int | None = None,
+                 breaks: np.ndarray | None = None, explicit_starts: bool = False) -> None:
+        start = time.perf_counter()
+        self.problem = problem
+        self.reference = reference
+        self.degree = int(degree or problem.mesh.degree)
+        if breaks is None:
+            breaks = np.linspace(0.0, 1.0, int(intervals or problem.mesh.intervals) + 1)
+        self.breaks = np.asarray(breaks, dtype=float)
+        if self.breaks[0] != 0.0 or self.breaks[-1] != 1.0 or np.any(np.diff(self.breaks) <= 0):
+            raise InputError("mesh breaks must increase from 0 to 1")
+        self.N = self.breaks.size - 1
+        self.explicit_starts = explicit_starts
+        triangle = problem.formation.graph().is_triangle()
+        n_ref0 = (fm.triangle_normal(ca.DM(np.asarray(initial.r, float))).full().ravel() if triangle
+                  else np.asarray(problem.formation.normal, float))
+        self.model = PointModel(problem, n_ref0)
+        self.layout = self.model.layout
+        self.scales = self.model.scales
+        units = problem.units
+        self.tau_nominal = units.time_to_hill(problem.horizon.duration_s) / self.scales.t_ref_hill
+        self.free_time = bool(problem.horizon.free_final_time)
+        self.tau_points = co.radau_points(self.degree)
+        self._allocate()
+        self.x_initial = self._initial_scaled(initial)
+        self._assemble()
+        self.build_time_s = time.perf_counter() - start
+
+    # ------------------------------------------------------------------ layout
+    def _allocate(self) -> None:
+        lay, N, d = self.layout, self.N, self.degree
+        self.ix = np.zeros((N, d + 1, lay.nx), dtype=int)
+        self.iu = np.zeros((N, d, lay.nu), dtype=int)
+        self.iz = np.zeros((N, d, lay.nz), dtype=int)
+        pos = 0
+        self.itf = None
+        if self.free_time:
+            self.itf = 0
+            pos = 1
+        for i in range(N):
+            if i == 0 or self.explicit_starts:
+                self.ix[i, 0] = np.arange(pos, pos + lay.nx)
+                pos += lay.nx
+            else:
+                self.ix[i, 0] = self.ix[i - 1, d]
+            for j in range(d):
+                blocks = ((self.ix[i, j + 1], lay.nx), (self.iu[i, j], lay.nu), (self.iz[i, j], lay.nz))
+                for arr, size in blocks:
+                    arr[:] = np.arange(pos, pos + size)
+                    pos += size
+        self.nw = pos
+        self.x_node = np.zeros((self.nw, 2), dtype=int)
+        for i in range(N):
+            for j in range(d + 1):
+                self.x_node[self.ix[i, j]] = (i, j)
+            for j in range(d):
+                self.x_node[self.iu[i, j]] = (i, j + 1)
+                self.x_node[self.iz[i, j]] = (i, j + 1)
+
+    def node_fractions(self) -> np.ndarray:
+        """``(N, d+1)`` node positions as fractions of the horizon."""
+        h = np.diff(self.breaks)
+        return self.breaks[:-1, None] + h[:, None] * co.state_nodes(self.degree)[None, :]
+
+    def tau_final(self, w: np.ndarray | ca.SX) -> float | ca.SX:
+        """Final time in ``tau`` of a (numeric or symbolic) decision vector."""
+        return w[self.itf] * self.tau_nominal if self.free_time else self.tau_nominal
+
+    def node_times_hill(self, w: np.ndarray) -> np.ndarray:
+        """``(N, d+1)`` node times in Hill time units."""
+        return self.node_fractions() * float(self.tau_final(w)) * self.scales.t_ref_hill
+
+    def _r_ref(self, t_hill: np.ndarray | ca.SX) -> np.ndarray | ca.SX:
+        """Reference CM position at Hill times (numeric array, or symbolic for free final time)."""
+        if isinstance(t_hill, ca.SX | ca.MX):
+            if not self.layout.cm_states:
+                return ca.DM(self.reference.state(0.0)[0:3])
+            return self.reference.casadi_interpolant()(t_hill)[0:3]
+        return np.asarray(self.reference.state(np.atleast_1d(t_hill))).reshape(-1, 6)[:, 0:3]
+
+    def _initial_scaled(self, initial: InitialLike) -> np.ndarray:
+        p, lay = self.problem, self.layout
+        units = p.units
+        parts = [np.asarray(initial.r, float).T.ravel(), np.asarray(initial.v, float).T.ravel(),
+                 np.asarray(p.formation.initial_lengths_m, float),
+                 np.array([units.speed_mps_to_rel(v) for v in p.formation.initial_rates_mps])]
+        if lay.cm_states:
+            ref0 = np.asarray(self.reference.state(0.0), float).ravel()
+            parts += [np.asarray(initial.R, float) - ref0[0:3], np.asarray(initial.V, float) - ref0[3:6]]
+        return np.concatenate(parts) / lay.x_scale
+
+    # ---------------------------------------------------------------- assembly
+    def _assemble(self) -> None:
+        lay, N, d = self.layout, self.N, self.degree
+        # The reference-orbit interpolant is an MX function: free final time with a tracked CM
+        # needs an MX graph (the per-point functions stay SX); every other case is pure SX.
+        sym = ca.MX if self.free_time and lay.cm_states else ca.SX
+        w = sym.sym("w", self.nw)
+        D = co.differentiation_matrix(self.degree)
+        b = co.quadrature_weights(self.degree)
+        tau_f = self.tau_final(w)
+        frac = self.node_fractions()
+        if self.free_time:
+            t_nodes = [[frac[i, j] * tau_f * self.scales.t_ref_hill for j in range(d + 1)] for i in range(N)]
+            rref = [[self._r_ref(t_nodes[i][j]) for j in range(d + 1)] for i in range(N)]
+        else:
+            t_num = frac * tau_f * self.scales.t_ref_hill
+            t_nodes = t_num.tolist()
+            rr = self._r_ref(t_num.ravel()).reshape(N, d + 1, 3)
+            rref = [[ca.DM(rr[i, j]) for j in range(d + 1)] for i in range(N)]
+        g, J = [], 0.0
+        self.g_family: list[str] = []
+        self.g_node: list[tuple[int, int]] = []
+        lbg, ubg = [], []
+        pm = self.model
+        for i in range(N):
+            h = (self.breaks[i + 1] - self.breaks[i]) * tau_f
+            X = [w[self.ix[i, j]] for j in range(d + 1)]
+            for j in range(1, d + 1):
+                dxs = sum(D[j, m] * X[m] for m in range(d + 1))
+                dyn, ten, path, L = pm.point(X[j], dxs, w[self.iu[i, j - 1]], w[self.iz[i, j - 1]], h,
+                                             t_nodes[i][j], rref[i][j])
+                J = J + h * b[j - 1] * L
+                dyn_names = [f"dynamics of {n}" for n in self._state_names()]
+                for expr, lo, hi, names in ((dyn, 0.0, 0.0, dyn_names),
+                                            (ten, 0.0, 0.0, [f"tether constraint A T = b on tether {k + 1}"
+                                                             for k in range(lay.n_teth)]),
+                                            (path, pm.path_lb, pm.path_ub, pm.path_names)):
+                    self._push(g, lbg, ubg, expr, lo, hi, names, (i, j))
+            if i < N - 1 and self.explicit_starts:
+                self._push(g, lbg, ubg, w[self.ix[i + 1, 0]] - X[d], 0.0, 0.0,
+                           [f"continuity of {n}" for n in self._state_names()], (i + 1, 0))
+        if self.problem.final.taut_after_stop:
+            tmin = self.problem.units.force_n_to_rel(self.problem.bounds.tension_min_N) / self.scales.tension
+            taut = pm.taut_after_stop(w[self.ix[N - 1, d]], rref[N - 1][d])
+            self._push(g, lbg, ubg, taut, tmin, np.inf,
+                       [f"taut after stop on tether {k + 1}" for k in range(lay.n_teth)], (N - 1, d))
+        J = J + self.problem.objective.final_time * tau_f
+        self.nlp = {"x": w, "f": J, "g": ca.vertcat(*g)}
+        self.lbg = np.concatenate(lbg)
+        self.ubg = np.concatenate(ubg)
+        self.lbx, self.ubx, self.x_family = node_bounds(self)
+        self.ng = self.lbg.size
+
+    def _state_names(self) -> list[str]:
+        lay = self.layout
+        names = [f"relative position of satellite {i // 3 + 1}" for i in range(3 * lay.n_sat)]
+        names += [f"relative velocity of satellite {i // 3 + 1}" for i in range(3 * lay.n_sat)]
+        names += [f"length of tether {k + 1}" for k in range(lay.n_teth)]
+        names += [f"length rate of tether {k + 1}" for k in range(lay.n_teth)]
+        if lay.cm_states:
+            names += ["CM position"] * 3 + ["CM velocity"] * 3
+        return names
+
+    def _push(self, g: list, lbg: list, ubg: list, expr: ca.SX, lo: float | np.ndarray,
+              hi: float | np.ndarray, names: list[str], node: tuple[int, int]) -> None:
+        n = expr.numel()
+        if n == 0:
+            return
+        g.append(expr)
+        lbg.append(np.broadcast_to(np.asarray(lo, float), (n,)).copy())
+        ubg.append(np.broadcast_to(np.asarray(hi, float), (n,)).copy())
+        self.g_family += list(names)
+        self.g_node += [node] * n
+
+    # ------------------------------------------------------------ pack/unpack
+    def pack(self, X: np.ndarray, U: np.ndarray, Z: np.ndarray, tau_f: float | None = None) -> np.ndarray:
+        """Scaled decision vector from internal-unit arrays ``X (N, d+1, nx)``, ``U, Z (N, d, .)``."""
+        lay = self.layout
+        w = np.zeros(self.nw)
+        X = np.asarray(X)
+        w[self.ix[:, 0]] = X[:, 0] / lay.x_scale
+        w[self.ix[:, 1:]] = X[:, 1:] / lay.x_scale
+        w[self.iu] = np.asarray(U) / lay.u_scale
+        w[self.iz] = np.asarray(Z) / lay.z_scale
+        if self.free_time:
+            w[self.itf] = (tau_f if tau_f is not None else self.tau_nominal) / self.tau_nominal
+        return w
+
+    def unpack(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Internal-unit ``X (N, d+1, nx)``, ``U (N, d, nu)``, ``Z (N, d, nz)`` of a decision vector."""
+        lay = self.layout
+        w = np.asarray(w, float).ravel()
+        return w[self.ix] * lay.x_scale, w[self.iu] * lay.u_scale, w[self.iz] * lay.z_scale
+
+    def reference_states(self, t_hill: np.ndarray) -> np.ndarray:
+        """Reference CM states ``(len(t), 6)`` at Hill times."""
+        return np.asarray(self.reference.state(np.atleast_1d(t_hill)), float).reshape(-1, 6)

@@ -1,0 +1,215 @@
+"""The model seen by the transcription: scaled state layout and per-point CasADi functions.
+
+State of one node (internal units: metres, Hill time, Hill CM units), in this order:
+``r`` (3S, satellite by satellite), ``v`` (3S), ``l`` (K), ``ldot`` (K) and, when the CM is
+a decision variable, ``dR = R - R_ref(t)`` (3) and ``dV`` (3). Controls: ``lddot`` (K) and
+``u_sk`` (3, only with station keeping). Algebraic variables: tensions ``T`` (K).
+
+Every equation comes from :mod:`planner.physics.formation` and :mod:`planner.physics.hill`
+(DESIGN section 3); the CM deviation uses ``grad_phi_difference(R_ref, dR)`` so that no two
+O(1) numbers are subtracted (the reference orbit is ballistic).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from planner.errors import InputError
+from planner.physics import formation as fm
+from planner.physics import hill
+from planner.planning.scaling import Scales, problem_scales
+from planner.planning.spec import Problem
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Sizes and scale vectors of one node's state, control and tension blocks."""
+
+    n_sat: int
+    n_teth: int
+    cm_states: bool
+    station_keeping: bool
+    x_scale: np.ndarray
+    u_scale: np.ndarray
+    z_scale: np.ndarray
+
+    @property
+    def nx(self) -> int:
+        """State size."""
+        return self.x_scale.size
+
+    @property
+    def nu(self) -> int:
+        """Control size."""
+        return self.u_scale.size
+
+    @property
+    def nz(self) -> int:
+        """Number of algebraic variables (tensions)."""
+        return self.z_scale.size
+
+    def slices(self) -> dict[str, slice]:
+        """Named slices of the state vector."""
+        S, K = self.n_sat, self.n_teth
+        out = {"r": slice(0, 3 * S), "v": slice(3 * S, 6 * S), "l": slice(6 * S, 6 * S + K),
+               "ldot": slice(6 * S + K, 6 * S + 2 * K)}
+        if self.cm_states:
+            base = 6 * S + 2 * K
+            out["dR"] = slice(base, base + 3)
+            out["dV"] = slice(base + 3, base + 6)
+        return out
+
+
+def cm_is_state(problem: Problem) -> bool:
+    """The CM is a decision variable unless the orbit is L2 itself without station keeping."""
+    return not (problem.orbit.family == "l2" and not problem.bounds.station_keeping)
+
+
+def make_layout(problem: Problem, scales: Scales) -> Layout:
+    """The node layout of a problem with its scale vectors."""
+    S = len(problem.formation.masses_kg)
+    K = problem.n_tethers
+    cm = cm_is_state(problem)
+    xs = [np.full(3 * S, scales.length_m), np.full(3 * S, scales.velocity),
+          np.full(K, scales.length_m), np.full(K, scales.rate)]
+    if cm:
+        xs += [np.full(3, scales.cm_position), np.full(3, scales.cm_velocity)]
+    us = [np.full(K, scales.accel)] + ([np.full(3, scales.usk)] if problem.bounds.station_keeping else [])
+    return Layout(S, K, cm, problem.bounds.station_keeping, np.concatenate(xs), np.concatenate(us),
+                  np.full(K, scales.tension))
+
+
+class PointModel:
+    """Per-point CasADi functions of a problem in scaled variables (built once per problem)."""
+
+    def __init__(self, problem: Problem, n_ref0: np.ndarray) -> None:
+        self.problem = problem
+        self.scales = problem_scales(problem)
+        self.layout = make_layout(problem, self.scales)
+        self.formation = problem.formation.formation(problem.units)
+        if problem.objective.libration > 0 and not self.formation.graph.is_triangle():
+            raise InputError("the libration objective needs a triangle formation: set libration = 0")
+        self.n_ref0 = np.asarray(n_ref0, dtype=float)
+        self.w0 = problem.units.rate_to_hill(problem.formation.spin_rate_radps)
+        self.point = self._point_function()
+
+    def unpack(self, xs: ca.SX, us: ca.SX, zs: ca.SX, R_ref: ca.SX) -> dict[str, ca.SX]:
+        """Physical quantities of one node from its scaled variables."""
+        lay = self.layout
+        x = xs * lay.x_scale
+        u = us * lay.u_scale
+        sl = lay.slices()
+        S, K = lay.n_sat, lay.n_teth
+        out = {"r": ca.reshape(x[sl["r"]], 3, S), "v": ca.reshape(x[sl["v"]], 3, S), "l": x[sl["l"]],
+               "ldot": x[sl["ldot"]], "lddot": u[0:K], "T": zs * lay.z_scale}
+        out["dR"] = x[sl["dR"]] if lay.cm_states else ca.DM.zeros(3)
+        out["dV"] = x[sl["dV"]] if lay.cm_states else ca.DM.zeros(3)
+        out["usk"] = u[K:K + 3] if lay.station_keeping else ca.DM.zeros(3)
+        out["R"] = R_ref + out["dR"]
+        return out
+
+    def rhs(self, q: dict[str, ca.SX], R_ref: ca.SX) -> ca.SX:
+        """State derivative with respect to Hill time (DESIGN section 3)."""
+        f = self.formation
+        acc = fm.relative_accelerations(f, q["R"], q["r"], q["v"], q["T"])
+        parts = [ca.vec(q["v"]), ca.vec(acc), q["ldot"], q["lddot"]]
+        if self.layout.cm_states:
+            _, a_couple = fm.second_order_terms(f, q["R"], q["r"])
+            ddV = hill.grad_phi_difference(R_ref, q["dR"]) - hill.coriolis(q["dV"]) + a_couple + q["usk"]
+            parts += [q["dV"], ddV]
+        return ca.vertcat(*parts)
+
+    def integrand(self, q: dict[str, ca.SX], t_hill: ca.SX) -> ca.SX:
+        """Normalised running cost of :class:`ObjectiveSpec` (per unit of ``tau``)."""
+        ob = self.problem.objective
+        K = self.layout.n_teth
+        total = 0.0 * t_hill
+        if ob.libration or ob.spin_deviation:
+            nvec = fm.triangle_normal(q["r"])
+        if ob.libration:
+            total += ob.libration * fm.sin2_libration(nvec, fm.reference_normal(ca.DM(self.n_ref0), t_hill))
+        if ob.spin_deviation:
+            w = fm.inertial_spin_rate(self.formation, q["r"], q["v"], nvec)
+            w0 = self.w0 if abs(self.w0) > 0 else self.scales.spin_hill
+            total += ob.spin_deviation * ((w - self.w0) / w0) ** 2
+        if ob.station_keeping and self.layout.station_keeping:
+            total += ob.station_keeping * ca.sumsqr(q["usk"] / self.scales.usk)
+        if ob.reel_effort:
+            total += ob.reel_effort * ca.sumsqr(q["lddot"][0:K] / self.scales.accel)
+        return total
+
+    def path_constraints(self, q: dict[str, ca.SX]) -> tuple[ca.SX, np.ndarray, np.ndarray, list[str]]:
+        """Scaled path constraints at a collocation point: ``(g, lb, ub, family names)``."""
+        b = self.problem.bounds
+        rows, lb, ub, names = [], [], [], []
+        if self.formation.graph.is_triangle():
+            l_all = q["l"]
+            for k in range(3):
+                others = sum(l_all[j] for j in range(3) if j != k)
+                rows.append((others - (1.0 + b.triangle_margin) * l_all[k]) / self.scales.length_m)
+                lb.append(0.0)
+                ub.append(np.inf)
+                names.append(f"triangle inequality on tether {k + 1}")
+        if b.station_keeping and b.usk_max_mps2 is not None:
+            umax = b.usk_max_mps2 / self.problem.units.acceleration_mps2
+            rows.append(ca.sumsqr(q["usk"]) / umax**2 - 1.0)
+            lb.append(-np.inf)
+            ub.append(0.0)
+            names.append("station-keeping bound")
+        return ca.vertcat(*rows) if rows else ca.SX(0, 1), np.array(lb), np.array(ub), names
+
+    def _point_function(self) -> ca.Function:
+        """``(xs, dxs, us, zs, h, t, R_ref) -> (dyn, tension, path, L)`` at one collocation point.
+
+        ``dxs`` is the derivative of the scaled state polynomial per unit of the interval's
+        normalised time, ``h`` the interval length in ``tau``. The dynamics residual is
+        ``dxs - h c f(x) / x_ref`` and the tension residual ``(A T - b) / (l_ref^2 w_ref^2)``.
+        """
+        lay = self.layout
+        xs, dxs = ca.SX.sym("xs", lay.nx), ca.SX.sym("dxs", lay.nx)
+        us, zs = ca.SX.sym("us", lay.nu), ca.SX.sym("zs", lay.nz)
+        h, t, R_ref = ca.SX.sym("h"), ca.SX.sym("t"), ca.SX.sym("R_ref", 3)
+        q = self.unpack(xs, us, zs, R_ref)
+        dyn = dxs - h * self.scales.t_ref_hill * self.rhs(q, R_ref) / lay.x_scale
+        A, bvec = fm.tension_system(self.formation, q["R"], q["r"], q["v"], q["l"], q["ldot"], q["lddot"])
+        ten = (A @ q["T"] - bvec) / self.scales.tension_equation
+        path, self.path_lb, self.path_ub, self.path_names = self.path_constraints(q)
+        return ca.Function("colloc_point", [xs, dxs, us, zs, h, t, R_ref],
+                           [dyn, ten, path, self.integrand(q, t)],
+                           ["xs", "dxs", "us", "zs", "h", "t", "R_ref"], ["dyn", "ten", "path", "L"])
+
+    def taut_after_stop(self, xs: ca.SX, R_ref: ca.SX) -> ca.SX:
+        """Tension of the final configuration spinning rigidly with the reels stopped.
+
+        The final triangle is turned by ``theta`` about its normal ``n`` and given the
+        rigid velocities ``(W n - z) x r`` of its inertial spin ``W`` (the rigid
+        spinning-triangle law of DESIGN section 3 generalised to any shape and axis); the
+        tensions then follow from ``A T = b`` with ``ldot = lddot = 0``. Up to the
+        third-order gravity terms (relative size ``l / L_H``) each tension is
+        ``a_k + b_k cos 2 theta + c_k sin 2 theta``, because ``A`` is invariant under the
+        rotation and ``b`` is quadratic in the positions; ``a, b, c`` come from
+        ``theta = 0, pi/4, pi/2``. Returns the ``K`` values ``min_theta T_k`` in tension
+        scale units, written smoothly as ``a_k - sqrt(b_k^2 + c_k^2)``.
+        """
+        q = self.unpack(xs, ca.DM.zeros(self.layout.nu), ca.DM.zeros(self.layout.nz), R_ref)
+        r, f = q["r"], self.formation
+        nvec = fm.triangle_normal(r)
+        w = fm.inertial_spin_rate(f, r, q["v"], nvec)
+        omega = w * nvec - ca.DM([0.0, 0.0, 1.0])
+        zero = ca.DM.zeros(self.layout.n_teth)
+        tens = []
+        for theta in (0.0, np.pi / 4, np.pi / 2):
+            c, s = np.cos(theta), np.sin(theta)
+            cols = [c * r[:, i] + s * ca.cross(nvec, r[:, i]) + (1 - c) * ca.dot(nvec, r[:, i]) * nvec
+                    for i in range(self.layout.n_sat)]
+            rt = ca.horzcat(*cols)
+            vt = ca.horzcat(*[ca.cross(omega, rt[:, i]) for i in range(self.layout.n_sat)])
+            A, bvec = fm.tension_system(f, q["R"], rt, vt, fm.tether_lengths(f, rt), zero, zero)
+            tens.append(ca.solve(A, bvec) / self.scales.tension)
+        a = 0.5 * (tens[0] + tens[2])
+        bb = 0.5 * (tens[0] - tens[2])
+        cc = tens[1] - a
+        return a - ca.sqrt(bb**2 + cc**2 + 1e-30)
