@@ -237,3 +237,35 @@ def test_bad_branch() -> None:
         find_orbit("halo", "az_km", 1e5, "eastern")
     # The branch is ignored outside the halo family.
     assert find_orbit("lyapunov", "ax_km", 1e5, "southern").branch is None
+
+
+# Family a of Hill's problem (Henon 1969, "Numerical exploration of the restricted problem V.
+# Hill's case", A&A 1, 223), as tabulated to 9 digits in the Hill2D data set (GitHub repository
+# abbat06/Hill2D, file Libration/a/a.dat; columns x0, py0, T, C, stability index, xh, pyh).
+# Same units and Jacobi constant C = 3x^2 + 2/r - v^2; the orbit starts at x0 = x_max on y = 0,
+# and py = vy + x is the canonical momentum of Hill's Hamiltonian (checked: the near-L2 row of
+# the table matches the linear solution vy0 = -k lambda (x0 - L2_X)). Stability index
+# (lambda_max + 1/lambda_max) / 2.
+HILL2D_FAMILY_A = [
+    # C,  x0,            py0,            T,           stab,            xh,             pyh
+    (2.0, 8.85858598e-01, -7.30288991e-01, 3.64473926, 2.81371460e02, 3.01138030e-01, 2.51778527e00),
+    (3.0, 8.37144027e-01, -3.84128071e-01, 3.28911974, 5.12679610e02, 4.25847177e-01, 1.92269652e00),
+    (4.0, 7.75219130e-01, 1.56502880e-01, 3.08230098, 8.62347092e02, 5.80196027e-01, 1.25620868e00),
+]
+
+
+@pytest.mark.parametrize(("jac", "x0", "py0", "period", "stab", "xh", "pyh"), HILL2D_FAMILY_A)
+def test_lyapunov_against_published_family_a(
+    jac: float, x0: float, py0: float, period: float, stab: float, xh: float, pyh: float
+) -> None:
+    orb = periodic_orbit("lyapunov", "jacobi", jac)
+    half = orb.state(orb.period / 2)
+    # The table has 9 significant digits (rounding <= 5e-9 relative); measured agreement 2e-9,
+    # except py0 at C = 3 and 4 (1.2e-8, 2.7e-8 relative: a few units in the last printed digit).
+    assert orb.state0[0] == pytest.approx(x0, rel=1e-8)
+    assert orb.state0[4] + orb.state0[0] == pytest.approx(py0, rel=1e-7, abs=1e-8)
+    assert orb.period == pytest.approx(period, rel=1e-8)
+    assert half[0] == pytest.approx(xh, rel=1e-8)
+    assert half[4] + half[0] == pytest.approx(pyh, rel=1e-8)
+    lam = abs(orb.monodromy_eigenvalues[0])
+    assert (lam + 1 / lam) / 2 == pytest.approx(stab, rel=1e-8)  # measured 1.4e-9 at worst
