@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from planner import __version__
 from planner.errors import InputError, SolveError, TetherplanError
 
-COMMAND_MODULES: tuple[str, ...] = ("cmd_orbit", "cmd_check", "cmd_list")
+COMMAND_MODULES: tuple[str, ...] = ("cmd_orbit", "cmd_check", "cmd_list", "cmd_simulate")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -52,6 +52,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("tetherplan: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # The reader of stdout went away (e.g. `| head`); stop quietly like other Unix tools.
+        sys.stdout = None  # type: ignore[assignment]
+        return 141
 
 
 if __name__ == "__main__":  # pragma: no cover
