@@ -28,10 +28,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.integrate import OdeSolution
 
-from planner.errors import InputError
+from planner.errors import InputError, SolveError
 from planner.physics.constants import DEFAULT_UNITS, Units
 from planner.physics.orbits_families import FAMILIES, Member, halo_bifurcation_member, locate, value_range
-from planner.physics.orbits_shooting import propagate
+from planner.physics.orbits_shooting import CorrectionFailed, propagate
 
 BRANCHES = ("northern", "southern")
 _MIRROR_Z = np.array([1.0, 1.0, -1.0, 1.0, 1.0, -1.0])
@@ -87,11 +87,6 @@ class PeriodicOrbit:
         tau = np.mod(t_arr, self.period)
         out = (self._dense(tau.ravel()).T * self._sign).reshape(t_arr.shape + (6,))
         return out
-
-    @property
-    def period_days(self) -> float:
-        """Period in days with the default Sun-Earth units."""
-        return DEFAULT_UNITS.hill_to_days(self.period)
 
 
 def _build(family: str, member: Member, branch: str | None) -> PeriodicOrbit:
@@ -170,6 +165,8 @@ def periodic_orbit(
     InputError
         Unknown family or branch, a quantity the family is not selected by, or a value outside
         the family's continued range (the message states the range).
+    SolveError
+        The differential corrector failed (not expected inside the checked ranges).
     """
     _check_family(family, quantity)
     if family != "halo":
@@ -177,7 +174,11 @@ def periodic_orbit(
     elif branch not in BRANCHES:
         raise InputError(f"unknown halo branch {branch!r}; choose northern or southern")
     _check_value(family, quantity, float(value))
-    return _build(family, locate(family, quantity, float(value)), branch)
+    try:
+        return _build(family, locate(family, quantity, float(value)), branch)
+    except CorrectionFailed as exc:  # not expected inside the checked ranges
+        what = f"{family} orbit with {quantity} = {value:.6g} (Hill units)"
+        raise SolveError(f"{what} not found: {exc}") from exc
 
 
 def find_orbit(

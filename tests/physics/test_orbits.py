@@ -269,3 +269,24 @@ def test_lyapunov_against_published_family_a(
     assert half[4] + half[0] == pytest.approx(pyh, rel=1e-8)
     lam = abs(orb.monodromy_eigenvalues[0])
     assert (lam + 1 / lam) / 2 == pytest.approx(stab, rel=1e-8)  # measured 1.4e-9 at worst
+
+
+def test_cached_orbit_is_read_only(orbits: dict[str, PeriodicOrbit]) -> None:
+    orb = orbits["halo"]
+    with pytest.raises(ValueError):
+        orb.state0[0] = 1.0
+    with pytest.raises(AttributeError):
+        orb.period = 1.0  # type: ignore[misc]
+
+
+def test_corrector_failure_is_a_solve_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    import planner.physics.orbits as orbits_module
+    from planner.errors import SolveError
+    from planner.physics.orbits_shooting import CorrectionFailed
+
+    def fail(*args: object) -> None:
+        raise CorrectionFailed("no crossing")
+
+    monkeypatch.setattr(orbits_module, "locate", fail)
+    with pytest.raises(SolveError, match="not found"):
+        orbits_module.periodic_orbit("halo", "az", 0.0123456, "northern")
