@@ -261,3 +261,19 @@ def test_rhs_matches_independent_implementation(seed: int) -> None:
     ref = _ref_rhs(y, masses, F.graph.edges, l, ld, ldd, usk, w)
     for sl in (slice(0, 3), slice(3, 6), slice(6, 15), slice(15, 24)):
         assert np.abs(got[sl] - ref[sl]).max() <= 1e-12 * np.abs(ref[sl]).max()
+
+
+def test_initial_state_from_problem() -> None:
+    # bench-planar-deploy (issue 3): CM at L2, side 1000 m, vertices at the circumradius, inertial 11 n.
+    from planner.planning.initial import initial_state
+    from planner.planning.problem_file import load_problem
+
+    problem = load_problem("bench-planar-deploy")
+    s0 = initial_state(problem, StationaryPoint())
+    F = problem.formation.formation(problem.units)
+    assert s0.R == pytest.approx([hill.L2_X, 0.0, 0.0]) and s0.V == pytest.approx([0.0, 0.0, 0.0])
+    d = np.column_stack([s0.r[:, b] - s0.r[:, a] for a, b in F.graph.edges])
+    assert np.linalg.norm(d, axis=0) == pytest.approx(problem.formation.initial_lengths_m, rel=1e-14)
+    assert np.linalg.norm(s0.r, axis=0) == pytest.approx([1000.0 / np.sqrt(3.0)] * 3, rel=1e-14)
+    tr = simulate(F, s0, _hold(), 0.01, t_eval=np.array([0.0]))
+    assert tr.derived.spin_n[0] == pytest.approx(U.rate_to_hill(problem.formation.spin_rate_radps), rel=1e-12)
