@@ -1,0 +1,127 @@
+"""Transcription structure: dimensions, ordering, and exactness of the collocation residual."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from planner.planning import collocation as co
+from planner.planning.initial import initial_state
+from planner.planning.problem_file import load_problem
+from planner.planning.reference import reference_orbit
+from planner.planning.transcription import Transcription
+
+
+def _build(n: int = 4, d: int = 3, **kw: object) -> Transcription:
+    p = load_problem("bench-planar-deploy")
+    ref = reference_orbit(p.orbit, p.units)
+    return Transcription(p, initial_state(p, ref), ref, intervals=n, degree=d, **kw)
+
+
+@pytest.mark.parametrize(("n", "d"), [(3, 2), (4, 3), (2, 5)])
+def test_dimensions(n: int, d: int) -> None:
+    tr = _build(n, d)
+    # Bench: CM held at L2, so a node has 6 S + 2 K = 24 states, 3 controls, 3 tensions.
+    nx, nu, nz = 24, 3, 3
+    assert (tr.layout.nx, tr.layout.nu, tr.layout.nz) == (nx, nu, nz)
+    assert tr.nw == nx + n * d * (nx + nu + nz)
+    # Per collocation point: dynamics, A T = b and three triangle inequalities.
+    assert tr.ng == n * d * (nx + 3 + 3)
+    assert tr.nlp["g"].numel() == tr.ng and tr.lbg.size == tr.ng == len(tr.g_family)
+    explicit = _build(n, d, explicit_starts=True)
+    assert explicit.nw == n * nx + n * d * (nx + nu + nz)
+    assert explicit.ng == tr.ng + (n - 1) * nx
+
+
+def test_stage_by_stage_ordering() -> None:
+    tr = _build(4, 3)
+    firsts = [tr.ix[i, 1].min() for i in range(tr.N)]
+    lasts = [max(tr.ix[i, -1].max(), tr.iz[i, -1].max()) for i in range(tr.N)]
+    assert all(lasts[i] < firsts[i + 1] for i in range(tr.N - 1))
+    nodes = [node[0] for node in tr.g_node]
+    assert nodes == sorted(nodes)
+
+
+def test_bounds_fix_initial_state_and_final_lengths() -> None:
+    tr = _build(4, 3)
+    np.testing.assert_array_equal(tr.lbx[tr.ix[0, 0]], tr.ubx[tr.ix[0, 0]])
+    sl = tr.layout.slices()
+    last = tr.ix[-1, -1]
+    np.testing.assert_allclose(tr.lbx[last[sl["l"]]] * tr.scales.length_m, 2000.0)
+    np.testing.assert_allclose(tr.ubx[last[sl["ldot"]]], 0.0)
+    floor_rel = tr.problem.units.force_n_to_rel(tr.problem.bounds.tension_min_N)
+    np.testing.assert_allclose(tr.lbx[tr.iz] * tr.scales.tension, floor_rel)
+
+
+def _residual_function(tr: Transcription) -> ca.Function:
+    return ca.Function("g", [tr.nlp["x"]], [tr.nlp["g"]])
+
+
+def test_collocation_residual_is_exact_for_polynomial_states() -> None:
+    """On a degree-d polynomial state trajectory the residual equals h (p'(t_j) - c f) / x_ref."""
+    n, d = 3, 3
+    tr = _build(n, d)
+    rng = np.random.default_rng(1)
+    nx = tr.layout.nx
+    coef = rng.normal(size=(d + 1, nx)) * tr.layout.x_scale
+    x0 = tr.x_initial * tr.layout.x_scale
+    coef[0] = x0  # p(0) is the fixed initial state
+    tau_f = tr.tau_nominal
+    t_nodes = tr.node_fractions() * tau_f  # tau units; t_ref is 1/n here, so tau = Hill time
+    poly = lambda t: sum(coef[k] * t**k for k in range(d + 1))  # noqa: E731
+    dpoly = lambda t: sum(k * coef[k] * t ** (k - 1) for k in range(1, d + 1))  # noqa: E731
+    X = np.stack([[poly(t) for t in row] for row in t_nodes])
+    U = rng.normal(size=(n, d, tr.layout.nu)) * tr.layout.u_scale
+    Z = rng.normal(size=(n, d, tr.layout.nz)) * tr.layout.z_scale
+    w = tr.pack(X, U, Z)
+    g = np.asarray(_residual_function(tr)(w)).ravel()
+    q_sym = [ca.SX.sym(s, k) for s, k in (("x", nx), ("u", tr.layout.nu), ("z", tr.layout.nz), ("R", 3))]
+    q = tr.model.unpack(q_sym[0], q_sym[1], q_sym[2], q_sym[3])
+    rhs = ca.Function("f", q_sym, [tr.model.rhs(q, q_sym[3])])
+    R_l2 = tr.reference.state(0.0)[0:3]
+    h = tau_f / n
+    rows_per_point = nx + 3 + 3
+    for i in range(n):
+        for j in range(1, d + 1):
+            start = (i * d + (j - 1)) * rows_per_point
+            f = np.asarray(rhs(w[tr.ix[i, j]], w[tr.iu[i, j - 1]], w[tr.iz[i, j - 1]], R_l2)).ravel()
+            expected = h * (dpoly(t_nodes[i, j]) - tr.scales.t_ref_hill * f) / tr.layout.x_scale
+            # Differentiation of a degree-d polynomial is exact up to round-off of O(1e3) values.
+            np.testing.assert_allclose(g[start:start + nx], expected, atol=1e-9 * np.abs(expected).max())
+
+
+def test_residual_vanishes_on_exact_reel_kinematics() -> None:
+    """Quadratic lengths with constant reel acceleration satisfy the l, ldot rows exactly."""
+    n, d = 4, 3
+    tr = _build(n, d)
+    sl = tr.layout.slices()
+    a = 37.0  # m per Hill time^2, any constant
+    t = tr.node_fractions() * tr.tau_nominal
+    X = np.tile(tr.x_initial * tr.layout.x_scale, (n, d + 1, 1))
+    X[..., sl["l"]] = (1000.0 + 0.5 * a * t**2)[..., None]
+    X[..., sl["ldot"]] = (a * t)[..., None]
+    U = np.full((n, d, tr.layout.nu), a)
+    Z = np.ones((n, d, tr.layout.nz))
+    g = np.asarray(_residual_function(tr)(tr.pack(X, U, Z))).ravel()
+    rows_per_point = tr.layout.nx + 6
+    for p in range(n * d):
+        block = g[p * rows_per_point:p * rows_per_point + tr.layout.nx]
+        np.testing.assert_allclose(block[sl["l"]], 0.0, atol=1e-12)
+        np.testing.assert_allclose(block[sl["ldot"]], 0.0, atol=1e-12)
+
+
+def test_quadrature_weights_in_objective() -> None:
+    """Reel-effort term alone on constant controls: J = w_reel K (a / a_ref)^2 tau_f."""
+    tr = _build(4, 3)
+    p = dataclasses.replace(tr.problem, objective=dataclasses.replace(tr.problem.objective, libration=0.0))
+    ref = reference_orbit(p.orbit, p.units)
+    tr2 = Transcription(p, initial_state(p, ref), ref, intervals=4, degree=3)
+    a = 2.5 * tr2.scales.accel
+    X = np.tile(tr2.x_initial * tr2.layout.x_scale, (4, 4, 1))
+    U = np.full((4, 3, 3), a)
+    J = float(ca.Function("J", [tr2.nlp["x"]], [tr2.nlp["f"]])(tr2.pack(X, U, np.ones((4, 3, 3)))))
+    assert J == pytest.approx(0.01 * 3 * 2.5**2 * 2.0, rel=1e-12)
+    assert co.quadrature_weights(3).sum() == pytest.approx(1.0)
