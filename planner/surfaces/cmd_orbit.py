@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +20,7 @@ from planner.errors import InputError
 from planner.physics.constants import DEFAULT_UNITS, Units
 from planner.physics.hill import L2_X
 from planner.physics.orbits import PeriodicOrbit, find_orbit
+from planner.surfaces.atomic import atomic_path
 
 _HELP = """Compute a periodic orbit of Hill's problem around Sun-Earth L2 by differential correction
 and continuation. Ax is half the x-extent of the orbit, (x_max - x_min)/2; Az is the largest
@@ -126,15 +125,11 @@ def write_plot(orbit: PeriodicOrbit, path: str, units: Units = DEFAULT_UNITS) ->
     if not target.parent.is_dir():
         plt.close(fig)
         raise InputError(f"cannot write the plot: directory {str(target.parent)!r} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
     try:
-        with os.fdopen(fd, "wb") as fh:
-            fig.savefig(fh, format="png", dpi=110)
-        os.replace(tmp, target)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+        with atomic_path(target) as tmp:
+            fig.savefig(tmp, format="png", dpi=110)
+    except OSError as exc:
+        raise InputError(f"cannot write the plot {path!r}: {exc.strerror or exc}") from exc
     finally:
         plt.close(fig)
 
