@@ -106,7 +106,10 @@ class Table:
         suffix = f" ({unit})" if unit else ""
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise self.error(name, f"expected {what}{suffix}, got {type_name(value)} {show(value)}")
-        number = float(value)
+        try:
+            number = float(value)
+        except OverflowError:
+            raise self.error(name, f"expected {what}{suffix}, got an integer too large for a float") from None
         if not math.isfinite(number):
             raise self.error(name, f"expected {what}{suffix}, got {show(value)} (not finite)")
         if check is not None and not check(number):

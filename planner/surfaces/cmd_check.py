@@ -1,16 +1,21 @@
-"""``tetherplan check FILE``: validate a problem file without solving.
+"""``tetherplan check FILE``: validate a problem or sweep file without solving.
 
 Prints ``ok: NAME (summary)`` and exits 0 for a valid file; an invalid one is one line on
 stderr and exit code 2 (raised as :class:`planner.errors.ProblemFileError` and reported by
-the dispatcher). The reference orbit is computed too (an amplitude outside its family's
-range is an error) unless ``--no-orbit`` is given.
+the dispatcher). For a problem the reference orbit is computed too (an amplitude outside
+its family's range is an error) unless ``--no-orbit`` is given. A file with a top-level
+``base_problem`` key is a sweep file (:mod:`planner.planning.sweep_spec`).
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
+import tomllib
+from pathlib import Path
 
-from planner.planning.problem_file import load_problem
+from planner.errors import InputError
+from planner.planning.problem_file import MAX_FILE_BYTES, load_problem
 from planner.planning.spec import Problem
 
 
@@ -24,8 +29,33 @@ def summary(problem: Problem) -> str:
             f"{horizon}, mesh {problem.mesh.intervals}x{problem.mesh.degree}")
 
 
+def is_sweep_file(arg: str) -> bool:
+    """Whether ``arg`` is a readable TOML file with a top-level ``base_problem`` key."""
+    path = Path(arg)
+    try:
+        if not path.is_file() or path.stat().st_size > MAX_FILE_BYTES:
+            return False
+        return "base_problem" in tomllib.loads(path.read_text("utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return False
+
+
+def check_sweep(arg: str) -> str:
+    """Validate a sweep file; the ``ok:`` line."""
+    try:
+        sweeps = importlib.import_module("planner.planning.sweep_spec")
+    except ModuleNotFoundError:
+        raise InputError(f"{arg}: sweep files are not supported by this installation") from None
+    spec = sweeps.load_sweep(arg)
+    return (f"ok: {spec.name} (sweep of {len(spec.runs())} runs, mode {spec.mode}, "
+            f"base problem {spec.problem.name})")
+
+
 def run(args: argparse.Namespace) -> int:
     """Validate ``args.file`` and print the ``ok:`` line (errors propagate as InputError)."""
+    if is_sweep_file(args.file):
+        print(check_sweep(args.file))
+        return 0
     problem = load_problem(args.file, check_orbit=not args.no_orbit)
     print(f"ok: {problem.name} ({summary(problem)})")
     return 0

@@ -208,6 +208,16 @@ CASES = [
      both(edit("horizon.duration_hill", delete=True), edit("horizon.duration_periods", 1.0)),
      "horizon.duration_periods", "periodic"),
     ("units table", "deploy", edit("units.mu_E_m3ps2", -4.0e14), "units.mu_E_m3ps2", "positive"),
+    ("integer too large", "deploy", edit("formation.spin_rate_n", 10**400), "formation.spin_rate_n",
+     "too large"),
+    ("untethered satellite", "deploy",
+     both(edit("formation.masses_kg", [100.0] * 4), edit("formation.tethers", [[2, 3], [3, 1], [1, 2]])),
+     "formation.tethers", "satellite 4"),
+    ("solver tolerance", "deploy", edit("solver.options.tol", -1.0), "solver.options.tol", "positive"),
+    ("solver iterations", "deploy", edit("solver.options.max_iter", 1.5), "solver.options.max_iter",
+     "integer"),
+    ("solver linear solver", "deploy", edit("solver.options.linear_solver", "gauss"),
+     "solver.options.linear_solver", "mumps"),
 ]
 
 

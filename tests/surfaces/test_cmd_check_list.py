@@ -95,6 +95,19 @@ def test_check_reports_an_out_of_range_amplitude(tmp_path: Path) -> None:
     assert code == 2 and err.count("\n") == 1 and "orbit.az_km" in err
 
 
+def test_check_validates_sweep_files(tmp_path: Path) -> None:
+    pytest.importorskip("planner.planning.sweep_spec")
+    sweep = ('name = "spin"\ndescription = "x"\nbase_problem = "deploy"\n'
+             '[parameters]\nspin_rate_n = [8.0, 16.0]\n')
+    path = tmp_path / "sweep.toml"
+    path.write_text(sweep)
+    code, out, err = run(["check", str(path)])
+    assert (code, err) == (0, "") and out.startswith("ok: spin (sweep of 2 runs")
+    path.write_text(sweep.replace("spin_rate_n", "spin_rate_rpm"))
+    code, out, err = run(["check", str(path)])
+    assert code == 2 and out == "" and err.count("\n") == 1 and "parameters.spin_rate_rpm" in err
+
+
 def test_list_text_and_json() -> None:
     code, out, _ = run(["list"])
     assert code == 0
