@@ -33,6 +33,7 @@ import numpy as np
 from scipy.interpolate import PPoly
 
 from planner.physics.constants import DEFAULT_UNITS, Units
+from planner.planning.reels_ppoly import add_constant, merge_ppolys, pad_order
 
 ReelValues = tuple[np.ndarray, np.ndarray, np.ndarray]
 
@@ -295,52 +296,6 @@ class CosineReel:
         return _shape(t_hill, (length, ldot, lddot))
 
 
-def _taylor_on(poly: PPoly, breaks: np.ndarray, order: int) -> np.ndarray:
-    """Local power-basis coefficients ``(order, m)`` of a scalar ``poly`` on the intervals of ``breaks``.
-
-    Exact re-expansion: ``c[order - 1 - j] = p^(j)(x_i) / j!`` at each left breakpoint,
-    evaluated on the piece to the right of it.
-    """
-    x = breaks[:-1]
-    c = np.zeros((order, x.size))
-    for j in range(poly.c.shape[0]):
-        c[order - 1 - j] = poly(x, nu=j) / math.factorial(j)
-    return c
-
-
-def merge_ppolys(polys: Sequence[PPoly]) -> PPoly:
-    """One vector-valued :class:`PPoly` (``c`` of shape ``(k, m, K)``) from ``K`` scalar ones.
-
-    When every polynomial has the same breakpoints the coefficients are stacked as they are;
-    otherwise each is re-expanded exactly on the union of the breakpoints.
-    """
-    first = polys[0]
-    if all(p.x.shape == first.x.shape and np.array_equal(p.x, first.x) for p in polys):
-        order = max(p.c.shape[0] for p in polys)
-        c = np.zeros((order, first.x.size - 1, len(polys)))
-        for k, p in enumerate(polys):
-            c[order - p.c.shape[0]:, :, k] = p.c.reshape(p.c.shape[0], -1)
-        return PPoly(c, first.x, extrapolate=False)
-    if any(not np.isclose(p.x[0], first.x[0]) or not np.isclose(p.x[-1], first.x[-1]) for p in polys):
-        raise ValueError("the per-tether polynomials must cover the same time span")
-    breaks = np.unique(np.concatenate([p.x for p in polys]))
-    order = max(p.c.shape[0] for p in polys)
-    c = np.stack([_taylor_on(PPoly(p.c, p.x, extrapolate=True), breaks, order) for p in polys], axis=-1)
-    return PPoly(c, breaks, extrapolate=False)
-
-
-def _add_constant(poly: PPoly, const: np.ndarray) -> PPoly:
-    c = poly.c.copy()
-    c[-1] += const
-    return PPoly(c, poly.x, extrapolate=False)
-
-
-def _pad_order(poly: PPoly, order: int) -> np.ndarray:
-    c = np.zeros((order, *poly.c.shape[1:]))
-    c[order - poly.c.shape[0]:] = poly.c
-    return c
-
-
 @dataclass(frozen=True, eq=False)
 class PiecewisePolynomialReel:
     """Reel acceleration given as a piecewise polynomial; rate and length are its exact antiderivatives.
@@ -377,10 +332,10 @@ class PiecewisePolynomialReel:
         if np.any(l0 <= 0.0):
             raise ValueError("initial tether lengths must be positive")
         acc = PPoly(acc.c, acc.x, extrapolate=False)
-        rate = _add_constant(acc.antiderivative(), ldot0)
-        length = _add_constant(rate.antiderivative(), l0)
+        rate = add_constant(acc.antiderivative(), ldot0)
+        length = add_constant(rate.antiderivative(), l0)
         order = length.c.shape[0]
-        c = np.stack([_pad_order(p, order) for p in (length, rate, acc)], axis=2)
+        c = np.stack([pad_order(p, order) for p in (length, rate, acc)], axis=2)
         poly = PPoly(c, acc.x, extrapolate=True)
         object.__setattr__(self, "l0", l0)
         object.__setattr__(self, "ldot0", ldot0)
@@ -422,3 +377,33 @@ class PiecewisePolynomialReel:
             vals[after, 0, :] = self._hold[0]
             vals[after, 1:, :] = 0.0
         return _shape(t_hill, (vals[:, 0, :], vals[:, 1, :], vals[:, 2, :]))
+
+
+def ramped_constant_rate(l0: Sequence[float], l1: Sequence[float] | float, rate: float,
+                         ramp: float) -> PiecewisePolynomialReel:
+    """A constant-rate law whose rate ramps up from 0 over ``ramp`` and back down to 0 (Hill time).
+
+    ``ldot = rate s(t / ramp)`` with the smoothstep ``s(x) = 3 x^2 - 2 x^3``, so ``lddot =
+    6 rate x (1 - x) / ramp`` is continuous and no impulse occurs; each ramp covers
+    ``rate ramp / 2``, so tether ``k`` stops at ``|l1_k - l0_k| / rate + ramp``. Needs
+    ``|l1_k - l0_k| >= rate ramp`` for every moving tether.
+    """
+    a, b = _lengths(l0, l1)
+    if not (rate > 0.0 and ramp > 0.0):
+        raise ValueError("the reel rate and the ramp time must be positive")
+    dl = b - a
+    stops = np.where(dl != 0.0, np.abs(dl) / rate + ramp, 0.0)
+    if np.any((dl != 0.0) & (np.abs(dl) < rate * ramp)):
+        raise ValueError("the ramps are longer than the reeling: shorten the ramp or lower the rate")
+    end = float(stops.max())
+    polys = []
+    for d, stop in zip(dl, stops, strict=True):
+        up = np.sign(d) * rate * np.array([-6.0 / ramp**3, 6.0 / ramp**2, 0.0])
+        if d == 0.0:
+            polys.append(PPoly(np.zeros((3, 1)), np.array([0.0, end])))
+            continue
+        pieces = [(0.0, up), (ramp, np.zeros(3)), (stop - ramp, -up), (stop, np.zeros(3)), (end, None)]
+        pieces = [p for i, p in enumerate(pieces) if i == 0 or p[0] > pieces[i - 1][0]]
+        x = np.array([p[0] for p in pieces])
+        polys.append(PPoly(np.column_stack([p[1] for p in pieces[:-1]]), x))
+    return PiecewisePolynomialReel(polys, a, np.zeros(a.size))

@@ -46,8 +46,9 @@ class Trajectory:
 
     ``R, V`` ``(N, 3)`` Hill units; ``r, v`` ``(N, 3, S)`` metres and metres per Hill time;
     ``l, ldot, lddot`` ``(N, K)`` in m, m per Hill time, m per Hill time^2; ``T_N`` tensions
-    ``(N, K)`` in newtons; ``usk`` ``(N, 3)`` Hill accelerations. At a rate jump the output
-    holds two rows with the same time, the left limit first. ``first_slack_time`` (Hill
+    ``(N, K)`` in newtons; ``usk`` ``(N, 3)`` Hill accelerations. Where the reel profile
+    jumps (a rate jump, or an acceleration jump at a breakpoint) the default output holds two
+    rows with the same time, the left limit first. ``first_slack_time`` (Hill
     units) is the first time any tension is negative (an event root, a negative reel
     impulse, or a negative tension at a segment start), ``None`` if none.
     """
@@ -151,6 +152,12 @@ def _integrate(run: _Run, seg: tuple[float, float], y0: np.ndarray, opts: dict[s
     return sol
 
 
+def _reel_jumps(reel: ReelProfile, t: float) -> bool:
+    """Whether the reel values differ between the left and right limits at ``t``."""
+    left, right = reel.profile(np.nextafter(t, -np.inf)), reel.profile(t)
+    return any(not np.allclose(a, b, rtol=1e-12, atol=0.0) for a, b in zip(left, right, strict=True))
+
+
 def _output(run: _Run, dense: DenseState, sols: list[object], jumps: list[bool],
             t_eval: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Output times, states and the times at which to sample the reel (left limit at segment ends)."""
@@ -165,7 +172,7 @@ def _output(run: _Run, dense: DenseState, sols: list[object], jumps: list[bool],
         t_i, y_i = sol.t, sol.y.T
         tr = t_i.copy()
         tr[-1] = np.nextafter(t_i[-1], -np.inf)
-        skip = 0 if (i == 0 or jumps[i]) else 1
+        skip = 0 if (i == 0 or jumps[i] or _reel_jumps(run.ev.reel, float(t_i[0]))) else 1
         ts.append(t_i[skip:])
         ys.append(y_i[skip:])
         trs.append(tr[skip:])

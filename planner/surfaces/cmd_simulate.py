@@ -32,7 +32,8 @@ from planner.surfaces.trajectory_csv import write_trajectory_csv
 
 _HELP = """Simulate the coupled CM and formation motion with the forward simulator. The reel law
 takes every tether from --from-m to --to-m: 'constant' at --rate-mps (default: the rate that
-finishes at the end of the run; the rate is on from t = 0 and stops impulsively), 'exponential'
+finishes at the end of the run; the rate is on from t = 0 and stops impulsively unless
+--ramp-days gives smooth ramps), 'exponential'
 l0 exp(c t) (c = rate / l0 with --rate-mps, else the rate that finishes at the end), 'cosine'
 with zero end rates over the whole run. With --problem the formation, orbit and duration come
 from a problem file (name or path); the reel goes from its initial to its final lengths."""
@@ -50,6 +51,8 @@ def register(subparsers: Any) -> None:
     p.add_argument("--from-m", type=float, metavar="L0", help="initial side length, m (default 1000)")
     p.add_argument("--to-m", type=float, metavar="L1", help="final side length, m (default 2000)")
     p.add_argument("--rate-mps", type=float, metavar="R", help="reel speed, m/s (constant/exponential laws)")
+    p.add_argument("--ramp-days", type=float, metavar="D",
+                   help="constant law: smooth rate ramps of D days at start and stop (default: impulsive)")
     p.add_argument("--duration-days", type=float, metavar="D", help="simulated time, days (default 2/n)")
     spin = p.add_mutually_exclusive_group()
     spin.add_argument("--spin-n", type=float, metavar="W", help="inertial spin, multiples of n (default 16)")
@@ -72,11 +75,11 @@ def _value(args: argparse.Namespace, name: str) -> Any:
 
 def _check_finite(args: argparse.Namespace) -> None:
     for name in ("from_m", "to_m", "rate_mps", "duration_days", "spin_n", "spin_radps", "tilt_deg", "mass_kg",
-                 "ax_km", "az_km", "rtol"):
+                 "ax_km", "az_km", "rtol", "ramp_days"):
         value = getattr(args, name)
         if value is not None and not math.isfinite(value):
             raise InputError(f"--{name.replace('_', '-')} must be a finite number, not {value!r}")
-    for name in ("from_m", "to_m", "rate_mps", "duration_days", "mass_kg", "ax_km", "az_km"):
+    for name in ("from_m", "to_m", "rate_mps", "duration_days", "mass_kg", "ax_km", "az_km", "ramp_days"):
         value = getattr(args, name)
         if value is not None and value <= 0.0:
             raise InputError(f"--{name.replace('_', '-')} must be positive, not {value!r}")
@@ -127,15 +130,24 @@ def _from_problem(args: argparse.Namespace) -> tuple[Problem, np.ndarray]:
     return problem, l1
 
 
-def _reel(law: str, l0: np.ndarray, l1: np.ndarray, rate_mps: float | None, duration_hill: float,
+def _reel(law: str, l0: np.ndarray, l1: np.ndarray, args: argparse.Namespace, duration_hill: float,
           units: Units) -> reels.ReelProfile:
     moving = np.abs(l1 - l0) > 0.0
+    rate_mps = args.rate_mps
     if law == "cosine" or not np.any(moving):
         return reels.CosineReel(l0, l1, duration_hill)
     if law == "constant":
+        ramp = 0.0 if args.ramp_days is None else units.days_to_hill(args.ramp_days)
+        if ramp >= 0.5 * duration_hill:
+            raise InputError("--ramp-days must be shorter than half of the simulated time")
         rate = (units.speed_mps_to_rel(rate_mps) if rate_mps is not None
-                else np.max(np.abs(l1 - l0)) / duration_hill)
-        return reels.ConstantRateReel(l0, l1, rate)
+                else np.max(np.abs(l1 - l0)) / (duration_hill - ramp))
+        if ramp == 0.0:
+            return reels.ConstantRateReel(l0, l1, rate)
+        try:
+            return reels.ramped_constant_rate(l0, l1, rate, ramp)
+        except ValueError as exc:
+            raise InputError(f"--ramp-days: {exc}") from exc
     if rate_mps is not None:
         return reels.ExponentialReel(l0, l1, units.speed_mps_to_rel(rate_mps) / l0)
     return reels.ExponentialReel.over_duration(l0, l1, duration_hill)
@@ -169,7 +181,9 @@ def _summary(tr: Trajectory, reference: Any, units: Units, law: str) -> list[str
         f"spin: {spin[0]:.6g} n -> {spin[-1]:.6g} n",
         f"CM deviation from the reference: max {units.hill_to_km(float(dev.max())):.6g} km",
         f"max constraint drift: {float(np.max(tr.derived.drift)):.3g} (relative to the length)",
-    ]
+    ] + [f"reel impulse at {days(imp.t):.6g} d: {', '.join(f'{j:.3g}' for j in imp.impulse_Ns)} N s"
+         + (" (negative: the tether would push, counted as slack)" if np.any(imp.impulse_Ns < 0) else "")
+         for imp in tr.impulses]
 
 
 def run(args: argparse.Namespace) -> int:
@@ -180,7 +194,7 @@ def run(args: argparse.Namespace) -> int:
     l0 = np.asarray(spec.initial_lengths_m, float)
     if l1.size != l0.size:
         raise InputError(f"--to-m gives {l1.size} lengths for {l0.size} tethers")
-    reel = _reel(law, l0, l1, args.rate_mps, duration_hill, units)
+    reel = _reel(law, l0, l1, args, duration_hill, units)
     reference = reference_orbit(orbit, units)
     formation = spec.formation(units)
     # The satellites start moving at the reel's initial rates (no impulse at t = 0).

@@ -16,6 +16,14 @@ TRI = fm.Formation((100.0, 100.0, 100.0), fm.TetherGraph.triangle())
 L_H = DEFAULT_UNITS.length_m
 
 
+_SAVED_DPS = mp.mp.dps
+
+
+def teardown_module() -> None:
+    # The tests raise mpmath's working precision; give other modules back the default.
+    mp.mp.dps = _SAVED_DPS
+
+
 def _num(x: ca.DM) -> np.ndarray:
     return np.asarray(x, dtype=float)
 

@@ -28,6 +28,14 @@ def _num(expr: ca.DM) -> np.ndarray:
     return np.asarray(expr, dtype=float)
 
 
+_SAVED_DPS = mp.mp.dps
+
+
+def teardown_module() -> None:
+    # The tests raise mpmath's working precision; give other modules back the default.
+    mp.mp.dps = _SAVED_DPS
+
+
 POINTS = [np.array([hill.L2_X, 0.0, 0.0]), np.array([0.7, 0.05, -0.03]), np.array([-0.4, 0.3, 0.2])]
 
 

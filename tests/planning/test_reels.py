@@ -14,6 +14,7 @@ from planner.planning.reels import (
     PiecewisePolynomialReel,
     ReelProfile,
     merge_ppolys,
+    ramped_constant_rate,
 )
 
 L0 = np.array([1000.0, 1200.0, 900.0])
@@ -29,6 +30,7 @@ def _laws() -> list[ReelProfile]:
         ExponentialReel(L0, L1, 0.4),
         CosineReel(L0, L1, 2.0),
         PiecewisePolynomialReel(acc, L0, np.array([1.0, -2.0, 0.5])),
+        ramped_constant_rate(L0, L1, 700.0, 0.1),
     ]
 
 
@@ -69,7 +71,7 @@ def test_continuity_and_hold(law: ReelProfile) -> None:
     assert np.all(later[1] == 0.0) and np.all(later[2] == 0.0)
 
 
-@pytest.mark.parametrize("law", _laws()[:3], ids=lambda x: type(x).__name__)
+@pytest.mark.parametrize("law", [*_laws()[:3], _laws()[4]], ids=lambda x: type(x).__name__)
 def test_end_values(law: ReelProfile) -> None:
     # Every closed-form law starts at l0 and reaches the target l1 exactly (to rounding).
     assert law.profile(0.0)[0] == pytest.approx(L0, rel=1e-15)
@@ -146,3 +148,18 @@ def test_rejects_bad_parameters(bad) -> None:
 
 def test_protocol() -> None:
     assert all(isinstance(law, ReelProfile) for law in _laws())
+
+
+def test_ramped_constant_rate() -> None:
+    # Smoothstep ramps: rate 0 at both ends, the full rate in between, continuous lddot, no rate jumps;
+    # each ramp covers rate * ramp / 2, so tether 1 (1000 m at 700 m per Hill time) stops at 1000/700 + 0.1.
+    reel = ramped_constant_rate(L0, L1, 700.0, 0.1)
+    assert reel.rate_jumps == ()
+    assert reel.t_end == pytest.approx(1000.0 / 700.0 + 0.1, rel=1e-14)
+    assert reel.profile(0.0)[1] == pytest.approx([0.0] * 3, abs=1e-12)
+    assert reel.profile(0.3)[1] == pytest.approx([700.0, 700.0, -700.0], rel=1e-14)
+    t = np.linspace(0.0, reel.t_end, 4001)
+    _, ld, ldd = reel.profile(t)
+    assert np.abs(np.diff(ldd, axis=0)).max() < 700.0 * 6 / 0.1**2 * (t[1] - t[0]) * 1.01
+    with pytest.raises(ValueError):
+        ramped_constant_rate(L0, L1, 700.0, 1.0)  # ramps longer than the 300 m reeling of tether 3

@@ -170,6 +170,10 @@ def test_piecewise_replay_of_a_mesh() -> None:
     reel = PiecewisePolynomialReel(acc, np.full(3, 1000.0), np.zeros(3))
     tr = simulate(TRI, _state(12.0), reel, 1.0)
     assert tr.derived.drift.max() < 1e-8
+    # Each of the 39 inner mesh points, where lddot jumps, appears twice (left limit first).
+    twice = np.flatnonzero(np.diff(tr.t) == 0.0)
+    assert tr.t[twice] == pytest.approx(breaks[1:-1])
+    assert np.all(tr.lddot[twice] == acc(np.nextafter(breaks[1:-1], 0.0)))
     assert tr.l[-1] == pytest.approx(cos.profile(1.0)[0], rel=1e-3)
 
 

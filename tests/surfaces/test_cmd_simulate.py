@@ -64,6 +64,19 @@ def test_slow_spin_reports_slack(capsys: pytest.CaptureFixture[str]) -> None:
     assert "first slack: none" not in out and "first slack:" in out
 
 
+def test_retrieval_stop_impulse_and_ramps(capsys: pytest.CaptureFixture[str]) -> None:
+    # A constant-rate retrieval that stops impulsively needs a push at the stop: reported as slack there.
+    base = ["simulate", "--to-m", "500", "--duration-days", "50", "--rate-mps", "2e-4"]
+    assert main(base) == 0
+    out = capsys.readouterr().out
+    stop_days = 500.0 / 2e-4 / 86400.0
+    assert f"first slack: {stop_days:.6g} d" in out and "negative" in out
+    # With smooth ramps there is no impulse.
+    assert main([*base, "--ramp-days", "2"]) == 0
+    out = capsys.readouterr().out
+    assert "reel impulse" not in out
+
+
 def test_problem_file(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["simulate", "--problem", "bench-planar-deploy", "--duration-days", "10"]) == 0
     assert "min tension:" in capsys.readouterr().out
