@@ -102,8 +102,8 @@ def _default_atol(state0: InitialState, rtol: float) -> np.ndarray:
     return rtol * np.concatenate([np.ones(6), np.full(3 * S, size), np.full(3 * S, speed)])
 
 
-def _segments(reel: ReelProfile, duration: float) -> list[tuple[float, float]]:
-    cuts = sorted({float(b) for b in reel.breakpoints if 0.0 < b < duration})
+def _segments(reel: ReelProfile, duration: float, extra: Sequence[float]) -> list[tuple[float, float]]:
+    cuts = sorted({float(b) for b in (*reel.breakpoints, *extra) if 0.0 < b < duration})
     edges = [0.0, *cuts, float(duration)]
     return list(zip(edges[:-1], edges[1:], strict=True))
 
@@ -196,7 +196,7 @@ def simulate(formation: fm.Formation, state0: InitialState, reel: ReelProfile, d
              usk: UskFn | None = None, w: WFn | None = None, rtol: float = 1e-10,
              atol: float | np.ndarray | None = None, method: str = "DOP853", t_eval: np.ndarray | None = None,
              max_step: float | None = None, events: Sequence[EventFn] = (), n_ref0: np.ndarray | None = None,
-             max_condition: float = 1e10) -> Trajectory:
+             max_condition: float = 1e10, breakpoints: Sequence[float] = ()) -> Trajectory:
     """Integrate the formation from ``state0`` for ``duration_hill`` under the reel profile ``reel``.
 
     Parameters
@@ -226,6 +226,10 @@ def simulate(formation: fm.Formation, state0: InitialState, reel: ReelProfile, d
     max_condition
         Largest condition number of ``A`` accepted before
         :class:`~planner.physics.formation.DegenerateFormationError` is raised.
+    breakpoints
+        Extra Hill times where the integration stops and restarts (discontinuities of
+        ``usk`` or ``w``); the reel's own breakpoints are always used. In every segment
+        ``[a, b]`` the reel, ``usk`` and ``w`` are sampled one ulp before ``b`` at ``b``.
     """
     if not (np.isfinite(duration_hill) and duration_hill > 0.0):
         raise ValueError(f"the simulated duration must be positive, got {duration_hill!r}")
@@ -237,7 +241,7 @@ def simulate(formation: fm.Formation, state0: InitialState, reel: ReelProfile, d
     y = _jump(run, 0.0, y, force=False)
     jumps_at = set(reel.rate_jumps)
     sols, jumps, starts, ends = [], [], [], []
-    for i, seg in enumerate(_segments(reel, duration_hill)):
+    for i, seg in enumerate(_segments(reel, duration_hill, breakpoints)):
         jumped = i > 0 and seg[0] in jumps_at
         if jumped:
             y = _jump(run, seg[0], y, force=True)
@@ -259,8 +263,8 @@ def _assemble(run: _Run, dense: DenseState, t: np.ndarray, ys: np.ndarray, t_ree
     ev = run.ev
     formation, S = ev.formation, ev.S
     length, ldot, lddot = ev.reel.profile(t_reel)
-    usk = _inputs_on(ev.usk, t, 3)
-    w = _inputs_on(_w_fn_flat(ev.w, S), t, 3 * S)
+    usk = _inputs_on(ev.usk, t_reel, 3)
+    w = _inputs_on(_w_fn_flat(ev.w, S), t_reel, 3 * S)
     T_N = formation.units.force_rel_to_n(mapped_tensions(formation, ys, length, ldot, lddot, usk, w))
     R, V, r, v = unpack_states(ys, S)
     i_min = np.unravel_index(int(np.argmin(T_N)), T_N.shape)
@@ -286,7 +290,7 @@ def tension_on_grid(trajectory: Trajectory, t_grid: np.ndarray) -> np.ndarray:
     ys = trajectory.dense.y(t)
     length, ldot, lddot = trajectory.reel.profile(t_reel)
     S = trajectory.formation.n_satellites
-    usk = _inputs_on(trajectory.usk_fn, t, 3)
-    w = _inputs_on(_w_fn_flat(trajectory.w_fn, S), t, 3 * S)
+    usk = _inputs_on(trajectory.usk_fn, t_reel, 3)
+    w = _inputs_on(_w_fn_flat(trajectory.w_fn, S), t_reel, 3 * S)
     T = mapped_tensions(trajectory.formation, ys, length, ldot, lddot, usk, w)
     return trajectory.formation.units.force_rel_to_n(T)

@@ -73,7 +73,7 @@ class Evaluator:
         self.calls = 0
 
     def evaluate(self, t: float, y: np.ndarray, t_reel: float) -> None:
-        """Fill ``self.out`` for state ``y`` at time ``t`` with the reel sampled at ``t_reel``."""
+        """Fill ``self.out`` for state ``y`` at time ``t`` with the reel and thrust sampled at ``t_reel``."""
         n, K = self.n_state, self.K
         length, ldot, lddot = self.reel.profile(t_reel)
         inp = self.inp
@@ -81,10 +81,11 @@ class Evaluator:
         inp[n:n + K] = length
         inp[n + K:n + 2 * K] = ldot
         inp[n + 2 * K:n + 3 * K] = lddot
+        # The thrust inputs are sampled on the same side of a breakpoint as the reel.
         if self.usk is not None:
-            inp[n + 3 * K:n + 3 * K + 3] = self.usk(t)
+            inp[n + 3 * K:n + 3 * K + 3] = self.usk(t_reel)
         if self.w is not None:
-            inp[n + 3 * K + 3:] = np.asarray(self.w(t), float).reshape(3, self.S).ravel(order="F")
+            inp[n + 3 * K + 3:] = np.asarray(self.w(t_reel), float).reshape(3, self.S).ravel(order="F")
         self._eval()
         self.calls += 1
 

@@ -281,3 +281,25 @@ def test_initial_state_from_problem() -> None:
     assert np.linalg.norm(s0.r, axis=0) == pytest.approx([1000.0 / np.sqrt(3.0)] * 3, rel=1e-14)
     tr = simulate(F, s0, _hold(), 0.01, t_eval=np.array([0.0]))
     assert tr.derived.spin_n[0] == pytest.approx(U.rate_to_hill(problem.formation.spin_rate_radps), rel=1e-12)
+
+
+def test_piecewise_station_keeping_with_breakpoints() -> None:
+    # u_sk jumps at t = 0.05; with the jump declared as a breakpoint both sides are integrated exactly:
+    # the CM displacement matches the linearised L2 response (augmented matrix exponentials), rel 1e-3.
+    from scipy.linalg import expm
+
+    u1, u2 = np.array([1e-4, 0.0, -1e-4]), np.array([-2e-4, 1e-4, 0.0])
+    usk = lambda t: u1 if t < 0.05 else u2  # noqa: E731
+    s0 = _state(16.0)
+    t_out = np.array([0.0, 0.1])
+    base = simulate(TRI, s0, _hold(), 0.1, t_eval=t_out)
+    push = simulate(TRI, s0, _hold(), 0.1, usk=usk, t_eval=t_out, breakpoints=(0.05,))
+
+    def step(x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
+        aug = np.zeros((7, 7))
+        aug[:6, :6] = hill.linearisation_l2()
+        aug[3:6, 6] = u
+        return (expm(aug * dt) @ np.append(x, 1.0))[:6]
+
+    delta = step(step(np.zeros(6), u1, 0.05), u2, 0.05)[:3]
+    assert push.R[-1] - base.R[-1] == pytest.approx(delta, rel=1e-3)
