@@ -41,6 +41,7 @@ DEFAULT_OPTIONS: dict[str, object] = {
     "ipopt.mu_strategy": "adaptive",
     "ipopt.mumps_pivtol": 1e-8,
     "ipopt.tol": 1e-8,
+    "ipopt.honor_original_bounds": "yes",
     "ipopt.max_iter": 500,
     "ipopt.print_level": 0,
     "ipopt.sb": "yes",
@@ -48,7 +49,8 @@ DEFAULT_OPTIONS: dict[str, object] = {
 }
 """Measured on bench-planar-deploy (see benchmarks/bench_solve.py): the adaptive barrier
 update cuts the iterations from ~50 to ~16 and a small MUMPS pivot tolerance avoids
-repeated factorizations."""
+repeated factorizations. Honouring the original bounds keeps the tension floor exact (IPOPT
+relaxes bounds by 1e-8 absolute in the scaled variables, 2e-6 of the benchmark's floor)."""
 
 WARM_START_OPTIONS: dict[str, object] = {
     "ipopt.warm_start_init_point": "yes",
@@ -153,7 +155,7 @@ def run(prep: Prepared, guess: Guess) -> Solution:
     stats = prep.solver.stats()
     x = np.asarray(res["x"]).ravel()
     status = classify(stats["return_status"], tr, x)
-    message = failure_message(status, stats["return_status"], tr, x, np.asarray(res["lam_x"]).ravel())
+    message = failure_message(status, stats["return_status"], tr, x)
     return package(tr, x, res, stats, status, message, prep.build_time_s, solve_time)
 
 
@@ -235,8 +237,7 @@ def classify(solver_status: str, tr: Transcription, x: np.ndarray) -> str:
     return "failed"
 
 
-def failure_message(status: str, solver_status: str, tr: Transcription, x: np.ndarray,
-                    lam_x: np.ndarray) -> str:
+def failure_message(status: str, solver_status: str, tr: Transcription, x: np.ndarray) -> str:
     """One line naming the most violated constraint family, where, and the binding bounds."""
     if status == "optimal":
         return ""
@@ -253,21 +254,21 @@ def failure_message(status: str, solver_status: str, tr: Transcription, x: np.nd
         parts.append(f"{top.family} cannot be met: deepest violation {size} at t = {t_days[i, j]:.4g} d")
     else:
         parts.append("no constraint is violated at the returned point")
-    binding = _binding_bounds(tr, lam_x)
-    if binding:
-        parts.append("largest bound multipliers on " + ", ".join(binding))
+    active = _active_bounds(tr, x)
+    if active:
+        listed = ", ".join(f"{name} ({count} nodes)" for name, count in active)
+        parts.append(f"bounds active at most nodes: {listed}")
     verb = "reports an infeasible problem" if status == "infeasible" else "did not converge"
     return "; ".join(parts) + f"; IPOPT {verb} ({solver_status}): relax the named constraint or the horizon"
 
 
-def _binding_bounds(tr: Transcription, lam_x: np.ndarray, count: int = 2) -> list[str]:
-    """Families of the simple bounds with the largest multipliers (the ones pushing back)."""
-    order = np.argsort(-np.abs(lam_x))
-    names: list[str] = []
-    for k in order:
-        if abs(lam_x[k]) <= 0.0 or len(names) >= count:
-            break
-        fam = tr.x_family[k]
-        if fam not in names and fam not in ("initial state", "free"):
-            names.append(fam)
-    return names
+def _active_bounds(tr: Transcription, x: np.ndarray, count: int = 2) -> list[tuple[str, int]]:
+    """Families of simple bounds active at the most nodes (the ones that push back)."""
+    tol = 1e-6 * np.maximum(1.0, np.abs(np.where(np.isfinite(tr.lbx), tr.lbx, 0.0)))
+    at_lo = np.isfinite(tr.lbx) & (x - tr.lbx <= tol)
+    at_hi = np.isfinite(tr.ubx) & (tr.ubx - x <= tol)
+    fixed = tr.lbx == tr.ubx
+    tally: dict[str, int] = {}
+    for k in np.flatnonzero((at_lo | at_hi) & ~fixed):
+        tally[tr.x_family[k]] = tally.get(tr.x_family[k], 0) + 1
+    return sorted(tally.items(), key=lambda kv: -kv[1])[:count]

@@ -1,0 +1,153 @@
+"""End-to-end solves of bench-planar-deploy and its variants."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from planner.errors import InfeasibleError
+from planner.planning.initial import initial_state
+from planner.planning.kkt import kkt_check
+from planner.planning.problem_file import load_problem
+from planner.planning.reels import PiecewisePolynomialReel
+from planner.planning.reference import reference_orbit
+from planner.planning.simulator import simulate
+from planner.planning.solution import Solution
+from planner.planning.solve import prepare, solve
+from planner.planning.spec import Problem
+
+BEST_KNOWN_40 = 0.0457315537
+"""Best objective found for bench-planar-deploy at 40 intervals (see benchmarks/bench_solve.py and
+the report of this module's author: the other local optimum found is 0.0528779)."""
+
+
+@pytest.fixture(scope="module")
+def bench() -> Problem:
+    return load_problem("bench-planar-deploy")
+
+
+@pytest.fixture(scope="module")
+def bench_solution(bench: Problem) -> Solution:
+    calls: list[tuple[int, float, float, float]] = []
+    sol = solve(bench, callback=lambda *a: calls.append(a))
+    object.__setattr__(sol, "_calls", calls)  # kept for the callback test
+    return sol
+
+
+def test_bench_solves_to_the_best_known_optimum(bench_solution: Solution) -> None:
+    sol = bench_solution
+    assert sol.status == "optimal", sol.message
+    sol.raise_for_status()
+    # The default path (simulated cosine guess) must find the best known local optimum;
+    # 1e-8 relative is the IPOPT tolerance on a normalised O(0.05) objective.
+    assert sol.objective == pytest.approx(BEST_KNOWN_40, rel=1e-8)
+    assert sol.iterations < 40
+
+
+def test_bench_kkt_residuals(bench: Problem, bench_solution: Solution) -> None:
+    tr = prepare(bench).transcription
+    rep = kkt_check(tr.nlp, bench_solution.x, bench_solution.lam_g, bench_solution.lam_x, tr.lbx, tr.ubx,
+                    tr.lbg, tr.ubg)
+    assert rep.passes(1e-6), rep
+
+
+def test_callback_reports_every_iteration(bench_solution: Solution) -> None:
+    calls = bench_solution._calls  # type: ignore[attr-defined]
+    assert len(calls) == bench_solution.iterations + 1  # iteration 0 is the starting point
+    assert [c[0] for c in calls] == list(range(len(calls)))
+    assert calls[-1][1] == pytest.approx(bench_solution.objective, rel=1e-10)
+    assert calls[-1][2] < 1e-7  # final primal infeasibility (scaled)
+
+
+def test_grid_values_and_polynomials(bench_solution: Solution) -> None:
+    sol = bench_solution
+    # Tension floor as simple bounds: IPOPT's bound relaxation (1e-8 relative) is the only slack.
+    assert sol.tension_N.min() >= 1.982013806e-9 * (1 - 1e-7)
+    np.testing.assert_allclose(sol.length_m[-1, -1], 2000.0, rtol=1e-9)
+    t = sol.t_hill
+    np.testing.assert_allclose(sol.state_at(t[:, 1:].ravel()), sol.X[:, 1:].reshape(-1, sol.X.shape[2]),
+                               rtol=1e-12, atol=1e-9)
+    pp = sol.lddot_ppoly()
+    for k in range(3):
+        np.testing.assert_allclose(pp[k](t[:, 1:].ravel() - 1e-13), sol.U[:, :, k].ravel(), rtol=1e-9,
+                                   atol=1e-9 * np.abs(sol.U).max())
+
+
+def test_replay_of_control_polynomials_matches_states(bench: Problem, bench_solution: Solution) -> None:
+    """The independent simulator driven by the collocated reel plan reproduces the states."""
+    sol = bench_solution
+    ref = reference_orbit(bench.orbit, bench.units)
+    reel = PiecewisePolynomialReel(sol.lddot_ppoly(), sol.length_m[0, 0], sol.X[0, 0, 21:24])
+    traj = simulate(bench.formation.formation(bench.units), initial_state(bench, ref), reel,
+                    float(sol.breaks_hill[-1]), rtol=1e-10, t_eval=sol.t_hill[:, -1])
+    err = np.abs(traj.r - sol.r_m[:, -1]).max() / 1000.0
+    # Radau-3 on 40 intervals: the interpolation error of the state is ~1e-4 of the tether length.
+    assert err < 1e-3
+
+
+def test_save_load_roundtrip_and_warm_start(bench: Problem, bench_solution: Solution, tmp_path: Path) -> None:
+    path = bench_solution.save(tmp_path / "solution.npz")
+    back = Solution.load(path)
+    for name in ("x", "lam_g", "lam_x", "X", "U", "Z", "t_hill", "breaks_hill", "lbx", "ubg"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(bench_solution, name))
+    assert (back.status, back.objective, back.iterations) == ("optimal", bench_solution.objective,
+                                                              bench_solution.iterations)
+    warm = solve(bench, warm_start=back)
+    assert warm.status == "optimal" and warm.iterations <= 3
+    assert warm.objective == pytest.approx(bench_solution.objective, rel=1e-8)
+
+
+def test_free_final_time(bench: Problem) -> None:
+    n = bench.units.n_radps
+    ends = []
+    for weight in (0.05, 1.0):
+        prob = dataclasses.replace(
+            bench, horizon=dataclasses.replace(bench.horizon, free_final_time=True, duration_min_s=1.0 / n,
+                                               duration_max_s=3.0 / n),
+            objective=dataclasses.replace(bench.objective, final_time=weight))
+        sol = solve(prob, intervals=20)
+        assert sol.status == "optimal", sol.message
+        t_end = float(sol.breaks_hill[-1])
+        assert 1.0 - 1e-9 <= t_end <= 3.0 + 1e-9
+        np.testing.assert_allclose(sol.t_hill[-1, -1], t_end)
+        ends.append(t_end)
+    # A heavier time weight must shorten the maneuver (observed: 2.03/n at 0.05).
+    assert ends[1] < ends[0] - 0.05
+
+
+def test_infeasible_variant_names_the_family(bench: Problem) -> None:
+    """1 km of extra length in 0.3/n needs ~3.3 l0 n of reel rate; the limit is 2 l0 n."""
+    n = bench.units.n_radps
+    prob = dataclasses.replace(bench, horizon=dataclasses.replace(bench.horizon, duration_s=0.3 / n))
+    sol = solve(prob, intervals=20)
+    assert sol.status == "infeasible"
+    assert "cannot be met" in sol.message and "tether" in sol.message and " d" in sol.message
+    assert "reel rate bound" in sol.message
+    with pytest.raises(InfeasibleError):
+        sol.raise_for_status()
+
+
+@pytest.mark.slow
+def test_mesh_refinement_converges(bench: Problem) -> None:
+    """Objective at 20, 40, 80, 160 intervals, each warm-started from the previous mesh."""
+    sols = []
+    prev = None
+    for n in (20, 40, 80, 160):
+        sol = solve(bench, intervals=n, warm_start=prev)
+        assert sol.status == "optimal", (n, sol.message)
+        sols.append(sol)
+        prev = sol
+    J = np.array([s.objective for s in sols])
+    diffs = np.abs(np.diff(J))
+    # Observed J = 0.0457433, 0.0457316, 0.0457275, 0.0457278 (differences 1.2e-5, 4.1e-6, 3.5e-7:
+    # ratios 2.9 and 11.6 per halving, the last change below 1e-5 relative).
+    assert np.all(diffs[1:] < diffs[:-1] / 2.0), J
+    assert diffs[-1] < 1e-5 * J[-1]
+    # The solutions agree: lengths on the coarse grid's interval ends within 0.5 % of l0.
+    coarse, fine = sols[1], sols[-1]
+    t = coarse.t_hill[:, -1]
+    l_fine = fine.state_at(t)[:, 18:21]
+    assert np.abs(l_fine - coarse.length_m[:, -1]).max() < 5.0
