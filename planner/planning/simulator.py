@@ -31,6 +31,9 @@ from planner.planning.simulator_rhs import Evaluator, UskFn, WFn, mapped_tension
 
 EventFn = Callable[[float, np.ndarray], float]
 
+FINE_PER_STEP = 8
+"""Sub-intervals of every integrator step on which the least tension is searched."""
+
 
 @dataclass(frozen=True)
 class ReelImpulse:
@@ -50,7 +53,9 @@ class Trajectory:
     jumps (a rate jump, or an acceleration jump at a breakpoint) the default output holds two
     rows with the same time, the left limit first. ``first_slack_time`` (Hill
     units) is the first time any tension is negative (an event root, a negative reel
-    impulse, or a negative tension at a segment start), ``None`` if none.
+    impulse, or a negative tension at a segment start), ``None`` if none. ``min_tension_N``
+    (with its time and 0-based tether) is the least tension over the rows and
+    :data:`FINE_PER_STEP` points inside every integrator step.
     """
 
     formation: fm.Formation
@@ -68,6 +73,7 @@ class Trajectory:
     first_slack_time: float | None
     min_tension_N: float
     min_tension_time: float
+    min_tension_tether: int
     impulses: tuple[ReelImpulse, ...]
     event_times: tuple[np.ndarray, ...]
     rhs_calls: int
@@ -258,6 +264,27 @@ def simulate(formation: fm.Formation, state0: InitialState, reel: ReelProfile, d
     return _assemble(run, dense, t, ys, t_reel, n_ref0)
 
 
+def _least_tension(run: _Run, dense: DenseState, t: np.ndarray, T_N: np.ndarray) -> tuple[float, int, float]:
+    """``(time, tether, tension in N)`` of the least tension over the output rows and
+    :data:`FINE_PER_STEP` points inside every integrator step (dense output)."""
+    fine = [np.linspace(a, b, FINE_PER_STEP + 1)[1:-1] for sol in dense.solutions
+            for a, b in zip(sol.ts[:-1], sol.ts[1:], strict=True)]
+    i, k = np.unravel_index(int(np.argmin(T_N)), T_N.shape)
+    best = (float(t[i]), int(k), float(T_N[i, k]))
+    if fine:
+        tf = np.concatenate(fine)
+        ev = run.ev
+        y = dense.y(tf)
+        length, ldot, lddot = ev.reel.profile(tf)
+        usk = _inputs_on(ev.usk, tf, 3)
+        w = _inputs_on(_w_fn_flat(ev.w, ev.S), tf, 3 * ev.S)
+        Tf = ev.formation.units.force_rel_to_n(mapped_tensions(ev.formation, y, length, ldot, lddot, usk, w))
+        j, kf = np.unravel_index(int(np.argmin(Tf)), Tf.shape)
+        if Tf[j, kf] < best[2]:
+            best = (float(tf[j]), int(kf), float(Tf[j, kf]))
+    return best
+
+
 def _assemble(run: _Run, dense: DenseState, t: np.ndarray, ys: np.ndarray, t_reel: np.ndarray,
               n_ref0: np.ndarray | None) -> Trajectory:
     ev = run.ev
@@ -267,14 +294,14 @@ def _assemble(run: _Run, dense: DenseState, t: np.ndarray, ys: np.ndarray, t_ree
     w = _inputs_on(_w_fn_flat(ev.w, S), t_reel, 3 * S)
     T_N = formation.units.force_rel_to_n(mapped_tensions(formation, ys, length, ldot, lddot, usk, w))
     R, V, r, v = unpack_states(ys, S)
-    i_min = np.unravel_index(int(np.argmin(T_N)), T_N.shape)
+    t_min, k_min, T_min = _least_tension(run, dense, t, T_N)
     user_events = tuple(np.concatenate(col) if col else np.array([])
                         for col in zip(*run.user_events, strict=True)) if run.user_events else ()
     return Trajectory(
         formation=formation, t=t, R=R, V=V, r=r, v=v, l=length, ldot=ldot, lddot=lddot, T_N=T_N, usk=usk,
         derived=derived_quantities(formation, t, R, V, r, v, length, n_ref0),
         first_slack_time=min(run.slack) if run.slack else None,
-        min_tension_N=float(T_N[i_min]), min_tension_time=float(t[i_min[0]]),
+        min_tension_N=T_min, min_tension_time=t_min, min_tension_tether=k_min,
         impulses=tuple(run.impulses), event_times=user_events, rhs_calls=ev.calls,
         reel=ev.reel, usk_fn=ev.usk, w_fn=ev.w, dense=dense)
 

@@ -167,14 +167,14 @@ def _setup(args: argparse.Namespace) -> tuple[FormationSpec, OrbitSpec, Units, f
 
 def _summary(tr: Trajectory, reference: Any, units: Units, law: str) -> list[str]:
     days = units.hill_to_days
-    row, k = np.unravel_index(int(np.argmin(tr.T_N)), tr.T_N.shape)
     dev = np.linalg.norm(tr.R - reference.state(tr.t)[:, 0:3], axis=1)
     slack = "none" if tr.first_slack_time is None else f"{days(tr.first_slack_time):.6g} d"
     spin = tr.derived.spin_n
     return [
         f"simulated {days(float(tr.t[-1])):.6g} d ({float(tr.t[-1]):.6g} Hill time) with the {law} reel law, "
         f"lengths {tr.l[0].min():.6g} m -> {tr.l[-1].max():.6g} m",
-        f"min tension: {tr.min_tension_N:.6g} N at {days(float(tr.t[row])):.6g} d (tether {k + 1})",
+        f"min tension: {tr.min_tension_N:.6g} N at {days(tr.min_tension_time):.6g} d "
+        f"(tether {tr.min_tension_tether + 1})",
         f"first slack: {slack}",
         f"max tilt: {float(np.max(tr.derived.tilt_deg)):.6g} deg; "
         f"max libration: {float(np.max(tr.derived.libration_deg)):.6g} deg",

@@ -47,7 +47,10 @@ def test_rigid_triangle_over_a_rotation() -> None:
     assert tr.derived.spin_n == pytest.approx(W, rel=1e-8)
     assert tr.derived.drift.max() < 1e-10
     assert tr.first_slack_time is None
-    assert tr.min_tension_N == pytest.approx(U.force_rel_to_n(M * 1000.0 / 3 * (W**2 - 10)), rel=1e-3)
+    # The least tension is searched inside every integrator step too, so it finds the law's minimum
+    # (m L / 3)(W^2 - 10) to the law's own accuracy even though the output has only ~20 rows.
+    assert tr.min_tension_N == pytest.approx(U.force_rel_to_n(M * 1000.0 / 3 * (W**2 - 10)), rel=2e-6)
+    assert tr.T_N.size < 100
 
 
 @pytest.mark.parametrize("factor", [1.01, 0.99])
