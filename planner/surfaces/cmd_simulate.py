@@ -3,7 +3,8 @@
     tetherplan simulate [--problem NAME|FILE] [--law constant|exponential|cosine]
                         [--from-m L0] [--to-m L1] [--rate-mps R] [--duration-days D]
                         [--spin-n W | --spin-radps W] [--tilt-deg A] [--mass-kg M]
-                        [--orbit l2|lyapunov|halo|vertical] [--ax-km A] [--az-km A] [--csv FILE]
+                        [--orbit l2|lyapunov|halo|vertical] [--ax-km A] [--az-km A]
+                        [--ramp-days D] [--rtol R] [--samples N] [--csv FILE]
 
 Defaults are the founding paper's regime: three 100 kg satellites in an equilateral triangle
 reeled from 1000 m to 2000 m, inertial spin 16 n about an axis tilted 5 deg from +z, CM at
@@ -64,6 +65,8 @@ def register(subparsers: Any) -> None:
     p.add_argument("--ax-km", type=float, metavar="A", help="Ax of a Lyapunov orbit, km")
     p.add_argument("--az-km", type=float, metavar="A", help="Az of a halo or vertical orbit, km")
     p.add_argument("--rtol", type=float, default=1e-12, help="integrator relative tolerance (default 1e-12)")
+    p.add_argument("--samples", type=int, metavar="N",
+                   help="output N evenly spaced times (default: the integrator's steps)")
     p.add_argument("--csv", metavar="FILE", help="write the trajectory as CSV (DESIGN section 8 columns)")
     p.set_defaults(handler=run)
 
@@ -83,6 +86,8 @@ def _check_finite(args: argparse.Namespace) -> None:
         value = getattr(args, name)
         if value is not None and value <= 0.0:
             raise InputError(f"--{name.replace('_', '-')} must be positive, not {value!r}")
+    if args.samples is not None and not 2 <= args.samples <= 10_000_000:
+        raise InputError(f"--samples must be an integer from 2 to 10000000, not {args.samples!r}")
     if not 0.0 < args.rtol < 1e-2:
         raise InputError(f"--rtol must lie in (0, 0.01), not {args.rtol!r}")
 
@@ -202,7 +207,8 @@ def run(args: argparse.Namespace) -> int:
     state0 = triangle_state(formation, spec.initial_lengths_m, spec.normal, spec.phase_rad, spin_n,
                             reel.profile(0.0)[1], reference.state(0.0))
     try:
-        tr = simulate(formation, state0, reel, duration_hill, rtol=args.rtol)
+        t_eval = None if args.samples is None else np.linspace(0.0, duration_hill, args.samples)
+        tr = simulate(formation, state0, reel, duration_hill, rtol=args.rtol, t_eval=t_eval)
     except DegenerateFormationError as exc:
         raise SolveError(f"simulation stopped: {exc}") from exc
     print("\n".join(_summary(tr, reference, units, law)))

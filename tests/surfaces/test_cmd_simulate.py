@@ -36,10 +36,12 @@ def test_default_run_prints_summary(capsys: pytest.CaptureFixture[str]) -> None:
 def test_csv_export(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     path = tmp_path / "traj.csv"
     path.write_text("old content\n")
-    assert main(["simulate", "--law", "cosine", "--duration-days", "20", "--csv", str(path)]) == 0
+    argv = ["simulate", "--law", "cosine", "--duration-days", "20", "--samples", "101", "--csv", str(path)]
+    assert main(argv) == 0
     header = path.read_text().splitlines()[0].split(",")
     assert header == _expected_header(3, 3)
     data = np.loadtxt(path, delimiter=",", skiprows=1)
+    assert data.shape == (101, len(header))
     col = {name: data[:, i] for i, name in enumerate(header)}
     assert np.all(col["node"] == 0.0)
     assert col["t_s"][0] == 0.0 and col["t_s"][-1] == pytest.approx(20 * 86400.0, rel=1e-12)
@@ -96,6 +98,8 @@ def test_problem_file(capsys: pytest.CaptureFixture[str]) -> None:
     ["--problem", "no-such-problem"],
     ["--problem", "deploy", "--spin-n", "5"],
     ["--rtol", "0.5"],
+    ["--samples", "1"],
+    ["--ramp-days", "80"],
 ])
 def test_bad_values_exit_2_with_one_line(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
     # Value errors return 2 from main; usage errors (argparse) exit with status 2: both count.
