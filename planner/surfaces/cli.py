@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from planner import __version__
 from planner.errors import InputError, SolveError, TetherplanError
 
-COMMAND_MODULES: tuple[str, ...] = ("cmd_orbit", "cmd_check", "cmd_list", "cmd_simulate")
+COMMAND_MODULES: tuple[str, ...] = ("cmd_orbit", "cmd_check", "cmd_list", "cmd_simulate", "cmd_sweep")
 
 
 class _Parser(argparse.ArgumentParser):

@@ -1,0 +1,90 @@
+"""One sweep run: parameters applied to the problem, the CM deviation measured without cancellation."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from planner.planning.spec import tilt_azimuth_normal
+from planner.planning.sweep_run import apply_parameters, execute_run, simulate_run
+from planner.planning.sweep_spec import RunSpec, parse_sweep
+
+BASE = """
+name = "base"
+description = "1 km triangle at L2, axis tilted 5 deg"
+[formation]
+masses_kg = [100.0, 100.0, 100.0]
+initial_lengths_m = [1000.0, 1000.0, 1000.0]
+spin_rate_n = 16.0
+normal_tilt_deg = 5.0
+[horizon]
+duration_days = 20.0
+[bounds]
+tension_min_N = 2.0e-9
+length_min_m = 900.0
+length_max_m = 2200.0
+[final]
+lengths_m = [1500.0, 1500.0, 1500.0]
+"""
+
+
+def _spec(folder: Path, params: str, simulate: str = ""):
+    (folder / "base.toml").write_text(BASE)
+    text = f'name = "s"\ndescription = "t"\nbase_problem = "base.toml"\n[parameters]\n{params}\n'
+    if simulate:
+        text += f"[simulate]\n{simulate}\n"
+    return parse_sweep(text, "s.toml", folder)
+
+
+def test_apply_parameters(tmp_path: Path) -> None:
+    spec = _spec(tmp_path, "spin_rate_n = [10.0]")
+    run = RunSpec(0, "run-0000", (("spin_rate_n", 10.0), ("initial_length_m", 800.0),
+                                  ("final_length_m", 1900.0), ("duration_days", 30.0)))
+    p = apply_parameters(spec.problem, run)
+    assert p.units.rate_to_hill(p.formation.spin_rate_radps) == pytest.approx(10.0, rel=1e-15)
+    assert p.formation.initial_lengths_m == (800.0,) * 3
+    assert p.final.lengths_m == (1900.0,) * 3
+    assert p.horizon.duration_s == 30.0 * 86400.0
+    assert p.formation.normal == pytest.approx(tilt_azimuth_normal(5.0, 0.0))  # untouched
+    assert spec.problem.formation.initial_lengths_m == (1000.0,) * 3  # the base is not modified
+
+
+def test_deviation_equation_matches_direct_difference_at_l2(tmp_path: Path) -> None:
+    """At L2 the reference is exact, so the simulator's own ``R - R_L2`` is a valid (if noisy)
+    measurement: the deviation equation must agree with it. Measured: 0.13 % apart at rtol
+    1e-12, the direct difference being at its round-off floor (6 mm out of 1.5e9 km, i.e.
+    4e-15 relative); 1 % allows for that floor."""
+    spec = _spec(tmp_path, "spin_rate_n = [16.0]", "reel_rate_mps = 5.0e-5\nrtol = 1e-12")
+    m = simulate_run(spec, spec.runs()[0])
+    assert m["cm_dev_reference_max_km"] > 1e-7  # a real (mm-scale) coupling-driven drift
+    assert m["cm_dev_sim_max_km"] == pytest.approx(m["cm_dev_reference_max_km"], rel=1e-2)
+
+
+def test_deviation_is_insensitive_to_the_integrator(tmp_path: Path) -> None:
+    """Noise floor: the same run at simulator rtol 1e-10 and 1e-12. Measured relative change of
+    the stored CM history 1e-10 (6e-13 m absolute); 1e-8 is the bound asserted."""
+    spec = _spec(tmp_path, "rtol = [1e-10, 1e-12]", "reel_rate_mps = 5.0e-5")
+    a, b = (np.asarray(simulate_run(spec, r)["_cm_dev_m"]) for r in spec.runs())
+    scale = np.max(np.linalg.norm(a, axis=1))
+    assert np.max(np.linalg.norm(a - b, axis=1)) < 1e-8 * scale
+
+
+def test_coupling_deviation_scales_as_length_squared(tmp_path: Path) -> None:
+    """a_couple is O((l / L_H)^2) (DESIGN section 3): twice the (rigid) size, four times the drift.
+    Rigid triangles (final = initial) at 16 n; the libration differs slightly between the two
+    sizes, so 1 % rather than round-off."""
+    spec = _spec(tmp_path, "initial_length_m = [500.0, 1000.0]\nfinal_length_m = [500.0, 1000.0]",
+                 "duration_days = 20.0")
+    spec = type(spec)(**{**spec.__dict__, "combine": "zip"})
+    small, large = (simulate_run(spec, r)["cm_dev_reference_max_km"] for r in spec.runs())
+    assert large / small == pytest.approx(4.0, rel=1e-2)
+
+
+def test_failing_run_is_recorded(tmp_path: Path) -> None:
+    spec = _spec(tmp_path, "reel_rate_mps = [1.0e-5]", "horizon_days = 10.0")
+    record, solution = execute_run(spec, spec.runs()[0])
+    assert record["status"] == "error" and solution is None
+    assert "InputError" in record["error"] and "horizon_days" in record["error"]
+    assert record["metrics"] == {}

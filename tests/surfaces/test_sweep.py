@@ -1,0 +1,129 @@
+"""Sweeps end to end: identical tables on every executor, failures recorded, resume, the CLI."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import pytest
+
+from planner.planning.sweep_spec import load_sweep
+from planner.surfaces.cli import main
+from planner.surfaces.sweep import run_sweep
+from planner.surfaces.sweep_executors import Task, TaskResult, run_task
+
+BASE = """
+name = "base"
+description = "1 km triangle at L2 reeled to 1.2 km"
+[formation]
+masses_kg = [100.0, 100.0, 100.0]
+initial_lengths_m = [1000.0, 1000.0, 1000.0]
+spin_rate_n = 16.0
+normal_tilt_deg = 5.0
+[horizon]
+duration_days = 20.0
+[bounds]
+tension_min_N = 2.0e-9
+length_min_m = 900.0
+length_max_m = 2200.0
+[final]
+lengths_m = [1200.0, 1200.0, 1200.0]
+"""
+
+# reel_rate 1e-5 m/s needs 231 d > horizon_days: that run fails, deliberately.
+SWEEP = """
+name = "tiny"
+description = "two spins x three reel rates, one of them too slow for the horizon"
+base_problem = "base.toml"
+[parameters]
+spin_rate_n = [12.0, 16.0]
+reel_rate_mps = [2.0e-4, 1.0e-4, 1.0e-5]
+[simulate]
+horizon_days = 30.0
+"""
+
+
+@pytest.fixture()
+def spec_path(tmp_path: Path) -> Path:
+    (tmp_path / "base.toml").write_text(BASE)
+    path = tmp_path / "tiny.toml"
+    path.write_text(SWEEP)
+    return path
+
+
+def _rows(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+@pytest.mark.slow
+def test_executors_give_identical_tables(spec_path: Path, tmp_path: Path) -> None:
+    spec = load_sweep(spec_path)
+    serial = run_sweep(spec, tmp_path / "serial", executor="serial")
+    process = run_sweep(spec, tmp_path / "process", executor="process", workers=2)
+    dask = run_sweep(spec, tmp_path / "dask", executor="dask", workers=2)
+    text = serial.table_path.read_text()
+    assert process.table_path.read_text() == text
+    assert dask.table_path.read_text() == text
+    rows = _rows(serial.table_path)
+    assert [r["run_id"] for r in rows] == [f"run-{i:04d}" for i in range(6)]
+    failed = [r for r in rows if r["status"] != "ok"]
+    assert [r["run_id"] for r in failed] == ["run-0002", "run-0005"]
+    assert all("horizon_days" in r["error"] and r["min_tension_N"] == "" for r in failed)
+    ok = [r for r in rows if r["status"] == "ok"]
+    assert all(float(r["min_tension_N"]) > 0.0 and r["error"] == "" for r in ok)
+    assert rows[0]["cm_dev_baseline_max_m"] == "0"  # the baseline against itself
+    assert float(rows[1]["cm_dev_baseline_max_m"]) > 0.0
+
+
+_calls: list[int] = []
+
+
+def _interrupting(task: Task) -> TaskResult:
+    """Runs two tasks, then behaves like Ctrl-C."""
+    _calls.append(task.runs[0].index)
+    if len(_calls) > 2:
+        raise KeyboardInterrupt
+    return run_task(task)
+
+
+def test_resume_runs_only_the_missing(spec_path: Path, tmp_path: Path) -> None:
+    spec = load_sweep(spec_path)
+    out = tmp_path / "out"
+    _calls.clear()
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(spec, out, executor="serial", task_fn=_interrupting)
+    assert sorted(p.name for p in (out / "runs").glob("*.json")) == ["run-0000.json", "run-0001.json"]
+    first = (out / "runs" / "run-0000.json").read_text()
+    resumed = run_sweep(spec, out, executor="serial", resume=True)
+    assert resumed.executed == 4
+    assert (out / "runs" / "run-0000.json").read_text() == first  # kept, not re-run
+    (out / "runs" / "run-0004.json").unlink()
+    again = run_sweep(spec, out, executor="serial", resume=True)
+    assert again.executed == 1
+    fresh = run_sweep(spec, tmp_path / "fresh", executor="serial")
+    assert again.table_path.read_text() == fresh.table_path.read_text()
+
+
+def test_cli_sweep(spec_path: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "cli"
+    code = main(["sweep", str(spec_path), "--executor", "serial", "--out", str(out), "--no-progress"])
+    captured = capsys.readouterr()
+    assert code == 1  # two runs failed, and the table says so
+    assert "6 runs (6 executed, 2 failed)" in captured.out
+    assert "run-0002" in captured.err
+    assert len(_rows(out / "sweep.csv")) == 6
+    code = main(["sweep", str(spec_path), "--executor", "serial", "--out", str(out), "--resume",
+                 "--no-progress"])
+    assert code == 1 and "0 executed" in capsys.readouterr().out
+
+
+def test_cli_bad_input(tmp_path: Path, spec_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bad = tmp_path / "bad.toml"
+    bad.write_text(SWEEP.replace("reel_rate_mps = [", "reel_speed_mps = ["))
+    assert main(["sweep", str(bad), "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "parameters.reel_speed_mps" in err
+    assert main(["sweep", str(spec_path), "--executor", "serial", "--scheduler", "127.0.0.1:1",
+                 "--out", str(tmp_path / "y")]) == 2
+    assert not (tmp_path / "y").exists()  # nothing written for a bad option
