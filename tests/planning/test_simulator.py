@@ -88,13 +88,36 @@ def test_deployment_drift_and_cm() -> None:
 
 
 def test_free_space_limit_fast_spin() -> None:
-    # DESIGN section 3: for W >> 1 a symmetric deployment keeps W L^2 constant; the tidal terms are O(1/W^2)
-    # of the centrifugal ones, so the relative deviation must stay below a small multiple of 1/W^2.
+    # DESIGN section 3: for W >> 1 a symmetric deployment keeps W L^2 constant. Here an isosceles triangle
+    # (sides 1000, 1300, 1300 m, axis tilted 11 deg) is scaled uniformly by 1.5 over 20/W: its in-plane
+    # inertia is anisotropic, so gravity-gradient torques perturb the spin by O(1/W^2) of it (tidal over
+    # centrifugal accelerations). Asserted: the deviation stays below 10 / W^2 (measured about 5 / W^2)
+    # and shrinks as 1/W^2 between W = 100 and 300 (ratio 9, accepted 6..12).
+    sides = np.array([1000.0, 1300.0, 1300.0])
+    normal = np.array([0.0, np.sin(0.2), np.cos(0.2)])
+    dev = {}
     for W in (100.0, 300.0):
-        reel = CosineReel(np.full(3, 1000.0), np.full(3, 1500.0), 20.0 / W)
-        tr = simulate(TRI, _state(W), reel, 20.0 / W)
+        reel = CosineReel(sides, 1.5 * sides, 20.0 / W)
+        tr = simulate(TRI, triangle_state(TRI, sides, normal, 0.3, W, None, L2_STATE), reel, 20.0 / W)
         h = tr.derived.spin_n * tr.l[:, 0] ** 2
-        assert np.abs(h / h[0] - 1.0).max() < 10.0 / W**2
+        dev[W] = np.abs(h / h[0] - 1.0).max()
+        assert dev[W] < 10.0 / W**2
+    assert 6.0 < dev[100.0] / dev[300.0] < 12.0
+
+
+def test_equilateral_deployment_spin_changes_only_at_second_order() -> None:
+    # An equilateral triangle of equal masses has isotropic in-plane inertia, so the tidal (first-order)
+    # torque about its axis vanishes and W L^2 changes only through the second-order gravity terms c_i,
+    # i.e. by O(L / L_H). Measured: 0.99 L_max / L_H at 6 n (1 -> 2 km, 2 Hill units), independent of rtol;
+    # asserted below 3 L_max / L_H, and linear in L (doubling the lengths doubles it, within 5 %).
+    dev = []
+    for L in (1000.0, 2000.0):
+        reel = CosineReel(np.full(3, L), np.full(3, 2.0 * L), 2.0)
+        tr = simulate(TRI, _state(6.0, L=L), reel, 2.0)
+        h = tr.derived.spin_n * tr.l[:, 0] ** 2
+        dev.append(np.abs(h / h[0] - 1.0).max())
+        assert dev[-1] < 3.0 * 2.0 * L / U.length_m
+    assert dev[1] / dev[0] == pytest.approx(2.0, rel=0.05)
 
 
 def test_constant_rate_stop_impulses() -> None:
@@ -306,3 +329,40 @@ def test_piecewise_station_keeping_with_breakpoints() -> None:
 
     delta = step(step(np.zeros(6), u1, 0.05), u2, 0.05)[:3]
     assert push.R[-1] - base.R[-1] == pytest.approx(delta, rel=1e-3)
+
+
+def test_any_tether_graph() -> None:
+    # Four satellites joined by six tethers (a flattened tetrahedron, rigid in 3D) spinning fast about
+    # its axis of largest inertia: the simulator handles K = 6, keeps the constraints and sum m_i r_i = 0,
+    # and conserves the magnitude of the angular momentum up to the O(1/W^2) tidal torques.
+    masses = (100.0, 80.0, 120.0, 90.0)
+    edges = ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3))
+    F = fm.Formation(masses, fm.TetherGraph(4, edges))
+    r = np.array([[600.0, -300.0, -300.0, 0.0], [0.0, 520.0, -520.0, 0.0], [-50.0, -50.0, -50.0, 150.0]])
+    m = np.array(masses)
+    r -= (r @ m / m.sum())[:, None]
+    inertia = sum(mi * (ri @ ri * np.eye(3) - np.outer(ri, ri)) for mi, ri in zip(m, r.T, strict=True))
+    axis = np.linalg.eigh(inertia)[1][:, -1]
+    W = 100.0
+    v = fm.consistent_velocities(F, r, axis, W)
+    lengths = np.array([np.linalg.norm(r[:, b] - r[:, a]) for a, b in edges])
+    s0 = InitialState(L2_STATE[:3], L2_STATE[3:], r, v)
+    tr = simulate(F, s0, CosineReel(lengths, lengths, 1e-9), 0.1)
+    assert tr.T_N.shape[1] == 6  # some of these tethers are in compression (allowed in the model, flagged)
+    assert tr.first_slack_time == 0.0 and np.any(tr.T_N[0] < 0.0)
+    assert tr.derived.drift.max() < 1e-9
+    assert np.abs(np.einsum("nis,s->ni", tr.r, m)).max() < 1e-9 * m.sum() * 600.0
+    # |h| (the Hill-frame components of the inertial vector turn with the frame, its magnitude does not).
+    h = np.linalg.norm(tr.derived.angular_momentum, axis=1)
+    assert np.abs(h / h[0] - 1.0).max() < 2.0 / W**2  # measured 0.4 / W^2
+
+
+def test_overbraced_planar_graph_is_degenerate() -> None:
+    # A planar square with both diagonals has six length constraints but only five independent in-plane
+    # ones: the tension system is singular, which must be an error naming the time, not a NaN.
+    F = fm.Formation((100.0,) * 4, fm.TetherGraph(4, ((0, 1), (1, 2), (2, 3), (3, 0), (0, 2), (1, 3))))
+    r = 500.0 * np.array([[1.0, 0.0, -1.0, 0.0], [0.0, 1.0, 0.0, -1.0], [0.0, 0.0, 0.0, 0.0]])
+    v = fm.consistent_velocities(F, r, Z, 10.0)
+    lengths = np.array([np.linalg.norm(r[:, b] - r[:, a]) for a, b in F.graph.edges])
+    with pytest.raises(fm.DegenerateFormationError, match="degenerate at t = 0"):
+        simulate(F, InitialState(L2_STATE[:3], L2_STATE[3:], r, v), CosineReel(lengths, lengths, 1.0), 0.1)
