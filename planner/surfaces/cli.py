@@ -15,7 +15,8 @@ from collections.abc import Sequence
 from planner import __version__
 from planner.errors import InputError, SolveError, TetherplanError
 
-COMMAND_MODULES: tuple[str, ...] = ("cmd_orbit", "cmd_check", "cmd_list", "cmd_simulate", "cmd_sweep")
+COMMAND_MODULES: tuple[str, ...] = ("cmd_orbit", "cmd_check", "cmd_list", "cmd_simulate", "cmd_sweep",
+                                    "cmd_solve", "cmd_plot")
 
 
 class _Parser(argparse.ArgumentParser):

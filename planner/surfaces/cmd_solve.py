@@ -1,0 +1,136 @@
+"""``tetherplan solve NAME|FILE [--intervals N] [--degree D] [--out DIR] [--warm-start DIR] [--quiet]``.
+
+Solves a named maneuver or a problem file, verifies the optimum (independent KKT check and
+simulator replay, :mod:`planner.planning.verify`) and writes the exports of DESIGN section 8
+into ``--out`` (default ``results/NAME/`` under the current directory). On a terminal a
+one-line progress display follows IPOPT's iterations. Exit code 0 for a verified optimum, 1
+for an infeasible, failed or unverified solve (the summary is still written and says so),
+2 for bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from planner.errors import InputError, SolveError
+from planner.physics.constants import SECONDS_PER_DAY
+from planner.physics.formation import DegenerateFormationError
+from planner.planning.kkt import KKTReport
+from planner.planning.problem_file import load_problem, safe_name
+from planner.planning.solution import Solution
+from planner.planning.solve import solve
+from planner.planning.spec import Problem
+from planner.planning.verify import Verification, kkt_report, verify
+from planner.surfaces.export import write_results
+from planner.surfaces.progress import IterationProgress
+
+KKT_TOL = 1e-6
+"""Largest scaled KKT residual of a verified optimum (issue 3)."""
+
+MAX_DEGREE = 9
+
+
+def _warm_start(folder: str, problem: Problem) -> Solution:
+    path = Path(folder) / "solution.npz"
+    if not path.is_file():
+        raise InputError(f"--warm-start {folder}: no solution.npz there; "
+                         "give a folder written by tetherplan solve")
+    try:
+        sol = Solution.load(path)
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise InputError(f"--warm-start {folder}: cannot read solution.npz ({exc})") from exc
+    same = (sol.n_sat == len(problem.formation.masses_kg) and sol.n_teth == problem.n_tethers
+            and sol.station_keeping == problem.bounds.station_keeping)
+    if not same:
+        raise InputError(f"--warm-start {folder}: that solution ({sol.problem}) has a different formation or "
+                         f"inputs than {problem.name}; warm-start from a solution of the same maneuver")
+    return sol
+
+
+def _check_mesh(args: argparse.Namespace) -> None:
+    if args.intervals is not None and args.intervals < 1:
+        raise InputError(f"--intervals must be a positive integer, not {args.intervals}")
+    if args.degree is not None and not 1 <= args.degree <= MAX_DEGREE:
+        raise InputError(f"--degree must lie in 1..{MAX_DEGREE}, not {args.degree}")
+
+
+def _checks(solution: Solution, problem: Problem) -> tuple[Verification | None, KKTReport | None, str]:
+    """Verification and KKT figures of an optimal solution (``None`` otherwise) and a note on failure."""
+    if solution.status != "optimal":
+        return None, None, ""
+    try:
+        verification = verify(problem, solution)
+    except (SolveError, DegenerateFormationError) as exc:
+        return None, kkt_report(problem, solution), f"the simulator replay failed: {exc}"
+    return verification, kkt_report(problem, solution), ""
+
+
+def _report(problem: Problem, sol: Solution, ver: Verification | None, kkt: KKTReport | None,
+            out: Path, note: str) -> list[str]:
+    lines = [f"{problem.name}: {sol.status} ({sol.solver_status}), objective {sol.objective:.9g}, "
+             f"{sol.iterations} iterations, solve {sol.solve_time_s:.2f} s (build {sol.build_time_s:.2f} s)"]
+    if sol.status != "optimal":
+        lines.append(f"  {sol.message}")
+    if kkt is not None:
+        verdict = "pass" if kkt.passes(KKT_TOL) else "FAIL"
+        primal = max(kkt.primal_g, kkt.primal_x)
+        lines.append(f"  KKT (scaled): stationarity {kkt.stationarity:.1e}, primal {primal:.1e}, "
+                     f"complementarity {kkt.complementarity:.1e}, signs {kkt.sign_violation:.1e} "
+                     f"[{verdict} <= {KKT_TOL:g}]")
+    if ver is not None:
+        a, tm = ver.agreement, ver.tension_min
+        ok = "pass" if ver.checks["state_agreement"] else "FAIL"
+        lines.append(f"  simulator replay: scaled state error {a.scaled_error:.3g} at rtol "
+                     f"{ver.state_rtol:g} [{ok} <= 1], max position error {a.position_error_m:.3g} m, "
+                     f"drift {ver.max_drift:.1e}")
+        ok = "pass" if ver.checks["tension_floor"] and ver.checks["no_slack"] else "FAIL"
+        lines.append(f"  min tension {tm.tension_N:.4g} N on tether {tm.tether} at "
+                     f"{tm.time_s / SECONDS_PER_DAY:.4g} d vs floor {ver.tension_floor_N:.4g} N [{ok}]"
+                     + ("" if ver.first_slack_time_s is None else
+                        f", slack at {ver.first_slack_time_s / SECONDS_PER_DAY:.4g} d"))
+        if sol.station_keeping:
+            lines.append(f"  station-keeping delta-v {ver.delta_v_mps:.3g} m/s")
+    if note:
+        lines.append(f"  {note}")
+    lines.append(f"  results: {out}")
+    return lines
+
+
+def run(args: argparse.Namespace) -> int:
+    """Solve, verify, export; see the module docstring for the exit codes."""
+    start = time.perf_counter()
+    _check_mesh(args)
+    problem = load_problem(args.problem)
+    out = Path(args.out) if args.out else Path("results") / safe_name(problem.name)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out} exists and is not a directory")
+    warm = _warm_start(args.warm_start, problem) if args.warm_start else None
+    progress = IterationProgress(sys.stderr, enabled=False if args.quiet else None, label=problem.name)
+    try:
+        sol = solve(problem, intervals=args.intervals, degree=args.degree, warm_start=warm, callback=progress)
+    finally:
+        progress.finish()
+    verification, kkt, note = _checks(sol, problem)
+    write_results(out, problem, sol, verification, kkt, wall_time_s=time.perf_counter() - start,
+                  warm_start=args.warm_start)
+    for line in _report(problem, sol, verification, kkt, out, note):
+        print(line)
+    ok = (sol.status == "optimal" and verification is not None and verification.passed
+          and kkt is not None and kkt.passes(KKT_TOL))
+    return 0 if ok else 1
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``solve`` sub-command."""
+    p = subparsers.add_parser("solve", help="solve a maneuver to a verified optimum and export it",
+                              description=__doc__.splitlines()[0])
+    p.add_argument("problem", metavar="NAME|FILE", help="named maneuver (tetherplan list) or a problem file")
+    p.add_argument("--intervals", type=int, metavar="N", help="mesh intervals (default: the problem's)")
+    p.add_argument("--degree", type=int, metavar="D", help="Radau degree (default: the problem's)")
+    p.add_argument("--out", metavar="DIR", help="output folder (default results/NAME/)")
+    p.add_argument("--warm-start", metavar="DIR", help="start from the solution.npz in DIR")
+    p.add_argument("--quiet", action="store_true", help="no progress display")
+    p.set_defaults(handler=run)

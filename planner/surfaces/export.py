@@ -1,0 +1,138 @@
+"""Exports of a solve into ``results/<problem>/`` (DESIGN section 8).
+
+- ``profile.csv``: rows at every collocation node (the initial point and every collocation
+  point, ``node = 1``) plus :data:`ROWS_PER_INTERVAL` evenly spaced rows inside each mesh
+  interval (``node = 0``). Every column comes from the simulator's replay of the collocated
+  plan (:func:`planner.planning.verify.replay`): ``l, ldot, lddot`` are the exact
+  polynomials of the replayed reel (each the derivative of the one before; degree
+  ``d + 1`` in ``l`` per interval, so a quintic Hermite interpolation through the rows
+  reproduces them exactly), the tensions, satellites and CM are the replay's. Where
+  ``lddot`` jumps at a mesh break the break has two rows, the left limit (the collocation
+  node, ``node = 1``) first, then the right limit (``node = 0``). Written by
+  :mod:`planner.surfaces.trajectory_csv`, the one writer of that format.
+- ``summary.json`` (:mod:`planner.surfaces.export_json`), ``solution.npz``
+  (:meth:`Solution.save`) and ``figures/*.png`` (:mod:`planner.surfaces.plots`).
+
+Every file is written atomically. A solve that is not optimal writes ``summary.json``
+(status ``infeasible`` or ``failed``) and ``solution.npz`` but no ``profile.csv``; a stale
+one from an earlier run in the same folder is removed so it cannot pass for a plan.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+
+from planner.physics.derived import derived_quantities
+from planner.planning.kkt import KKTReport
+from planner.planning.simulator import Trajectory, tension_on_grid
+from planner.planning.solution import Solution
+from planner.planning.spec import Problem
+from planner.planning.verify import Verification, control_ppoly
+from planner.surfaces import plots
+from planner.surfaces.atomic import write_text_atomic
+from planner.surfaces.export_json import summary, to_json
+from planner.surfaces.trajectory_csv import write_trajectory_csv
+
+ROWS_PER_INTERVAL = 10
+"""Evenly spaced in-between rows inside each mesh interval (DESIGN section 8: at least 10)."""
+
+JUMP_TOL = 1e-12
+"""Relative size (of the largest |lddot|) above which a jump of lddot gets two rows."""
+
+
+def _row_times(solution: Solution, per_interval: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Written times, evaluation times (one ulp early for a left limit) and node flags (Hill units)."""
+    acc = np.stack([p.c for p in solution.lddot_ppoly()], axis=-1)  # (d, N, K)
+    br = solution.breaks_hill
+    h = np.diff(br)
+    powers = np.arange(acc.shape[0] - 1, -1, -1)
+    left = np.sum(acc * h[None, :, None] ** powers[:, None, None], axis=0)  # value at the interval end
+    right = acc[-1]  # value at the interval start
+    scale = max(float(np.max(np.abs(acc[-1]), initial=0.0)), float(np.max(np.abs(left), initial=0.0)), 1e-300)
+    t_w, t_e, node = [0.0], [0.0], [1.0]
+    inner = np.arange(1, per_interval + 1) / (per_interval + 1)
+    for i in range(solution.intervals):
+        a, b = br[i], br[i + 1]
+        if i > 0 and np.max(np.abs(left[i - 1] - right[i])) > JUMP_TOL * scale:
+            t_w.append(a)
+            t_e.append(a)
+            node.append(0.0)
+        colloc = solution.t_hill[i, 1:]
+        evenly = a + (b - a) * inner
+        evenly = evenly[np.min(np.abs(evenly[:, None] - colloc[None, :]), axis=1) > 1e-9 * (b - a)]
+        pts = np.concatenate([evenly, colloc[:-1]])
+        flags = np.concatenate([np.zeros(evenly.size), np.ones(colloc.size - 1)])
+        order = np.argsort(pts, kind="stable")
+        t_w += [*pts[order], b]
+        t_e += [*pts[order], np.nextafter(b, -np.inf)]
+        node += [*flags[order], 1.0]
+    return np.array(t_w), np.array(t_e), np.array(node)
+
+
+def profile_rows(problem: Problem, solution: Solution, verification: Verification,
+                 per_interval: int = ROWS_PER_INTERVAL) -> tuple[Trajectory, np.ndarray]:
+    """The rows of ``profile.csv`` as a :class:`Trajectory` (from the replay) and the ``node`` flags."""
+    traj = verification.trajectory
+    t_w, t_e, node = _row_times(solution, per_interval)
+    sample = traj.sample(t_e)
+    length, ldot, lddot = traj.reel.profile(t_e)
+    usk = np.zeros((t_e.size, 3))
+    if solution.station_keeping:
+        usk = control_ppoly(solution, slice(solution.n_teth, solution.n_teth + 3))(t_e)
+    n_ref0 = verification.trajectory.derived.reference_normal[0]
+    derived = derived_quantities(traj.formation, t_w, sample.R, sample.V, sample.r, sample.v, length, n_ref0)
+    rows = dataclasses.replace(traj, t=t_w, R=sample.R, V=sample.V, r=sample.r, v=sample.v, l=length,
+                               ldot=ldot, lddot=lddot, T_N=tension_on_grid(traj, t_e), usk=usk,
+                               derived=derived)
+    return rows, node
+
+
+def remove_stale(path: Path) -> None:
+    """Remove a file left by an earlier run (a plan that this run does not confirm)."""
+    path.unlink(missing_ok=True)
+
+
+def write_results(out_dir: str | Path, problem: Problem, solution: Solution,
+                  verification: Verification | None, kkt: KKTReport | None, *, wall_time_s: float,
+                  warm_start: str | None = None,
+                  figures: bool = True) -> list[Path]:
+    """Write every export of one solve into ``out_dir``; returns the written paths.
+
+    Parameters
+    ----------
+    out_dir
+        Output folder (created if missing).
+    problem, solution
+        The maneuver and its solve.
+    verification, kkt
+        Simulator agreement and KKT figures (``None`` when not computed, e.g. for a failed solve).
+    wall_time_s
+        Wall time of the whole command (build, solve, verification), s.
+    warm_start
+        Folder of the solution used as a warm start, if any.
+    figures
+        Draw ``figures/*.png``.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    written: list[Path] = []
+    profile = out / "profile.csv"
+    plan = solution.status == "optimal" and verification is not None
+    if plan:
+        rows, node = profile_rows(problem, solution, verification)
+        written.append(write_trajectory_csv(profile, rows, problem.units, node))
+    else:
+        remove_stale(profile)
+    written.append(solution.save(out / "solution.npz"))
+    data = summary(problem, solution, verification, kkt, wall_time_s=wall_time_s, warm_start=warm_start,
+                   files=[p.name for p in written] + ["summary.json"])
+    if figures:
+        fig_paths = plots.draw_all(out / "figures", solution, data)
+        written += fig_paths
+        data["files"] += [str(p.relative_to(out)) for p in fig_paths]
+    write_text_atomic(out / "summary.json", to_json(data))
+    written.append(out / "summary.json")
+    return written

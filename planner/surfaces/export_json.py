@@ -1,0 +1,104 @@
+"""``summary.json`` of a solve (DESIGN section 8 and issue 3): status, figures, parameters, versions.
+
+Keys: ``problem``, ``status`` (``optimal``, ``infeasible`` or ``failed``), ``verified``,
+``solver_status``, ``message``, ``iterations``, ``objective``, ``masses_kg``, ``tethers``
+(1-based satellite pairs in the order of the CSV's tether columns), ``tension_min_N`` (the
+floor) and ``tension_max_N``, ``units`` (``n_radps``, ``L_H_m``, ``mu_E_m3ps2``), ``kkt``
+(the independent KKT residuals, scaled NLP), ``simulation`` (the verification figures of
+:class:`planner.planning.verify.Verification`), ``station_keeping_delta_v_mps``,
+``solve_time_s``, ``build_time_s``, ``wall_time_s``, ``duration_s``, ``mesh``,
+``parameters`` (the resolved problem: formation, orbit, horizon, bounds, final conditions,
+weights, scales, guess, solver options), ``versions`` and ``files``. Non-finite numbers are
+written as ``null`` so the file is strict JSON.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from importlib import metadata
+from typing import Any
+
+from planner import __version__
+from planner.planning.kkt import KKTReport
+from planner.planning.solution import Solution
+from planner.planning.spec import Problem
+from planner.planning.verify import Verification
+
+
+def _clean(value: Any) -> Any:
+    """JSON-safe copy: tuples to lists, numpy scalars to floats, non-finite floats to ``None``."""
+    if isinstance(value, dict):
+        return {str(k): _clean(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_clean(v) for v in value]
+    if hasattr(value, "tolist"):
+        return _clean(value.tolist())
+    if isinstance(value, bool) or value is None or isinstance(value, str | int):
+        return value
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    return str(value)
+
+
+def to_json(data: dict[str, Any]) -> str:
+    """Strict JSON text of a summary (two-space indent, trailing newline)."""
+    return json.dumps(_clean(data), indent=2, allow_nan=False) + "\n"
+
+
+def package_versions() -> dict[str, str]:
+    """Versions of tetherplan and the numerical packages it ran with."""
+    out = {"tetherplan": __version__}
+    for name in ("casadi", "numpy", "scipy", "matplotlib"):
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "unknown"
+    return out
+
+
+def parameters(problem: Problem) -> dict[str, Any]:
+    """The resolved problem parameters (SI and named units, 0-based tether pairs as in the spec)."""
+    parts = ("formation", "orbit", "horizon", "bounds", "final", "objective", "scales", "mesh", "guess")
+    out = {name: dataclasses.asdict(getattr(problem, name)) for name in parts}
+    out["solver"] = {"backend": problem.solver.backend, "options": problem.solver.options_dict()}
+    out["description"] = problem.description
+    out["source"] = problem.source
+    return out
+
+
+def summary(problem: Problem, solution: Solution, verification: Verification | None, kkt: KKTReport | None,
+            *, wall_time_s: float, warm_start: str | None = None, files: list[str] | None = None
+            ) -> dict[str, Any]:
+    """The ``summary.json`` content of one solve (see the module docstring)."""
+    sim = verification.as_dict() if verification is not None else None
+    verified = bool(solution.status == "optimal" and verification is not None and verification.passed
+                    and kkt is not None and kkt.passes(1e-6))
+    return {
+        "problem": problem.name,
+        "status": solution.status,
+        "verified": verified,
+        "solver_status": solution.solver_status,
+        "message": solution.message,
+        "iterations": solution.iterations,
+        "objective": solution.objective,
+        "masses_kg": list(problem.formation.masses_kg),
+        "tethers": [[a + 1, b + 1] for a, b in problem.formation.tethers],
+        "tension_min_N": problem.bounds.tension_min_N,
+        "tension_max_N": problem.bounds.tension_max_N,
+        "units": problem.units.as_dict(),
+        "kkt": kkt.as_dict() if kkt is not None else None,
+        "simulation": sim,
+        "station_keeping_delta_v_mps": sim["station_keeping_delta_v_mps"] if sim else None,
+        "solve_time_s": solution.solve_time_s,
+        "build_time_s": solution.build_time_s,
+        "wall_time_s": wall_time_s,
+        "duration_s": float(solution.breaks_hill[-1]) / solution.n_radps,
+        "mesh": {"intervals": solution.intervals, "degree": solution.degree, "collocation": "Radau IIA",
+                 "breaks_s": (solution.breaks_hill / solution.n_radps).tolist()},
+        "warm_start": warm_start,
+        "parameters": parameters(problem),
+        "versions": package_versions(),
+        "files": list(files or []),
+    }
