@@ -170,6 +170,12 @@ def _setup(args: argparse.Namespace) -> tuple[FormationSpec, OrbitSpec, Units, f
     return spec, orbit, units, duration_s, np.full(3, float(_value(args, "to_m"))), args.law or "constant"
 
 
+def _lengths_text(lengths: np.ndarray) -> str:
+    if np.allclose(lengths, lengths[0], rtol=1e-9, atol=0.0):
+        return f"{lengths[0]:.6g} m"
+    return "(" + ", ".join(f"{x:.6g}" for x in lengths) + ") m"
+
+
 def _summary(tr: Trajectory, reference: Any, units: Units, law: str) -> list[str]:
     days = units.hill_to_days
     dev = np.linalg.norm(tr.R - reference.state(tr.t)[:, 0:3], axis=1)
@@ -177,7 +183,7 @@ def _summary(tr: Trajectory, reference: Any, units: Units, law: str) -> list[str
     spin = tr.derived.spin_n
     return [
         f"simulated {days(float(tr.t[-1])):.6g} d ({float(tr.t[-1]):.6g} Hill time) with the {law} reel law, "
-        f"lengths {tr.l[0].min():.6g} m -> {tr.l[-1].max():.6g} m",
+        f"lengths {_lengths_text(tr.l[0])} -> {_lengths_text(tr.l[-1])}",
         f"min tension: {tr.min_tension_N:.6g} N at {days(tr.min_tension_time):.6g} d "
         f"(tether {tr.min_tension_tether + 1})",
         f"first slack: {slack}",
