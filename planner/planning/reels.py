@@ -14,12 +14,16 @@ Laws (DESIGN section 6):
   (the heuristic behind the optimizer's initial guess).
 - :class:`PiecewisePolynomialReel`: ``lddot`` a piecewise polynomial per tether, with
   ``ldot`` and ``l`` its exact antiderivatives (the replay of a collocation solution).
+- :func:`ramped_constant_rate`: the constant rate with smooth (smoothstep) ramps at start and
+  stop instead of impulses.
 
 The constant-rate and exponential laws switch their rate on at ``t = 0`` and off at the
 target length: the length rate jumps, so the acceleration contains Dirac impulses that
 ``lddot`` does not show. Those times are listed in ``rate_jumps``; the simulator applies
 the corresponding tether impulse (an instantaneous change of the relative velocities that
-gives each tether its new rate) instead of integrating through the jump.
+gives each tether its new rate) instead of integrating through the jump. Starting a
+deployment impulsively would need the tethers to push (a negative impulse, reported as
+slack); build the initial state with the reel's initial rates, or use the ramped law.
 """
 
 from __future__ import annotations
