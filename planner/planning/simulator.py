@@ -227,6 +227,8 @@ def simulate(formation: fm.Formation, state0: InitialState, reel: ReelProfile, d
         Output times; by default the integrator's own steps (two rows at a rate jump).
     events
         Extra :func:`solve_ivp` event functions of ``(t, y)``; a terminal one ends the run.
+        ``y = (R, V, r_1, ..., r_S, v_1, ..., v_S)`` (:func:`~planner.planning.simulator_dense.
+        unpack_states` splits it); their roots are in ``Trajectory.event_times``.
     n_ref0
         Reference axis for the libration angle; defaults to the initial normal.
     max_condition

@@ -83,7 +83,7 @@ class Evaluator:
         inp[n + 2 * K:n + 3 * K] = lddot
         # The thrust inputs are sampled on the same side of a breakpoint as the reel.
         if self.usk is not None:
-            inp[n + 3 * K:n + 3 * K + 3] = self.usk(t_reel)
+            inp[n + 3 * K:n + 3 * K + 3] = np.ravel(self.usk(t_reel))
         if self.w is not None:
             inp[n + 3 * K + 3:] = np.asarray(self.w(t_reel), float).reshape(3, self.S).ravel(order="F")
         self._eval()

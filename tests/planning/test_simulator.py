@@ -366,3 +366,13 @@ def test_overbraced_planar_graph_is_degenerate() -> None:
     lengths = np.array([np.linalg.norm(r[:, b] - r[:, a]) for a, b in F.graph.edges])
     with pytest.raises(fm.DegenerateFormationError, match="degenerate at t = 0"):
         simulate(F, InitialState(L2_STATE[:3], L2_STATE[3:], r, v), CosineReel(lengths, lengths, 1.0), 0.1)
+
+
+def test_terminal_user_event_ends_the_run() -> None:
+    def reach(t: float, y: np.ndarray) -> float:
+        return t - 0.1
+
+    reach.terminal = True  # type: ignore[attr-defined]
+    tr = simulate(TRI, _state(10.0), _hold(), 0.5, events=[reach])
+    assert tr.t[-1] == pytest.approx(0.1, abs=1e-12)
+    assert tr.event_times[0] == pytest.approx([0.1], abs=1e-12)
