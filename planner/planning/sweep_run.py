@@ -249,6 +249,39 @@ def resolved_parameters(problem: Problem, duration_s: float, l0: np.ndarray,
     }
 
 
+def optimize_run(spec: SweepSpec, run: RunSpec, warm_start: Any = None) -> tuple[dict[str, Any], Any]:
+    """Solve one run (warm-started from ``warm_start`` if given), verify it and measure its replay.
+
+    The physical metrics come from the verification's replay of the collocated plan through the
+    forward simulator (the same code as simulated runs), the minimum tension from its fine grid
+    and the delta-v from ``int |u_sk| dt`` of the plan. A run whose solve does not reach a
+    verified optimum still reports its metrics; its ``solver_status`` says what happened.
+    """
+    from planner.planning.solve import solve
+    from planner.planning.verify import kkt_report, verify
+
+    problem = apply_parameters(spec.problem, run)
+    duration_s = maneuver_duration_s(problem, run, spec)
+    if run.value("reel_rate_mps") is not None:
+        problem = dataclasses.replace(problem, horizon=dataclasses.replace(
+            problem.horizon, duration_s=duration_s, duration_periods=None))
+    settings = spec.optimize
+    solution = solve(problem, intervals=settings.intervals, degree=settings.degree, warm_start=warm_start)
+    check = verify(problem, solution)
+    reference = reference_orbit(problem.orbit, problem.units)
+    cm_dt = problem.units.days_to_hill(spec.simulate.cm_sample_days)
+    metrics = trajectory_metrics(check.trajectory, reference, cm_dt)
+    l0, l1 = end_lengths_m(problem)
+    metrics.update(
+        min_tension_N=check.tension_min.tension_N, min_tension_days=check.tension_min.time_s / 86400.0,
+        sk_delta_v_mps=check.delta_v_mps, objective=solution.objective, solver_status=solution.solver_status,
+        solution_status=solution.status, iterations=solution.iterations,
+        kkt_worst=kkt_report(problem, solution).worst(), sim_state_error_max=check.agreement.scaled_error,
+        sim_drift_max=check.max_drift,
+        verified=bool(check.passed and solution.status == "optimal"))
+    return {**resolved_parameters(problem, duration_s, l0, l1), **metrics}, solution
+
+
 def execute_run(spec: SweepSpec, run: RunSpec, warm_start: Any = None) -> tuple[dict[str, Any], Any]:
     """Run one sweep point; never raises for a failing run (the error is recorded).
 
@@ -262,8 +295,6 @@ def execute_run(spec: SweepSpec, run: RunSpec, warm_start: Any = None) -> tuple[
         if spec.mode == "simulate":
             record["metrics"] = simulate_run(spec, run)
         else:
-            from planner.planning.sweep_optimize import optimize_run
-
             record["metrics"], solution = optimize_run(spec, run, warm_start)
         record["status"] = "ok"
         record["error"] = ""

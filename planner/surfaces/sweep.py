@@ -40,9 +40,9 @@ METRIC_COLUMNS: dict[str, tuple[str, ...]] = {
     "cm_deviation_reference": ("cm_dev_reference_max_km", "cm_dev_sim_max_km"),
     "station_keeping_dv": ("sk_delta_v_mps",),
     "objective": ("objective",),
-    "status": ("solver_status",),
+    "status": ("solution_status", "solver_status"),
     "iterations": ("iterations",),
-    "verification": ("kkt_worst", "sim_state_error_max", "sim_min_tension_N", "sim_drift_max"),
+    "verification": ("verified", "kkt_worst", "sim_state_error_max", "sim_drift_max"),
 }
 """Table columns of each metric group (units in the names)."""
 

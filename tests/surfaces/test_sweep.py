@@ -127,3 +127,37 @@ def test_cli_bad_input(tmp_path: Path, spec_path: Path, capsys: pytest.CaptureFi
     assert main(["sweep", str(spec_path), "--executor", "serial", "--scheduler", "127.0.0.1:1",
                  "--out", str(tmp_path / "y")]) == 2
     assert not (tmp_path / "y").exists()  # nothing written for a bad option
+
+
+OPT_SWEEP = """
+name = "opt"
+description = "bench deployment optimized at three spin rates, one continuation chain"
+base_problem = "bench-planar-deploy"
+mode = "optimize"
+[parameters]
+spin_rate_n = [11.0, 12.0, 13.0]
+[optimize]
+intervals = 20
+"""
+
+
+@pytest.mark.slow
+def test_optimized_sweep_continuation_and_resume(tmp_path: Path) -> None:
+    """One chain of three solves, each warm-started from the one before; deleting the middle
+    run and resuming re-solves it from the stored solution of the first, so the table is
+    identical to the uninterrupted one (bit for bit: deterministic solves, exact .npz round trip)."""
+    path = tmp_path / "opt.toml"
+    path.write_text(OPT_SWEEP)
+    spec = load_sweep(path)
+    assert spec.chains() == ((0, 1, 2),)
+    first = run_sweep(spec, tmp_path / "out", executor="serial")
+    rows = _rows(first.table_path)
+    assert [r["solution_status"] for r in rows] == ["optimal"] * 3
+    assert all(float(r["kkt_worst"]) <= 1e-6 and int(r["iterations"]) > 0 for r in rows)
+    assert (tmp_path / "out" / "runs" / "run-0001.npz").is_file()
+    text = first.table_path.read_text()
+    for suffix in (".json", ".npz"):
+        (tmp_path / "out" / "runs" / f"run-0001{suffix}").unlink()
+    resumed = run_sweep(spec, tmp_path / "out", executor="serial", resume=True)
+    assert resumed.executed == 1
+    assert resumed.table_path.read_text() == text
