@@ -40,6 +40,7 @@ DEFAULT_OPTIONS: dict[str, object] = {
     "ipopt.hessian_approximation": "exact",
     "ipopt.mu_strategy": "adaptive",
     "ipopt.mumps_pivtol": 1e-8,
+    "ipopt.mumps_scaling": 0,
     "ipopt.tol": 1e-8,
     "ipopt.honor_original_bounds": "yes",
     "ipopt.max_iter": 500,
@@ -48,9 +49,10 @@ DEFAULT_OPTIONS: dict[str, object] = {
     "print_time": False,
 }
 """Measured on bench-planar-deploy (see benchmarks/bench_solve.py): the adaptive barrier
-update cuts the iterations from ~50 to ~16 and a small MUMPS pivot tolerance avoids
-repeated factorizations. Honouring the original bounds keeps the tension floor exact (IPOPT
-relaxes bounds by 1e-8 absolute in the scaled variables, 2e-6 of the benchmark's floor)."""
+update cuts the iterations from ~50 to ~15, a small MUMPS pivot tolerance avoids repeated
+factorizations, and switching MUMPS' own scaling off (the NLP is scaled already) brings the
+iterations to 11. Honouring the original bounds keeps the tension floor exact (IPOPT relaxes
+bounds by 1e-8 absolute in the scaled variables, 2e-6 of the benchmark's floor)."""
 
 WARM_START_OPTIONS: dict[str, object] = {
     "ipopt.warm_start_init_point": "yes",

@@ -56,7 +56,7 @@ class Transcription:
 
     def __init__(self, problem: Problem, initial: InitialLike, reference: ReferenceLike, *,
                  intervals: int | None = None, degree: int | None = None,
-                 breaks: np.ndarray | None = None, explicit_starts: bool = False) -> None:
+                 breaks: np.ndarray | None = None, explicit_starts: bool = False, graph: str = "sx") -> None:
         start = time.perf_counter()
         self.problem = problem
         self.reference = reference
@@ -68,6 +68,9 @@ class Transcription:
             raise InputError("mesh breaks must increase from 0 to 1")
         self.N = self.breaks.size - 1
         self.explicit_starts = explicit_starts
+        if graph not in ("sx", "map"):
+            raise InputError(f"graph must be 'sx' or 'map', not {graph!r}")
+        self.graph = graph
         triangle = problem.formation.graph().is_triangle()
         n_ref0 = (fm.triangle_normal(ca.DM(np.asarray(initial.r, float))).full().ravel() if triangle
                   else np.asarray(problem.formation.normal, float))
@@ -151,7 +154,7 @@ class Transcription:
         lay, N, d = self.layout, self.N, self.degree
         # The reference-orbit interpolant is an MX function: free final time with a tracked CM
         # needs an MX graph (the per-point functions stay SX); every other case is pure SX.
-        sym = ca.MX if self.free_time and lay.cm_states else ca.SX
+        sym = ca.MX if (self.free_time and lay.cm_states) or self.graph == "map" else ca.SX
         w = sym.sym("w", self.nw)
         D = co.differentiation_matrix(self.degree)
         b = co.quadrature_weights(self.degree)
@@ -170,13 +173,17 @@ class Transcription:
         self.g_node: list[tuple[int, int]] = []
         lbg, ubg = [], []
         pm = self.model
+        mapped = self._mapped_points(w, tau_f, t_nodes, rref) if self.graph == "map" else None
         for i in range(N):
             h = (self.breaks[i + 1] - self.breaks[i]) * tau_f
             X = [w[self.ix[i, j]] for j in range(d + 1)]
             for j in range(1, d + 1):
-                dxs = sum(D[j, m] * X[m] for m in range(d + 1))
-                dyn, ten, path, L = pm.point(X[j], dxs, w[self.iu[i, j - 1]], w[self.iz[i, j - 1]], h,
-                                             t_nodes[i][j], rref[i][j])
+                if mapped is None:
+                    dxs = sum(D[j, m] * X[m] for m in range(d + 1))
+                    dyn, ten, path, L = pm.point(X[j], dxs, w[self.iu[i, j - 1]], w[self.iz[i, j - 1]], h,
+                                                 t_nodes[i][j], rref[i][j])
+                else:
+                    dyn, ten, path, L = (out[:, i * d + j - 1] for out in mapped)
                 J = J + h * b[j - 1] * L
                 dyn_names = [f"dynamics of {n}" for n in self._state_names()]
                 for expr, lo, hi, names in ((dyn, 0.0, 0.0, dyn_names),
@@ -198,6 +205,32 @@ class Transcription:
         self.ubg = np.concatenate(ubg)
         self.lbx, self.ubx, self.x_family = node_bounds(self)
         self.ng = self.lbg.size
+
+    def _mapped_points(self, w: ca.MX, tau_f: float | ca.MX, t_nodes: list, rref: list) -> list[ca.MX]:
+        """All collocation points in one ``map`` call of the SX point function (``graph='map'``).
+
+        Derivatives are then taken of the small point function once instead of the whole
+        flat graph; the outputs are ``(rows, N d)`` matrices, column ``i d + j - 1`` for point
+        ``(i, j)``.
+        """
+        lay, N, d = self.layout, self.N, self.degree
+        P = N * d
+        XA = ca.reshape(w[self.ix.reshape(-1).tolist()], lay.nx, N * (d + 1))
+        D = co.differentiation_matrix(d)
+        M = np.zeros((N * (d + 1), P))
+        for i in range(N):
+            M[i * (d + 1):(i + 1) * (d + 1), i * d:(i + 1) * d] = D[1:, :].T
+        pts = [(i, j) for i in range(N) for j in range(1, d + 1)]
+        XJ = ca.horzcat(*[XA[:, i * (d + 1) + j] for i, j in pts])
+        cols, rows = np.nonzero(M.T)  # column-major, the order of CasADi's nonzeros
+        Msp = ca.DM(ca.Sparsity.triplet(*M.shape, rows.tolist(), cols.tolist()), M[rows, cols].tolist())
+        DXJ = ca.mtimes(XA, Msp)
+        UJ = ca.reshape(w[self.iu.reshape(-1).tolist()], lay.nu, P)
+        ZJ = ca.reshape(w[self.iz.reshape(-1).tolist()], lay.nz, P)
+        H = ca.horzcat(*[(self.breaks[i + 1] - self.breaks[i]) * tau_f for i, _ in pts])
+        T = ca.horzcat(*[t_nodes[i][j] for i, j in pts])
+        R = ca.horzcat(*[rref[i][j] for i, j in pts])
+        return list(self.model.point.map(P)(XJ, DXJ, UJ, ZJ, H, T, R))
 
     def _state_names(self) -> list[str]:
         lay = self.layout

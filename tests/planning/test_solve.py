@@ -41,9 +41,9 @@ def test_bench_solves_to_the_best_known_optimum(bench_solution: Solution) -> Non
     sol = bench_solution
     assert sol.status == "optimal", sol.message
     sol.raise_for_status()
-    # The default path (simulated cosine guess) must find the best known local optimum;
-    # 1e-8 relative is the IPOPT tolerance on a normalised O(0.05) objective.
-    assert sol.objective == pytest.approx(BEST_KNOWN_40, rel=1e-8)
+    # The default path (simulated cosine guess) must find the best known local optimum; IPOPT's
+    # tol = 1e-8 on the scaled KKT error leaves the objective within ~1e-7 relative of the limit.
+    assert sol.objective == pytest.approx(BEST_KNOWN_40, rel=1e-6)
     assert sol.iterations < 40
 
 
@@ -97,7 +97,8 @@ def test_save_load_roundtrip_and_warm_start(bench: Problem, bench_solution: Solu
                                                               bench_solution.iterations)
     warm = solve(bench, warm_start=back)
     assert warm.status == "optimal" and warm.iterations <= 3
-    assert warm.objective == pytest.approx(bench_solution.objective, rel=1e-8)
+    # The warm start may polish the point further: IPOPT stops within ~1e-7 relative of the limit.
+    assert warm.objective == pytest.approx(bench_solution.objective, rel=1e-6)
 
 
 def test_free_final_time(bench: Problem) -> None:
