@@ -6,7 +6,9 @@ Usage::
                                      [--guesses]
 
 For each mesh: variables, constraints, build time (transcription + IPOPT set-up with its
-derivatives), solve time (median, min, max over the repeats), iterations and objective.
+derivatives), guess time (the simulation), solve time (wall median, min, max over the repeats,
+and the median process CPU time, which is robust to other load on the machine), iterations and
+objective.
 ``--options`` also compares IPOPT settings (MUMPS options, barrier strategy) at the first
 mesh; ``--guesses`` compares the simulated cosine guess with the naive constant-state guess
 and a few alternative reel shapes (the local-optimum search).
@@ -51,24 +53,28 @@ def bench_mesh(intervals: int, repeats: int, options: dict[str, object] | None =
     t0 = time.perf_counter()
     guess = simulated_guess(tr, prep.initial)
     guess_time = time.perf_counter() - t0
-    times, iters, objs = [], [], []
+    times, cpu, iters, objs = [], [], [], []
     for _ in range(repeats):
+        c0 = time.process_time()
         sol = run(prep, guess)
+        cpu.append(time.process_time() - c0)
         times.append(sol.solve_time_s)
         iters.append(sol.iterations)
         objs.append(sol.objective)
     row = {"intervals": intervals, "variables": tr.nw, "constraints": tr.ng, "build_s": prep.build_time_s,
            "guess_s": guess_time, "median_s": statistics.median(times), "min_s": min(times),
-           "max_s": max(times), "iterations": iters[0], "objective": objs[0]}
+           "max_s": max(times), "cpu_median_s": statistics.median(cpu), "iterations": iters[0],
+           "objective": objs[0]}
     print(f"{label:>18} {intervals:5d} {tr.nw:6d} {tr.ng:6d} {prep.build_time_s:7.2f} {guess_time:7.2f} "
-          f"{row['median_s']:7.3f} {row['min_s']:7.3f} {row['max_s']:7.3f} {iters[0]:5d} {objs[0]:.10f} "
+          f"{row['median_s']:7.3f} {row['min_s']:7.3f} {row['max_s']:7.3f} {row['cpu_median_s']:7.3f} "
+          f"{iters[0]:5d} {objs[0]:.10f} "
           f"{sol.status}", flush=True)
     return row
 
 
 def _header() -> None:
     print(f"{'setting':>18} {'N':>5} {'vars':>6} {'cons':>6} {'build':>7} {'guess':>7} {'median':>7} "
-          f"{'min':>7} {'max':>7} {'iter':>5} {'objective':>12}")
+          f"{'min':>7} {'max':>7} {'cpu':>7} {'iter':>5} {'objective':>12}")
 
 
 def compare_guesses(intervals: int) -> None:

@@ -67,6 +67,22 @@ def kkt_functions(nlp: dict) -> ca.Function:
     return ca.Function("kkt_parts", [x], [f, g, ca.gradient(f, x), ca.jacobian(g, x)])
 
 
+def solver_kkt_functions(solver: ca.Function) -> ca.Function:
+    """``(x) -> (f, g, grad f, J)`` from the CasADi derivative functions of a built ``nlpsol``.
+
+    These are CasADi's own symbolic derivatives (the ones the solver is fed), evaluated
+    afresh at ``x``; none of the solver's reported residuals enter the check.
+    """
+    grad_f = solver.get_function("nlp_grad_f")
+    jac_g = solver.get_function("nlp_jac_g")
+    n = grad_f.size1_in(0)
+    x = ca.MX.sym("x", n)
+    p = ca.MX(grad_f.size1_in(1), 1)
+    f, gf = grad_f(x, p)
+    g, jg = jac_g(x, p)
+    return ca.Function("kkt_parts", [x], [f, g, gf, jg])
+
+
 def kkt_check(nlp: dict | ca.Function, x: np.ndarray, lam_g: np.ndarray, lam_x: np.ndarray, lbx: np.ndarray,
               ubx: np.ndarray, lbg: np.ndarray, ubg: np.ndarray) -> KKTReport:
     """Residuals of the KKT conditions at ``(x, lam_g, lam_x)``; see the module docstring."""

@@ -64,6 +64,7 @@ class Solution:
     u_scale: np.ndarray
     z_scale: np.ndarray
     history: np.ndarray
+    kkt: dict[str, float] | None = None
 
     # ------------------------------------------------------------------ status
     @property

@@ -10,6 +10,7 @@ infeasible run: it returns the Solution with its status, and
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -19,7 +20,7 @@ import numpy as np
 
 from planner.planning.guess import Guess, simulated_guess, warm_start_guess
 from planner.planning.initial import InitialState, initial_state
-from planner.planning.kkt import violations_by_family
+from planner.planning.kkt import kkt_check, solver_kkt_functions, violations_by_family
 from planner.planning.reference import reference_orbit
 from planner.planning.solution import Solution
 from planner.planning.spec import Problem
@@ -145,7 +146,7 @@ def prepare(problem: Problem, *, intervals: int | None = None, degree: int | Non
 
 
 def run(prep: Prepared, guess: Guess) -> Solution:
-    """Solve a prepared NLP from ``guess`` and package the result."""
+    """Solve a prepared NLP from ``guess`` and package the result with its independent KKT check."""
     tr = prep.transcription
     x0 = np.clip(guess.x, tr.lbx, tr.ubx)
     args: dict[str, object] = {"x0": x0, "lbx": tr.lbx, "ubx": tr.ubx, "lbg": tr.lbg, "ubg": tr.ubg}
@@ -158,7 +159,10 @@ def run(prep: Prepared, guess: Guess) -> Solution:
     x = np.asarray(res["x"]).ravel()
     status = classify(stats["return_status"], tr, x)
     message = failure_message(status, stats["return_status"], tr, x)
-    return package(tr, x, res, stats, status, message, prep.build_time_s, solve_time)
+    sol = package(tr, x, res, stats, status, message, prep.build_time_s, solve_time)
+    parts = solver_kkt_functions(prep.solver)
+    report = kkt_check(parts, x, sol.lam_g, sol.lam_x, tr.lbx, tr.ubx, tr.lbg, tr.ubg)
+    return dataclasses.replace(sol, kkt=report.as_dict())
 
 
 def package(tr: Transcription, x: np.ndarray, res: dict, stats: dict, status: str, message: str,

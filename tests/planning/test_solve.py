@@ -52,6 +52,10 @@ def test_bench_kkt_residuals(bench: Problem, bench_solution: Solution) -> None:
     rep = kkt_check(tr.nlp, bench_solution.x, bench_solution.lam_g, bench_solution.lam_x, tr.lbx, tr.ubx,
                     tr.lbg, tr.ubg)
     assert rep.passes(1e-6), rep
+    # The report attached by solve() comes from the solver's derivative functions: same figures.
+    assert bench_solution.kkt is not None
+    assert bench_solution.kkt["stationarity"] == pytest.approx(rep.stationarity, rel=1e-6, abs=1e-12)
+    assert max(bench_solution.kkt[k] for k in ("primal_g", "primal_x", "complementarity")) <= 1e-6
 
 
 def test_callback_reports_every_iteration(bench_solution: Solution) -> None:
