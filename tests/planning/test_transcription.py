@@ -125,3 +125,25 @@ def test_quadrature_weights_in_objective() -> None:
     J = float(ca.Function("J", [tr2.nlp["x"]], [tr2.nlp["f"]])(tr2.pack(X, U, np.ones((4, 3, 3)))))
     assert J == pytest.approx(0.01 * 3 * 2.5**2 * 2.0, rel=1e-12)
     assert co.quadrature_weights(3).sum() == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("spin_n", [11.0, 4.0])
+def test_taut_after_stop_matches_rigid_triangle_law(spin_n: float) -> None:
+    """Equilateral triangle at L2 in the ecliptic, inertial spin W, reels stopped.
+
+    DESIGN section 3: T = (m L / 3)(W^2 + 2 + 12 cos 2 phi) n^2, so the minimum over the
+    orientation is (m L / 3)(W^2 - 10); negative below W = sqrt(10) (slack at some orientation).
+    """
+    p = load_problem("bench-planar-deploy")
+    spin = dataclasses.replace(p.formation, spin_rate_radps=spin_n * p.units.n_radps)
+    p = dataclasses.replace(p, final=dataclasses.replace(p.final, taut_after_stop=True), formation=spin)
+    ref = reference_orbit(p.orbit, p.units)
+    ini = initial_state(p, ref)
+    tr = Transcription(p, ini, ref, intervals=2, degree=2)
+    assert tr.g_family[-3:] == [f"taut after stop on tether {k}" for k in (1, 2, 3)]
+    xs = ca.SX.sym("xs", tr.layout.nx)
+    fn = ca.Function("taut", [xs], [tr.model.taut_after_stop(xs, ca.DM(ref.state(0.0)[0:3]))])
+    got = np.asarray(fn(tr.x_initial)).ravel() * tr.scales.tension
+    expected = 100.0 * 1000.0 / 3.0 * (spin_n**2 - 10.0)
+    # The law neglects the third-order gravity terms (relative size l / L_H ~ 5e-7).
+    np.testing.assert_allclose(got, expected, rtol=1e-5, atol=1e-6 * 100.0 * 1000.0 * spin_n**2)
