@@ -24,7 +24,8 @@ from the solution's initial node, with ``rtol = 1e-10``. Reported:
 - the station-keeping delta-v ``int |u_sk| dt`` of the collocated control (m/s).
 
 The verification passes when ``e <= 1``, the replay's fine-grid minimum tension is at least
-``(1 - TENSION_MARGIN)`` times the floor and no tether went slack.
+``(1 - TENSION_MARGIN)`` times the floor, no tether went slack and, where a ceiling is set,
+the fine-grid maximum tension is at most ``(1 + TENSION_MARGIN)`` times the ceiling.
 """
 
 from __future__ import annotations
@@ -202,8 +203,8 @@ class TensionMinimum:
     tether: int
 
 
-def _minimum(T_N: np.ndarray, label_hill: np.ndarray, units: Units) -> TensionMinimum:
-    i, k = np.unravel_index(int(np.argmin(T_N)), T_N.shape)
+def _minimum(T_N: np.ndarray, label_hill: np.ndarray, units: Units, largest: bool = False) -> TensionMinimum:
+    i, k = np.unravel_index(int(np.argmax(T_N) if largest else np.argmin(T_N)), T_N.shape)
     return TensionMinimum(float(T_N[i, k]), float(units.time_to_s(label_hill[i])), int(k) + 1)
 
 
@@ -232,6 +233,8 @@ class Verification:
     tension_floor_N: float
     tension_min: TensionMinimum
     collocation_tension_min: TensionMinimum
+    tension_ceiling_N: float | None
+    tension_max: TensionMinimum
     fine_grid_points: int
     first_slack_time_s: float | None
     max_drift: float
@@ -257,6 +260,8 @@ class Verification:
             "collocation_tension_min_N": self.collocation_tension_min.tension_N,
             "collocation_tension_min_time_s": self.collocation_tension_min.time_s,
             "collocation_tension_min_tether": self.collocation_tension_min.tether,
+            "tension_ceiling_N": self.tension_ceiling_N, "tension_max_N": self.tension_max.tension_N,
+            "tension_max_time_s": self.tension_max.time_s, "tension_max_tether": self.tension_max.tether,
             "fine_grid_points": self.fine_grid_points, "first_slack_time_s": self.first_slack_time_s,
             "max_constraint_drift": self.max_drift, "station_keeping_delta_v_mps": self.delta_v_mps,
             "rhs_calls": self.rhs_calls,
@@ -283,14 +288,19 @@ def verify(problem: Problem, solution: Solution, *, state_rtol: float = STATE_RT
     drift = derived_quantities(traj.formation, t_eval, sample.R, sample.V, sample.r, sample.v, length).drift
     floor = problem.bounds.tension_min_N
     t_min = _minimum(T_sim, label, units)
+    t_max = _minimum(T_sim, label, units, largest=True)
+    ceiling = problem.bounds.tension_max_N
     slack = traj.first_slack_time
     checks = {"state_agreement": agreement.scaled_error <= 1.0,
               "tension_floor": t_min.tension_N >= (1.0 - TENSION_MARGIN) * floor,
               "no_slack": slack is None}
+    if ceiling is not None:
+        checks["tension_ceiling"] = t_max.tension_N <= (1.0 + TENSION_MARGIN) * ceiling
     return Verification(
         passed=all(checks.values()), checks=checks, state_rtol=state_rtol, simulator_rtol=sim_rtol,
         agreement=agreement, tension_floor_N=floor, tension_min=t_min,
-        collocation_tension_min=_minimum(T_col, label, units), fine_grid_points=int(t_eval.size),
+        collocation_tension_min=_minimum(T_col, label, units), tension_ceiling_N=ceiling, tension_max=t_max,
+        fine_grid_points=int(t_eval.size),
         first_slack_time_s=None if slack is None else float(units.time_to_s(slack)),
         max_drift=float(np.max(drift, initial=0.0)),
         delta_v_mps=station_keeping_delta_v_mps(solution, usk, units),
