@@ -92,12 +92,13 @@ def test_tension_minimum_is_the_replay_minimum(bench: Problem, bench_solution: S
 def test_floor_check_fails_when_the_plan_is_below(bench: Problem, bench_solution: Solution,
                                                   bench_check: vf.Verification) -> None:
     achieved = bench_check.tension_min.tension_N
-    raised = dataclasses.replace(bench, bounds=dataclasses.replace(bench.bounds, tension_min_N=1.05 * achieved))
+    raised = dataclasses.replace(bench, bounds=dataclasses.replace(bench.bounds,
+                                                                   tension_min_N=1.05 * achieved))
     check = vf.verify(raised, bench_solution)
     assert not check.checks["tension_floor"]
     assert not check.passed
-    lowered = dataclasses.replace(bench, bounds=dataclasses.replace(bench.bounds, tension_min_N=0.995 * achieved,
-                                                                    tension_max_N=0.5 * achieved))
+    bounds = dataclasses.replace(bench.bounds, tension_min_N=0.995 * achieved, tension_max_N=0.5 * achieved)
+    lowered = dataclasses.replace(bench, bounds=bounds)
     check = vf.verify(lowered, bench_solution)
     assert check.checks["tension_floor"]
     assert not check.checks["tension_ceiling"]
@@ -152,8 +153,9 @@ def test_delta_v_of_a_constant_input() -> None:
 
 def test_summary_figures_are_plain_json(bench_check: vf.Verification) -> None:
     data = json.loads(json.dumps(bench_check.as_dict()))
-    for key in ("scaled_state_error", "state_rtol", "tension_min_N", "tension_min_time_s", "tension_min_tether",
-                "collocation_tension_min_N", "max_constraint_drift", "station_keeping_delta_v_mps", "checks"):
+    for key in ("scaled_state_error", "state_rtol", "tension_min_N", "tension_min_time_s",
+                "tension_min_tether", "collocation_tension_min_N", "max_constraint_drift",
+                "station_keeping_delta_v_mps", "checks"):
         assert key in data
     assert data["checks"] == bench_check.checks
 
