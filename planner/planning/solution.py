@@ -47,6 +47,7 @@ class Solution:
     cm_states: bool
     station_keeping: bool
     n_radps: float
+    hill_length_m: float
     breaks_hill: np.ndarray
     t_hill: np.ndarray
     X: np.ndarray
@@ -135,6 +136,21 @@ class Solution:
             out[..., 0:3] += self.X[..., self._sl("dR")]
             out[..., 3:6] += self.X[..., self._sl("dV")]
         return out
+
+    @property
+    def cm_position_km(self) -> np.ndarray:
+        """CM position in the Hill frame ``(N, d+1, 3)``, km."""
+        return self.cm_hill[..., 0:3] * self.hill_length_m / 1e3
+
+    @property
+    def cm_velocity_kmps(self) -> np.ndarray:
+        """CM velocity in the Hill frame ``(N, d+1, 3)``, km/s."""
+        return self.cm_hill[..., 3:6] * self.hill_length_m * self.n_radps / 1e3
+
+    @property
+    def usk_mps2(self) -> np.ndarray:
+        """Station-keeping acceleration ``(N, d, 3)``, m/s^2."""
+        return self.usk_hill * self.hill_length_m * self.n_radps**2
 
     @property
     def usk_hill(self) -> np.ndarray:

@@ -180,6 +180,7 @@ def package(tr: Transcription, x: np.ndarray, res: dict, stats: dict, status: st
         iterations=int(stats.get("iter_count", 0)), objective=float(res["f"]), build_time_s=build_time_s,
         solve_time_s=solve_time_s, degree=tr.degree, n_sat=lay.n_sat, n_teth=lay.n_teth,
         cm_states=lay.cm_states, station_keeping=lay.station_keeping, n_radps=tr.problem.units.n_radps,
+        hill_length_m=tr.problem.units.length_m,
         breaks_hill=breaks, t_hill=t_hill, X=X, U=U, Z=Z,
         R_ref=tr.reference_states(t_hill.ravel()).reshape(*t_hill.shape, 6), x=x,
         lam_g=np.asarray(res["lam_g"]).ravel(), lam_x=np.asarray(res["lam_x"]).ravel(),

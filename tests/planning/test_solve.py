@@ -137,14 +137,16 @@ def test_infeasible_variant_names_the_family(bench: Problem) -> None:
 
 @pytest.mark.slow
 def test_mesh_refinement_converges(bench: Problem) -> None:
-    """Objective at 20, 40, 80, 160 intervals, each warm-started from the previous mesh."""
+    """Objective at 20, 40, 80, 160 intervals from the default (simulated) guess on each mesh.
+
+    Continuation (warm start interpolated from the previous mesh) reaches the same optima but took
+    more iterations than the simulated guess (19 vs 11 at 40, 36 vs 12 at 160), so it is not used.
+    """
     sols = []
-    prev = None
     for n in (20, 40, 80, 160):
-        sol = solve(bench, intervals=n, warm_start=prev)
+        sol = solve(bench, intervals=n)
         assert sol.status == "optimal", (n, sol.message)
         sols.append(sol)
-        prev = sol
     J = np.array([s.objective for s in sols])
     diffs = np.abs(np.diff(J))
     # Observed J = 0.0457433, 0.0457316, 0.0457275, 0.0457278 (differences 1.2e-5, 4.1e-6, 3.5e-7:
