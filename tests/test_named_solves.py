@@ -1,0 +1,58 @@
+"""Every named maneuver solves on a coarse mesh to a verified optimum (issue 3, item 7).
+
+Verified means: IPOPT status optimal, the independent KKT residuals <= 1e-6 (scaled NLP), and
+the simulator replay of the collocated controls agreeing with the collocation (scaled state
+error <= 1 at rtol = atol / x_ref = 1e-2, see planner.planning.verify.STATE_RTOL), its
+fine-grid minimum tension at least 99 % of the floor, no slack and, where set, the ceiling
+kept within 1 %.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from planner.planning.problem_file import list_problems, load_problem
+from planner.planning.solve import solve
+from planner.planning.verify import kkt_report, verify
+
+COARSE = {
+    "bench-planar-deploy": 20,
+    "deploy": 30,
+    "retrieve": 30,
+    "deploy-min-time": 20,
+    "reshape": 20,
+    "halo-hold": 20,
+    "deploy-fast-spin": 40,
+}
+"""Coarse meshes (intervals, Radau degree 3). Spin phase dominates the node error, which falls as
+h^5: deploy (5 revolutions) and retrieve need 30 intervals for the 1 % claim, the others pass at 20
+(deploy-fast-spin, 2 turns in 2 h, uses its default 40)."""
+
+MAX_ITER = 400
+"""Iteration cap for the test (the named problems converge in <= 350 at these meshes when they do)."""
+
+KKT_TOL = 1e-6
+
+
+def test_every_named_problem_has_a_coarse_mesh() -> None:
+    assert {name for name, _ in list_problems()} == set(COARSE)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(COARSE))
+def test_named_problem_solves_to_a_verified_optimum(name: str) -> None:
+    problem = load_problem(name)
+    sol = solve(problem, intervals=COARSE[name], options={"ipopt.max_iter": MAX_ITER})
+    assert sol.status == "optimal", f"{name}: {sol.status} ({sol.solver_status}): {sol.message}"
+    kkt = kkt_report(problem, sol)
+    assert kkt.passes(KKT_TOL), f"{name}: {kkt}"
+    check = verify(problem, sol)
+    figures = check.as_dict()
+    assert check.checks["state_agreement"], f"{name}: scaled state error {check.agreement.scaled_error:.3g}"
+    assert check.checks["no_slack"], f"{name}: slack at {check.first_slack_time_s} s"
+    assert check.checks["tension_floor"], (
+        f"{name}: replay minimum tension {check.tension_min.tension_N:.4g} N on tether "
+        f"{check.tension_min.tether} at {check.tension_min.time_s:.6g} s, "
+        f"floor {check.tension_floor_N:.4g} N")
+    assert check.checks.get("tension_ceiling", True), f"{name}: max tension {figures['tension_max_N']:.4g} N"
+    assert check.passed
