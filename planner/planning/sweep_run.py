@@ -206,8 +206,8 @@ def trajectory_metrics(traj: Trajectory, reference: ReferenceOrbit, cm_dt_hill: 
     }
 
 
-def simulate_run(spec: SweepSpec, run: RunSpec) -> dict[str, Any]:
-    """Simulate one run under the sweep's reel law and return its resolved parameters and metrics."""
+def simulate_run(spec: SweepSpec, run: RunSpec) -> tuple[dict[str, Any], Trajectory]:
+    """Simulate one run under the sweep's reel law: resolved parameters and metrics, and the trajectory."""
     settings = spec.simulate
     problem = apply_parameters(spec.problem, run)
     units = problem.units
@@ -231,7 +231,7 @@ def simulate_run(spec: SweepSpec, run: RunSpec) -> dict[str, Any]:
     rtol = run.value("rtol") or settings.rtol
     traj = simulate(problem.formation.formation(units), state0, reel, total, rtol=rtol, t_eval=grid)
     metrics = trajectory_metrics(traj, reference, units.days_to_hill(settings.cm_sample_days))
-    return {**resolved_parameters(problem, duration_s, l0, l1), **metrics}
+    return {**resolved_parameters(problem, duration_s, l0, l1), **metrics}, traj
 
 
 def resolved_parameters(problem: Problem, duration_s: float, l0: np.ndarray,
@@ -249,7 +249,8 @@ def resolved_parameters(problem: Problem, duration_s: float, l0: np.ndarray,
     }
 
 
-def optimize_run(spec: SweepSpec, run: RunSpec, warm_start: Any = None) -> tuple[dict[str, Any], Any]:
+def optimize_run(spec: SweepSpec, run: RunSpec,
+                 warm_start: Any = None) -> tuple[dict[str, Any], Any, Trajectory]:
     """Solve one run (warm-started from ``warm_start`` if given), verify it and measure its replay.
 
     The physical metrics come from the verification's replay of the collocated plan through the
@@ -279,23 +280,26 @@ def optimize_run(spec: SweepSpec, run: RunSpec, warm_start: Any = None) -> tuple
         kkt_worst=kkt_report(problem, solution).worst(), sim_state_error_max=check.agreement.scaled_error,
         sim_drift_max=check.max_drift,
         verified=bool(check.passed and solution.status == "optimal"))
-    return {**resolved_parameters(problem, duration_s, l0, l1), **metrics}, solution
+    return {**resolved_parameters(problem, duration_s, l0, l1), **metrics}, solution, check.trajectory
 
 
-def execute_run(spec: SweepSpec, run: RunSpec, warm_start: Any = None) -> tuple[dict[str, Any], Any]:
+def execute_run(spec: SweepSpec, run: RunSpec,
+                warm_start: Any = None) -> tuple[dict[str, Any], Any, Trajectory | None]:
     """Run one sweep point; never raises for a failing run (the error is recorded).
 
-    Returns the JSON-ready record and, in optimize mode, the solution for the next warm start
-    (``None`` otherwise). :class:`KeyboardInterrupt` is not caught: an interrupted sweep stops.
+    Returns the JSON-ready record, in optimize mode the solution for the next warm start
+    (``None`` otherwise), and the trajectory (simulated, or the replay of the optimized plan;
+    ``None`` for a failed run). :class:`KeyboardInterrupt` is not caught: an interrupted sweep
+    stops.
     """
     start = time.perf_counter()
     record: dict[str, Any] = {"run_id": run.run_id, "index": run.index, "parameters": dict(run.values)}
-    solution = None
+    solution, traj = None, None
     try:
         if spec.mode == "simulate":
-            record["metrics"] = simulate_run(spec, run)
+            record["metrics"], traj = simulate_run(spec, run)
         else:
-            record["metrics"], solution = optimize_run(spec, run, warm_start)
+            record["metrics"], solution, traj = optimize_run(spec, run, warm_start)
         record["status"] = "ok"
         record["error"] = ""
     except Exception as exc:  # a failing run is data, not a crash of the sweep
@@ -305,4 +309,4 @@ def execute_run(spec: SweepSpec, run: RunSpec, warm_start: Any = None) -> tuple[
         record["error"] = f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}{where}"
         record["metrics"] = {}
     record["wall_time_s"] = time.perf_counter() - start
-    return record, solution
+    return record, solution, traj

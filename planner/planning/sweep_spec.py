@@ -16,6 +16,8 @@ Schema (``*`` = required)::
     mode           "simulate" (default) | "optimize"
     combine        "grid" (default) | "zip"
     metrics        subset of METRICS (default: all of the mode)
+    export_trajectories = false   per-run trajectory CSV (DESIGN section 8 columns), at most
+                   export_rows = 2001 evenly spaced rows of the metric grid
     [parameters]*  NAME = [v1, v2, ...] | { start = a, stop = b, num = n, spacing = "linear"|"log" }
                    with NAME one of PARAMETERS (units in the names)
     [baseline]     parameter values of the run that CM deviations are compared with
@@ -137,6 +139,8 @@ class SweepSpec:
     simulate: SimulateSettings = field(default_factory=SimulateSettings)
     optimize: OptimizeSettings = field(default_factory=OptimizeSettings)
     source: str = "<memory>"
+    export_trajectories: bool = False
+    export_rows: int = 2001
 
     @property
     def parameter_names(self) -> tuple[str, ...]:
@@ -354,7 +358,9 @@ def parse_sweep(text: str, source: str = "<string>", base_dir: Path | None = Non
                      combine=combine, axes=axes, metrics=_metrics(top, mode),
                      baseline=_baseline(top.table("baseline"), axes),
                      simulate=_simulate(top.table("simulate")),
-                     optimize=_optimize(top.table("optimize")), source=source)
+                     optimize=_optimize(top.table("optimize")), source=source,
+                     export_trajectories=top.boolean("export_trajectories", False),
+                     export_rows=top.integer("export_rows", 2, 1_000_000, 2001))
     top.finish()
     for table, other in (("simulate", "optimize"), ("optimize", "simulate")):
         if table in data and mode == other:

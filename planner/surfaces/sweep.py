@@ -5,6 +5,7 @@ Output directory layout::
     OUT/runs/run-NNNN.json   one record per run (parameters, status, error, metrics, CM history),
                              written atomically as the run finishes
     OUT/runs/run-NNNN.npz    the solution of an optimized run (warm starts, re-use)
+    OUT/runs/run-NNNN.csv    the run's trajectory (``export_trajectories = true``)
     OUT/sweep.csv            one row per run, sorted by run index, units in the column names
     OUT/sweep.json           the sweep, its baseline and where every file is
 
@@ -29,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from planner.planning.sweep_spec import SweepSpec, spec_fingerprint
-from planner.surfaces.sweep_executors import Task, TaskResult, check_options, execute, run_task
+from planner.surfaces.sweep_executors import Chain, Task, TaskResult, check_options, execute, run_task
 
 METRIC_COLUMNS: dict[str, tuple[str, ...]] = {
     "min_tension": ("min_tension_N", "min_tension_days"),
@@ -88,14 +89,14 @@ def stored_records(spec: SweepSpec, out: Path) -> dict[int, dict[str, Any]]:
     return found
 
 
-def plan_tasks(spec: SweepSpec, done: dict[int, dict[str, Any]], out: Path) -> list[Task]:
-    """Tasks for the runs not in ``done``: each chain split into stretches of missing runs.
+def plan_chains(spec: SweepSpec, done: dict[int, dict[str, Any]], out: Path) -> list[Chain]:
+    """Chains of the runs not in ``done``: each continuation chain cut into stretches of missing runs.
 
     A stretch starts from the stored solution of the last solved run before it in its chain,
     so a resumed optimized sweep warm-starts every run exactly as an uninterrupted one.
     """
     runs = spec.runs()
-    tasks: list[Task] = []
+    chains: list[Chain] = []
     for chain in spec.chains():
         stretch: list[int] = []
         warm: bytes | None = None
@@ -104,23 +105,23 @@ def plan_tasks(spec: SweepSpec, done: dict[int, dict[str, Any]], out: Path) -> l
                 stretch.append(idx)
                 continue
             if stretch:
-                tasks.append(Task(spec, tuple(runs[i] for i in stretch), warm))
+                chains.append(Chain(spec, tuple(runs[i] for i in stretch), warm))
                 stretch = []
             if idx is not None and done[idx].get("solution_status") == "optimal":
                 path = _record_path(out, runs[idx].run_id, ".npz")
                 warm = path.read_bytes() if path.is_file() else warm
-    return tasks
+    return chains
 
 
-def _store(spec: SweepSpec, out: Path, result: TaskResult) -> list[dict[str, Any]]:
-    stored = []
-    for record, blob in result:
-        record = {**record, "fingerprint": spec_fingerprint(spec)}
-        if blob is not None:
-            _atomic_write(_record_path(out, record["run_id"], ".npz"), blob)
-        _atomic_write(_record_path(out, record["run_id"]), json.dumps(record, indent=1).encode())
-        stored.append(record)
-    return stored
+def _store(spec: SweepSpec, out: Path, result: TaskResult) -> dict[str, Any]:
+    record, blob, csv_bytes = result
+    record = {**record, "fingerprint": spec_fingerprint(spec)}
+    if blob is not None:
+        _atomic_write(_record_path(out, record["run_id"], ".npz"), blob)
+    if csv_bytes is not None:
+        _atomic_write(_record_path(out, record["run_id"], ".csv"), csv_bytes)
+    _atomic_write(_record_path(out, record["run_id"]), json.dumps(record, indent=1).encode())
+    return record
 
 
 def _progress(total: int, show: bool | None) -> Any:
@@ -143,14 +144,14 @@ def run_sweep(spec: SweepSpec, out: Path | str, executor: str = "process", worke
     out = Path(out)
     (out / "runs").mkdir(parents=True, exist_ok=True)
     done = stored_records(spec, out) if resume else {}
-    tasks = plan_tasks(spec, done, out)
+    chains = plan_chains(spec, done, out)
     executed = 0
-    with _progress(sum(len(t.runs) for t in tasks), progress) as bar:
-        for result in execute(tasks, executor, workers, scheduler, task_fn):
-            for record in _store(spec, out, result):
-                done[record["index"]] = record
-                executed += 1
-                bar.update(1)
+    with _progress(sum(len(c.runs) for c in chains), progress) as bar:
+        for result in execute(chains, executor, workers, scheduler, task_fn):
+            record = _store(spec, out, result)
+            done[record["index"]] = record
+            executed += 1
+            bar.update(1)
     records = tuple(done[i] for i in sorted(done))
     table = write_table(spec, records, out)
     summary = {"sweep": spec.name, "description": spec.description, "source": spec.source, "mode": spec.mode,

@@ -1,23 +1,27 @@
 """Executors of sweep tasks: in this process, on a local process pool, or on a Dask cluster.
 
-A task is one stretch of a continuation chain (in simulate mode: one run). Every executor
-runs :func:`run_task` on each task and yields the results as tasks finish, in whatever
-order; the sweep sorts them, and every run is deterministic, so the table does not depend
-on the executor. The Dask executor connects to ``--scheduler ADDRESS`` or starts a
-``LocalCluster`` of worker processes bound to the loopback interface (127.0.0.1) with no
-dashboard, and closes what it started.
+A task is one run; runs are grouped in continuation chains (in simulate mode every run is
+its own chain). Every executor runs :func:`run_task` on each task, submitting the next run
+of a chain when the previous one has finished (with its solution as the warm start), and
+yields the results as runs finish, in whatever order; the sweep sorts them, and every run
+is deterministic, so the table does not depend on the executor. The Dask executor connects
+to ``--scheduler ADDRESS`` or starts a ``LocalCluster`` of worker processes bound to the
+loopback interface (127.0.0.1) with no dashboard, and closes what it started.
 """
 
 from __future__ import annotations
 
+import io
 import multiprocessing
 import os
 import tempfile
-from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from planner.errors import InputError
 from planner.planning.sweep_run import execute_run
@@ -27,15 +31,41 @@ EXECUTORS = ("serial", "process", "dask")
 
 
 @dataclass(frozen=True)
-class Task:
-    """Runs to execute in order; ``warm`` is the stored solution (``.npz`` bytes) to start the first from."""
+class Chain:
+    """Runs to execute in this order, each warm-started from the last solved one before it.
+
+    ``warm`` is the stored solution (``.npz`` bytes) that the first run starts from.
+    """
 
     spec: SweepSpec
     runs: tuple[RunSpec, ...]
     warm: bytes | None = None
 
 
-TaskResult = list[tuple[dict[str, Any], bytes | None]]
+@dataclass(frozen=True)
+class Task:
+    """One run sent to a worker, with the solution (``.npz`` bytes) to warm-start it from."""
+
+    spec: SweepSpec
+    run: RunSpec
+    warm: bytes | None = None
+
+
+TaskResult = tuple[dict[str, Any], bytes | None, bytes | None]
+"""Of one run: the record, its solution (optimize mode) and its trajectory CSV (if exported)."""
+
+
+def trajectory_csv_bytes(traj: Any, rows: int) -> bytes:
+    """The trajectory in the CSV columns of DESIGN section 8, at most ``rows`` evenly spaced rows."""
+    from planner.surfaces.trajectory_csv import csv_columns, trajectory_table
+
+    units = traj.formation.units
+    table = trajectory_table(traj, units)
+    keep = np.unique(np.linspace(0, table.shape[0] - 1, min(rows, table.shape[0])).round().astype(int))
+    buf = io.StringIO()
+    np.savetxt(buf, table[keep], delimiter=",", fmt="%.17g", header=",".join(csv_columns(traj.l.shape[1],
+               traj.r.shape[2])), comments="")
+    return buf.getvalue().encode()
 
 
 def _solution_bytes(solution: Any) -> bytes:
@@ -54,44 +84,79 @@ def _load_solution(data: bytes) -> Any:
 
 
 def run_task(task: Task) -> TaskResult:
-    """Execute a task: each run warm-starts from the last solved one before it (optimize mode)."""
+    """Execute one run (in a worker): the record, the solution bytes and the trajectory CSV bytes."""
     warm = _load_solution(task.warm) if task.warm is not None else None
-    out: TaskResult = []
-    for run in task.runs:
-        record, solution = execute_run(task.spec, run, warm)
-        blob = None
-        record["solution_status"] = getattr(solution, "status", None)
-        if solution is not None:
-            blob = _solution_bytes(solution)
-            if getattr(solution, "status", "") == "optimal":
-                warm = solution
-        out.append((record, blob))
-    return out
+    record, solution, traj = execute_run(task.spec, task.run, warm)
+    record["solution_status"] = getattr(solution, "status", None)
+    blob = _solution_bytes(solution) if solution is not None else None
+    csv_bytes = None
+    if task.spec.export_trajectories and traj is not None:
+        csv_bytes = trajectory_csv_bytes(traj, task.spec.export_rows)
+    return record, blob, csv_bytes
 
 
-def _serial(tasks: Sequence[Task], fn: Callable[[Task], TaskResult]) -> Iterator[TaskResult]:
-    for task in tasks:
-        yield fn(task)
+Submit = Callable[[Task], Any]
+WaitAny = Callable[[list[Any]], Iterable[Any]]
 
 
-def _process(tasks: Sequence[Task], workers: int, fn: Callable[[Task], TaskResult]) -> Iterator[TaskResult]:
+def _drive(chains: Sequence[Chain], submit: Submit, wait_any: WaitAny) -> Iterator[TaskResult]:
+    """Run every chain: its next run is submitted when the one before it has finished.
+
+    Chains run concurrently; within a chain the warm start passes from run to run (the last
+    optimal solution), which keeps the result independent of the executor and of timing.
+    """
+    position = [0] * len(chains)
+    warm = [c.warm for c in chains]
+    pending: dict[Any, int] = {}
+
+    def launch(ci: int) -> None:
+        chain = chains[ci]
+        if position[ci] < len(chain.runs):
+            pending[submit(Task(chain.spec, chain.runs[position[ci]], warm[ci]))] = ci
+
+    for ci in range(len(chains)):
+        launch(ci)
+    while pending:
+        for fut in wait_any(list(pending)):
+            ci = pending.pop(fut)
+            result = fut.result()
+            record, blob, _ = result
+            if blob is not None and record.get("solution_status") == "optimal":
+                warm[ci] = blob
+            position[ci] += 1
+            launch(ci)
+            yield result
+
+
+class _Deferred:
+    """A run that executes in this process when it is waited for (one at a time, in order)."""
+
+    def __init__(self, fn: Callable[[Task], TaskResult], task: Task) -> None:
+        self.fn, self.task = fn, task
+
+    def result(self) -> TaskResult:
+        return self.fn(self.task)
+
+
+def _serial(chains: Sequence[Chain], fn: Callable[[Task], TaskResult]) -> Iterator[TaskResult]:
+    return _drive(chains, lambda task: _Deferred(fn, task), lambda futures: futures[:1])
+
+
+def _process(chains: Sequence[Chain], workers: int, fn: Callable[[Task], TaskResult]) -> Iterator[TaskResult]:
     ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        futures = [pool.submit(fn, t) for t in tasks]
-        try:
-            for fut in as_completed(futures):
-                yield fut.result()
-        except BaseException:
-            for fut in futures:
-                fut.cancel()
-            raise
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+    try:
+        yield from _drive(chains, lambda task: pool.submit(fn, task),
+                          lambda futures: wait(futures, return_when=FIRST_COMPLETED).done)
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _dask(tasks: Sequence[Task], workers: int, scheduler: str | None,
+def _dask(chains: Sequence[Chain], workers: int, scheduler: str | None,
           fn: Callable[[Task], TaskResult]) -> Iterator[TaskResult]:
     try:
         from dask.distributed import Client, LocalCluster
-        from dask.distributed import as_completed as dask_completed
+        from dask.distributed import wait as dask_wait
     except ImportError as exc:  # pragma: no cover - dask is a declared dependency
         raise InputError("--executor dask needs dask[distributed]; install it or use --executor process"
                          ) from exc
@@ -107,9 +172,8 @@ def _dask(tasks: Sequence[Task], workers: int, scheduler: str | None,
             raise InputError(f"cannot reach the Dask scheduler at {scheduler!r} ({exc}); "
                              "check --scheduler") from None
     try:
-        futures = [client.submit(fn, t, pure=False) for t in tasks]
-        for fut in dask_completed(futures):
-            yield fut.result()
+        yield from _drive(chains, lambda task: client.submit(fn, task, pure=False),
+                          lambda futures: dask_wait(futures, return_when="FIRST_COMPLETED").done)
     finally:
         client.close()
         if cluster is not None:
@@ -126,15 +190,15 @@ def check_options(executor: str, workers: int | None, scheduler: str | None) -> 
         raise InputError(f"--workers must be at least 1, not {workers}")
 
 
-def execute(tasks: Sequence[Task], executor: str = "process", workers: int | None = None,
+def execute(chains: Sequence[Chain], executor: str = "process", workers: int | None = None,
             scheduler: str | None = None,
             fn: Callable[[Task], TaskResult] = run_task) -> Iterator[TaskResult]:
-    """Yield the result of every task as it finishes.
+    """Yield the result of every run as it finishes.
 
     Parameters
     ----------
-    tasks
-        The tasks (see :class:`Task`).
+    chains
+        The chains of runs (see :class:`Chain`); each run is one :class:`Task` for a worker.
     executor
         ``"serial"``, ``"process"`` (default) or ``"dask"``.
     workers
@@ -145,11 +209,11 @@ def execute(tasks: Sequence[Task], executor: str = "process", workers: int | Non
         The task function (a module-level callable, so that it can be sent to workers).
     """
     check_options(executor, workers, scheduler)
-    if not tasks:
+    if not chains:
         return iter(())
-    n = max(1, min(workers or os.cpu_count() or 1, len(tasks)))
+    n = max(1, min(workers or os.cpu_count() or 1, len(chains)))
     if executor == "serial":
-        return _serial(tasks, fn)
+        return _serial(chains, fn)
     if executor == "process":
-        return _process(tasks, n, fn)
-    return _dask(tasks, n, scheduler, fn)
+        return _process(chains, n, fn)
+    return _dask(chains, n, scheduler, fn)

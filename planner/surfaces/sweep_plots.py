@@ -119,6 +119,20 @@ def slack_boundary(records: Sequence[Record]) -> list[tuple[float, float]]:
     return out
 
 
+def _optimized_points(ax: Any, optimized: Sequence[Record]) -> None:
+    """Optimized runs on the map: a verified optimum, or a solve that found none."""
+    good = [r["metrics"] for r in _ok(optimized) if r["metrics"].get("verified")]
+    bad = [r["metrics"] for r in _ok(optimized) if not r["metrics"].get("verified")]
+    bad += [{k: r["parameters"].get(k) for k in ("spin_rate_n", "reel_rate_mps")}
+            for r in optimized if r.get("status") != "ok"]
+    styles = ((good, {"marker": "o", "mec": "b"}, "optimized reel: verified optimum"),
+              (bad, {"marker": "s", "mec": "m"}, "optimized reel: no verified optimum"))
+    for pts, style, label in styles:
+        if pts:
+            ax.plot([p["spin_rate_n"] for p in pts], [p["reel_rate_mps"] * 1e4 for p in pts], ls="none", ms=9,
+                    mfc="none", label=label, **style)
+
+
 def stability_map(records: Sequence[Record], path: Path, optimized: Sequence[Record] = ()) -> Path:
     """Minimum tension and maximum libration over initial spin and reel rate, slack boundary drawn.
 
@@ -129,7 +143,10 @@ def stability_map(records: Sequence[Record], path: Path, optimized: Sequence[Rec
     _, _, lib = _grid(records, "max_libration_deg")
     for ax, z, title, cmap in ((axes[0], tension * 1e9, "minimum tension (nN)", "RdYlGn"),
                                (axes[1], lib, "maximum libration (deg)", "viridis")):
-        mesh = ax.pcolormesh(xs, ys * 1e4, z, shading="nearest", cmap=cmap)
+        norm = None
+        if z is not lib and np.nanmin(z) < 0.0 < np.nanmax(z):
+            norm = matplotlib.colors.TwoSlopeNorm(vcenter=0.0)  # slack (red) and taut (green) apart at 0
+        mesh = ax.pcolormesh(xs, ys * 1e4, z, shading="nearest", cmap=cmap, norm=norm)
         fig.colorbar(mesh, ax=ax, label=title)
         if np.nanmin(tension) < 0.0 < np.nanmax(tension):
             ax.contour(xs, ys * 1e4, tension, levels=[0.0], colors="k", linewidths=2)
@@ -138,10 +155,7 @@ def stability_map(records: Sequence[Record], path: Path, optimized: Sequence[Rec
         if slack:
             ax.plot([s[0] for s in slack], [s[1] * 1e4 for s in slack], "kx", ms=5, label="went slack")
         if optimized:
-            pts = [(r["metrics"]["spin_rate_n"], r["metrics"]["reel_rate_mps"]) for r in _ok(optimized)
-                   if r["metrics"].get("solution_status") == "optimal"]
-            ax.plot([p[0] for p in pts], [p[1] * 1e4 for p in pts], "o", mfc="none", mec="b",
-                    label="optimized reel: verified optimum")
+            _optimized_points(ax, optimized)
         ax.set(xlabel="initial spin rate (n)", ylabel="mean reel rate (1e-4 m/s)", title=title)
         ax.legend(fontsize=8, loc="upper left")
     fig.tight_layout()

@@ -57,7 +57,7 @@ def test_deviation_equation_matches_direct_difference_at_l2(tmp_path: Path) -> N
     1e-12, the direct difference being at its round-off floor (6 mm out of 1.5e9 km, i.e.
     4e-15 relative); 1 % allows for that floor."""
     spec = _spec(tmp_path, "spin_rate_n = [16.0]", "reel_rate_mps = 5.0e-5\nrtol = 1e-12")
-    m = simulate_run(spec, spec.runs()[0])
+    m = simulate_run(spec, spec.runs()[0])[0]
     assert m["cm_dev_reference_max_km"] > 1e-7  # a real (mm-scale) coupling-driven drift
     assert m["cm_dev_sim_max_km"] == pytest.approx(m["cm_dev_reference_max_km"], rel=1e-2)
 
@@ -66,7 +66,7 @@ def test_deviation_is_insensitive_to_the_integrator(tmp_path: Path) -> None:
     """Noise floor: the same run at simulator rtol 1e-10 and 1e-12. Measured relative change of
     the stored CM history 1e-10 (6e-13 m absolute); 1e-8 is the bound asserted."""
     spec = _spec(tmp_path, "rtol = [1e-10, 1e-12]", "reel_rate_mps = 5.0e-5")
-    a, b = (np.asarray(simulate_run(spec, r)["_cm_dev_m"]) for r in spec.runs())
+    a, b = (np.asarray(simulate_run(spec, r)[0]["_cm_dev_m"]) for r in spec.runs())
     scale = np.max(np.linalg.norm(a, axis=1))
     assert np.max(np.linalg.norm(a - b, axis=1)) < 1e-8 * scale
 
@@ -78,13 +78,13 @@ def test_coupling_deviation_scales_as_length_squared(tmp_path: Path) -> None:
     spec = _spec(tmp_path, "initial_length_m = [500.0, 1000.0]\nfinal_length_m = [500.0, 1000.0]",
                  "duration_days = 20.0")
     spec = type(spec)(**{**spec.__dict__, "combine": "zip"})
-    small, large = (simulate_run(spec, r)["cm_dev_reference_max_km"] for r in spec.runs())
+    small, large = (simulate_run(spec, r)[0]["cm_dev_reference_max_km"] for r in spec.runs())
     assert large / small == pytest.approx(4.0, rel=1e-2)
 
 
 def test_failing_run_is_recorded(tmp_path: Path) -> None:
     spec = _spec(tmp_path, "reel_rate_mps = [1.0e-5]", "horizon_days = 10.0")
-    record, solution = execute_run(spec, spec.runs()[0])
-    assert record["status"] == "error" and solution is None
+    record, solution, traj = execute_run(spec, spec.runs()[0])
+    assert record["status"] == "error" and solution is None and traj is None
     assert "InputError" in record["error"] and "horizon_days" in record["error"]
     assert record["metrics"] == {}

@@ -99,7 +99,7 @@ def test_spin_and_reel_rate_barely_move_the_cm(grid: dict, tmp_path: Path) -> No
     (tmp_path / "tight.toml").write_text(SWEEP.format(rtol="1e-12"))
     tight = load_sweep(tmp_path / "tight.toml")
     for run in tight.runs()[:2]:
-        fine = np.asarray(simulate_run(tight, run)["_cm_dev_m"])
+        fine = np.asarray(simulate_run(tight, run)[0]["_cm_dev_m"])
         coarse = np.asarray(grid[tuple(dict(run.values).values())]["metrics"]["_cm_dev_m"])
         noise = float(np.max(np.linalg.norm(fine - coarse, axis=1)))
         assert noise < 1e-3 * spin_diff

@@ -35,6 +35,8 @@ SWEEP = """
 name = "tiny"
 description = "two spins x three reel rates, one of them too slow for the horizon"
 base_problem = "base.toml"
+export_trajectories = true
+export_rows = 50
 [parameters]
 spin_rate_n = [12.0, 16.0]
 reel_rate_mps = [2.0e-4, 1.0e-4, 1.0e-5]
@@ -73,6 +75,9 @@ def test_executors_give_identical_tables(spec_path: Path, tmp_path: Path) -> Non
     ok = [r for r in rows if r["status"] == "ok"]
     assert all(float(r["min_tension_N"]) > 0.0 and r["error"] == "" for r in ok)
     assert rows[0]["cm_dev_baseline_max_m"] == "0"  # the baseline against itself
+    exported = (tmp_path / "serial" / "runs" / "run-0000.csv").read_text().splitlines()
+    assert len(exported) == 51 and exported[0].startswith("t_s,node,l1_m,")
+    assert not (tmp_path / "serial" / "runs" / "run-0002.csv").exists()  # failed run: nothing to export
     assert float(rows[1]["cm_dev_baseline_max_m"]) > 0.0
 
 
@@ -81,7 +86,7 @@ _calls: list[int] = []
 
 def _interrupting(task: Task) -> TaskResult:
     """Runs two tasks, then behaves like Ctrl-C."""
-    _calls.append(task.runs[0].index)
+    _calls.append(task.run.index)
     if len(_calls) > 2:
         raise KeyboardInterrupt
     return run_task(task)
