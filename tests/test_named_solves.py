@@ -13,7 +13,7 @@ import pytest
 
 from planner.planning.problem_file import list_problems, load_problem
 from planner.planning.solve import solve
-from planner.planning.verify import kkt_report, verify
+from planner.planning.verify import solution_kkt, verify
 
 COARSE = {
     "bench-planar-deploy": 20,
@@ -44,7 +44,7 @@ def test_named_problem_solves_to_a_verified_optimum(name: str) -> None:
     problem = load_problem(name)
     sol = solve(problem, intervals=COARSE[name], options={"ipopt.max_iter": MAX_ITER})
     assert sol.status == "optimal", f"{name}: {sol.status} ({sol.solver_status}): {sol.message}"
-    kkt = kkt_report(problem, sol)
+    kkt = solution_kkt(problem, sol)
     assert kkt.passes(KKT_TOL), f"{name}: {kkt}"
     check = verify(problem, sol)
     figures = check.as_dict()

@@ -307,6 +307,13 @@ def verify(problem: Problem, solution: Solution, *, state_rtol: float = STATE_RT
         rhs_calls=traj.rhs_calls, trajectory=traj)
 
 
+def solution_kkt(problem: Problem, solution: Solution) -> KKTReport:
+    """The KKT residuals the solve recorded with the solution, else :func:`kkt_report`."""
+    if solution.kkt:
+        return KKTReport(**solution.kkt)
+    return kkt_report(problem, solution)
+
+
 def kkt_report(problem: Problem, solution: Solution) -> KKTReport:
     """The independent KKT check of ``solution`` on its own mesh (the transcription is rebuilt).
 

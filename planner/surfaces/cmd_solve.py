@@ -23,7 +23,7 @@ from planner.planning.problem_file import load_problem, safe_name
 from planner.planning.solution import Solution
 from planner.planning.solve import solve
 from planner.planning.spec import Problem
-from planner.planning.verify import Verification, kkt_report, verify
+from planner.planning.verify import Verification, solution_kkt, verify
 from planner.surfaces.export import write_results
 from planner.surfaces.progress import IterationProgress
 
@@ -58,14 +58,15 @@ def _check_mesh(args: argparse.Namespace) -> None:
 
 
 def _checks(solution: Solution, problem: Problem) -> tuple[Verification | None, KKTReport | None, str]:
-    """Verification and KKT figures of an optimal solution (``None`` otherwise) and a note on failure."""
+    """KKT figures, the verification of an optimal solution (``None`` otherwise) and a note on failure."""
+    kkt = solution_kkt(problem, solution)
     if solution.status != "optimal":
-        return None, None, ""
+        return None, kkt, ""
     try:
         verification = verify(problem, solution)
     except (SolveError, DegenerateFormationError) as exc:
-        return None, kkt_report(problem, solution), f"the simulator replay failed: {exc}"
-    return verification, kkt_report(problem, solution), ""
+        return None, kkt, f"the simulator replay failed: {exc}"
+    return verification, kkt, ""
 
 
 def _report(problem: Problem, sol: Solution, ver: Verification | None, kkt: KKTReport | None,
@@ -91,6 +92,12 @@ def _report(problem: Problem, sol: Solution, ver: Verification | None, kkt: KKTR
                      f"{tm.time_s / SECONDS_PER_DAY:.4g} d vs floor {ver.tension_floor_N:.4g} N [{ok}]"
                      + ("" if ver.first_slack_time_s is None else
                         f", slack at {ver.first_slack_time_s / SECONDS_PER_DAY:.4g} d"))
+        if ver.tension_ceiling_N is not None:
+            ok = "pass" if ver.checks["tension_ceiling"] else "FAIL"
+            tx = ver.tension_max
+            lines.append(f"  max tension {tx.tension_N:.4g} N on tether {tx.tether} at "
+                         f"{tx.time_s / SECONDS_PER_DAY:.4g} d vs ceiling {ver.tension_ceiling_N:.4g} N "
+                         f"[{ok}]")
         if sol.station_keeping:
             lines.append(f"  station-keeping delta-v {ver.delta_v_mps:.3g} m/s")
     if note:

@@ -143,14 +143,17 @@ def attitude_figure(c: _Curves, data: dict[str, Any], path: Path) -> Path:
 def cm_figure(c: _Curves, data: dict[str, Any], path: Path) -> Path:
     """The CM path about L2 in the three coordinate planes of the Hill frame."""
     fig, axes = plt.subplots(1, 3, figsize=(13, 4.5))
+    big = float(np.max(np.abs(c.cm_km), initial=0.0)) > 2e4
+    scale, unit = (1e3, "10$^3$ km") if big else (1.0, "km")
+    cm, ref = c.cm_km / scale, c.ref_km / scale
     for ax, (i, j) in zip(axes, ((0, 1), (0, 2), (1, 2)), strict=True):
-        ax.plot(c.ref_km[:, i], c.ref_km[:, j], "k--", lw=1, label="reference")
-        ax.plot(c.cm_km[:, i], c.cm_km[:, j], lw=1.5, label="CM")
-        ax.plot(c.cm_km[0, i], c.cm_km[0, j], "go", ms=5, label="start")
+        ax.plot(ref[:, i], ref[:, j], "k--", lw=1, label="reference")
+        ax.plot(cm[:, i], cm[:, j], lw=1.5, label="CM")
+        ax.plot(cm[0, i], cm[0, j], "go", ms=5, label="start")
         ax.plot(0.0, 0.0, "k+", ms=10, label="L2")
         names = "xyz"
-        ax.set_xlabel(f"{names[i]} - x_L2 (km)" if i == 0 else f"{names[i]} (km)")
-        ax.set_ylabel(f"{names[j]} (km)")
+        ax.set_xlabel(f"{names[i]} - x_L2 ({unit})" if i == 0 else f"{names[i]} ({unit})")
+        ax.set_ylabel(f"{names[j]} ({unit})")
         ax.grid(alpha=0.3)
         ax.set_aspect("equal", adjustable="datalim")
     axes[0].legend(loc="best", fontsize=8)

@@ -54,19 +54,24 @@ def grad_phi(R: np.ndarray) -> np.ndarray:
 
 
 def hessian_phi(R: np.ndarray) -> np.ndarray:
-    r = np.linalg.norm(R)
-    return np.diag([3.0, 0.0, -1.0]) + (3 * np.outer(R, R) - r**2 * np.eye(3)) / r**5
+    """G(R) for R of shape (N, 3): (N, 3, 3)."""
+    r = np.linalg.norm(R, axis=-1)[:, None, None]
+    return np.diag([3.0, 0.0, -1.0]) + (3 * R[:, :, None] * R[:, None, :] - r**2 * np.eye(3)) / r**5
 
 
 def d3phi_aa(R: np.ndarray, a: np.ndarray) -> np.ndarray:
-    """D3Phi(R)[a, a] of the 1/|R| term (the quadratic terms have no third derivative)."""
-    r = np.linalg.norm(R)
-    Ra = R @ a
-    return -15 * R * Ra**2 / r**7 + 3 * (2 * a * Ra + R * (a @ a)) / r**5
+    """D3Phi(R)[a, a] of the 1/|R| term (the quadratic terms have no third derivative); (N, 3)."""
+    r = np.linalg.norm(R, axis=-1)[:, None]
+    Ra = np.sum(R * a, axis=-1)[:, None]
+    aa = np.sum(a * a, axis=-1)[:, None]
+    return -15 * R * Ra**2 / r**7 + 3 * (2 * a * Ra + R * aa) / r**5
 
 
 class Model:
-    """Formation of the summary: masses, tethers, units; r in m, time in Hill units (1/n)."""
+    """Formation of the summary: masses, tethers, units; r in m, time in Hill units (1/n).
+
+    Arrays carry a leading sample axis: R (N, 3), r and v (N, 3, S), reel values (N, K).
+    """
 
     def __init__(self, summary: dict) -> None:
         self.m = np.array(summary["masses_kg"], float)
@@ -76,44 +81,54 @@ class Model:
         self.S, self.K = self.m.size, len(self.edges)
 
     def free(self, R: np.ndarray, r: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Free relative accelerations f (3 x S, m per Hill time^2) and the coupling a_couple (Hill)."""
+        """Free relative accelerations f (N, 3, S) in m per Hill time^2 and a_couple (N, 3) in Hill units."""
         G = hessian_phi(R)
-        q = np.stack([d3phi_aa(R, r[:, i] / self.LH) for i in range(self.S)], axis=1)
+        q = np.stack([d3phi_aa(R, r[:, :, i] / self.LH) for i in range(self.S)], axis=2)
         qbar = q @ self.m / self.m.sum()
-        c = 0.5 * self.LH * (q - qbar[:, None])
-        cor = np.stack([2 * v[1], -2 * v[0], np.zeros(self.S)])
+        c = 0.5 * self.LH * (q - qbar[:, :, None])
+        cor = np.stack([2 * v[:, 1], -2 * v[:, 0], np.zeros_like(v[:, 0])], axis=1)
         return G @ r + cor + c, 0.5 * qbar
 
+    def directions(self, r: np.ndarray) -> list[np.ndarray]:
+        return [(r[:, :, b] - r[:, :, a]) / np.linalg.norm(r[:, :, b] - r[:, :, a], axis=1)[:, None]
+                for a, b in self.edges]
+
     def tensions(self, R, r, v, l, ld, ldd) -> np.ndarray:
+        """T (N, K) in kg m n^2 from A T = b (DESIGN section 3)."""
         f, _ = self.free(R, r, v)
-        A = np.zeros((self.K, self.K))
-        b = np.zeros(self.K)
-        e = [(r[:, bb] - r[:, aa]) / np.linalg.norm(r[:, bb] - r[:, aa]) for aa, bb in self.edges]
+        N = R.shape[0]
+        A = np.zeros((N, self.K, self.K))
+        b = np.zeros((N, self.K))
+        e = self.directions(r)
         for k, (a, bb) in enumerate(self.edges):
-            d = r[:, bb] - r[:, a]
+            d = r[:, :, bb] - r[:, :, a]
             for j, (aj, bj) in enumerate(self.edges):
                 # tension j pulls aj towards bj (+e_j) and bj towards aj (-e_j)
                 acc_b = ((bb == aj) - (bb == bj)) / self.m[bb]
                 acc_a = ((a == aj) - (a == bj)) / self.m[a]
-                A[k, j] = d @ e[j] * (acc_b - acc_a)
-            dv = v[:, bb] - v[:, a]
-            b[k] = l[k] * ldd[k] + ld[k] ** 2 - dv @ dv - d @ (f[:, bb] - f[:, a])
-        return np.linalg.solve(A, b)
+                A[:, k, j] = np.sum(d * e[j], axis=1) * (acc_b - acc_a)
+            dv = v[:, :, bb] - v[:, :, a]
+            b[:, k] = (l[:, k] * ldd[:, k] + ld[:, k] ** 2 - np.sum(dv * dv, axis=1)
+                       - np.sum(d * (f[:, :, bb] - f[:, :, a]), axis=1))
+        return np.linalg.solve(A, b[:, :, None])[:, :, 0]
+
+    def unpack(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(R, V, r, v) from states y of shape (n, N)."""
+        S, N = self.S, y.shape[1]
+        r = y[6:6 + 3 * S].T.reshape(N, S, 3).transpose(0, 2, 1)
+        v = y[6 + 3 * S:].T.reshape(N, S, 3).transpose(0, 2, 1)
+        return y[0:3].T, y[3:6].T, r, v
 
     def rhs(self, y: np.ndarray, reel: tuple, usk: np.ndarray) -> np.ndarray:
-        S = self.S
-        R, V = y[0:3], y[3:6]
-        r = y[6:6 + 3 * S].reshape(S, 3).T
-        v = y[6 + 3 * S:].reshape(S, 3).T
-        T = self.tensions(R, r, v, *reel)
+        R, V, r, v = self.unpack(y[:, None])
+        T = self.tensions(R, r, v, *(x[None, :] for x in reel))[0]
         f, a_couple = self.free(R, r, v)
-        acc = f.copy()
-        for k, (a, b) in enumerate(self.edges):
-            e = (r[:, b] - r[:, a]) / np.linalg.norm(r[:, b] - r[:, a])
-            acc[:, a] += T[k] * e / self.m[a]
-            acc[:, b] -= T[k] * e / self.m[b]
-        cm = grad_phi(R) + np.array([2 * V[1], -2 * V[0], 0.0]) + a_couple + usk
-        return np.concatenate([V, cm, v.T.ravel(), acc.T.ravel()])
+        acc = f[0].copy()
+        for k, ((a, b), e) in enumerate(zip(self.edges, self.directions(r), strict=True)):
+            acc[:, a] += T[k] * e[0] / self.m[a]
+            acc[:, b] -= T[k] * e[0] / self.m[b]
+        cm = grad_phi(R[0]) + np.array([2 * V[0, 1], -2 * V[0, 0], 0.0]) + a_couple[0] + usk
+        return np.concatenate([V[0], cm, v[0].T.ravel(), acc.T.ravel()])
 
 
 # --------------------------------------------------------------------------- replay
@@ -142,8 +157,8 @@ def replay(cols: dict[str, np.ndarray], model: Model, fine: int = 10) -> dict[st
                  for L, Ld, Ldd in reel]
         u_seg = usk[i0:i1 + 1]
 
-        def profile(t: float, polys=polys) -> tuple:
-            return tuple(np.array([p(t, nu) for p in polys]) for nu in (0, 1, 2))
+        def profile(t: np.ndarray, polys=polys) -> tuple:
+            return tuple(np.stack([p(t, nu) for p in polys], axis=-1) for nu in (0, 1, 2))
 
         def fun(t: float, yy: np.ndarray, ts=ts, u_seg=u_seg, profile=profile) -> np.ndarray:
             u = np.array([np.interp(t, ts, u_seg[:, j]) for j in range(3)])
@@ -154,18 +169,11 @@ def replay(cols: dict[str, np.ndarray], model: Model, fine: int = 10) -> dict[st
                         dense_output=True)
         assert sol.success, sol.message
         grid = np.unique(np.concatenate([ts, np.linspace(ts[0], ts[-1], fine * ts.size)]))
-        for t in grid:
-            yy = sol.sol(t)
-            r = yy[6:6 + 3 * S].reshape(S, 3).T
-            v = yy[6 + 3 * S:].reshape(S, 3).T
-            T = model.tensions(yy[0:3], r, v, *profile(t)) * n**2
-            T_fine_min = min(T_fine_min, float(T.min()))
-        for j, t in enumerate(ts):
-            yy = sol.sol(t)
-            r = yy[6:6 + 3 * S].reshape(S, 3).T
-            v = yy[6 + 3 * S:].reshape(S, 3).T
-            T_rows[i0 + j] = model.tensions(yy[0:3], r, v, *profile(t)) * n**2
-            r_rows[i0 + j] = r
+        R, _, r, v = model.unpack(sol.sol(grid))
+        T_fine_min = min(T_fine_min, float(np.min(model.tensions(R, r, v, *profile(grid))) * n**2))
+        R, _, r, v = model.unpack(sol.sol(ts))
+        T_rows[i0:i1 + 1] = model.tensions(R, r, v, *profile(ts)) * n**2
+        r_rows[i0:i1 + 1] = r
         y = sol.y[:, -1]
     return {"T": T_rows, "r": r_rows, "T_fine_min": np.array(T_fine_min)}
 
@@ -216,3 +224,21 @@ def test_hermite_rebuild_is_exact_for_a_quartic() -> None:
 @pytest.mark.parametrize("folder", COMMITTED, ids=[p.name for p in COMMITTED])
 def test_committed_profile_replays(folder: Path) -> None:
     check_folder(folder)
+
+
+@pytest.mark.slow
+def test_a_tampered_profile_is_caught(fresh: Path, tmp_path: Path) -> None:
+    # Tensions off by 1 % of the floor on one column must fail the 1e-3 tension check.
+    lines = (fresh / "profile.csv").read_text().splitlines()
+    header = lines[0].split(",")
+    k = header.index("T1_N")
+    floor = json.loads((fresh / "summary.json").read_text())["tension_min_N"]
+    rows = []
+    for line in lines[1:]:
+        values = line.split(",")
+        values[k] = repr(float(values[k]) + 0.01 * floor)
+        rows.append(",".join(values))
+    (tmp_path / "profile.csv").write_text("\n".join([lines[0], *rows]) + "\n")
+    (tmp_path / "summary.json").write_text((fresh / "summary.json").read_text())
+    with pytest.raises(AssertionError):
+        check_folder(tmp_path)
