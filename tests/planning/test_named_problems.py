@@ -133,6 +133,13 @@ def test_halo_hold_is_one_period_with_ten_percent_reels(problems: dict[str, Prob
                                strict=True):
         assert lo == pytest.approx(0.9 * nominal) and hi == pytest.approx(1.1 * nominal)
     assert p.bounds.cm_box_km is not None and p.bounds.station_keeping
+    # Reel acceleration lowers a tension by at most m a / 3 (symmetric triangle): less than half
+    # the smallest rigid tension over the modulation (longest tethers, slowest spin; W L^2 kept).
+    longest = max(p.bounds.length_max_m)
+    w_slow = spin_n(p) * (p.formation.initial_lengths_m[0] / longest) ** 2
+    lo, _, _ = rigid_tension_range(p, longest, w_slow)
+    assert p.bounds.accel_max_mps2 is not None
+    assert p.formation.masses_kg[0] * p.bounds.accel_max_mps2 / 3.0 < 0.5 * lo
 
 
 @pytest.mark.slow
