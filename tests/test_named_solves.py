@@ -28,8 +28,9 @@ COARSE = {
 h^5: deploy (5 revolutions) and retrieve need 30 intervals for the 1 % claim, the others pass at 20
 (deploy-fast-spin, 2 turns in 2 h, uses its default 40)."""
 
-MAX_ITER = 400
-"""Iteration cap for the test (the named problems converge in <= 350 at these meshes when they do)."""
+MAX_ITER = 200
+"""Iteration cap for the test: the named problems that converge at these meshes need <= 120 iterations
+(deploy-min-time, the most); a run that stalls fails after this many instead of the problem's 1000."""
 
 KKT_TOL = 1e-6
 

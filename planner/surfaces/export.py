@@ -13,9 +13,10 @@
 - ``summary.json`` (:mod:`planner.surfaces.export_json`), ``solution.npz``
   (:meth:`Solution.save`) and ``figures/*.png`` (:mod:`planner.surfaces.plots`).
 
-Every file is written atomically. A solve that is not optimal writes ``summary.json``
-(status ``infeasible`` or ``failed``) and ``solution.npz`` but no ``profile.csv``; a stale
-one from an earlier run in the same folder is removed so it cannot pass for a plan.
+Every file is written atomically, ``summary.json`` last (an earlier run's summary and plan are
+removed first, so an interrupted export leaves no summary rather than a mismatched one). A
+solve that is not optimal writes ``summary.json`` (status ``infeasible`` or ``failed``),
+``solution.npz`` and the figures but no ``profile.csv``, which cannot then pass for a plan.
 """
 
 from __future__ import annotations
@@ -120,12 +121,12 @@ def write_results(out_dir: str | Path, problem: Problem, solution: Solution,
     out.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
     profile = out / "profile.csv"
-    plan = solution.status == "optimal" and verification is not None
-    if plan:
+    # The summary is written last: until then no summary (and no stale plan) describes the folder.
+    remove_stale(out / "summary.json")
+    remove_stale(profile)
+    if solution.status == "optimal" and verification is not None:
         rows, node = profile_rows(problem, solution, verification)
         written.append(write_trajectory_csv(profile, rows, problem.units, node))
-    else:
-        remove_stale(profile)
     written.append(solution.save(out / "solution.npz"))
     data = summary(problem, solution, verification, kkt, wall_time_s=wall_time_s, warm_start=warm_start,
                    files=[p.name for p in written] + ["summary.json"])
