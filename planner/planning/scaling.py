@@ -6,7 +6,11 @@ fast engineering spin (1e-2 rad/s, hours) give O(1) variables alike:
 
 - time: ``tau = t / t_ref`` with ``t_ref = scales.time_ref_s`` (``c = t_ref n`` in Hill time);
 - tether lengths and positions: ``l_ref = scales.length_ref_m``;
-- spin ``w_ref = max(|W_0|, 1)`` in rad per Hill time (``W_0`` the initial inertial spin);
+- spin ``w_ref = max(|W_0| l_0 / l_f, 1)`` in rad per Hill time: the geometric mean of the
+  initial inertial spin ``W_0`` and the torque-free final spin ``W_0 (l_0 / l_f)^2`` (``l_0``,
+  ``l_f`` the mean initial and final tether lengths, ``W L^2`` conserved). A deployment slows
+  the spin by ``(l_0 / l_f)^2`` (100x for deploy-fast-spin, which IPOPT did not solve with the
+  initial spin as the scale and solves in 11 iterations with this one);
 - relative velocities ``l_ref w_ref``; length rates ``l_ref / c``; reel accelerations
   ``a_ref = l_ref / c^2`` (the objective's normalisation of :class:`ObjectiveSpec`);
 - tensions ``m_ref l_ref w_ref^2`` (``m_ref`` the mean mass), in ``kg m n^2``;
@@ -52,7 +56,9 @@ def problem_scales(problem: Problem) -> Scales:
     units = problem.units
     c = problem.scales.time_ref_s * units.n_radps
     l_ref = problem.scales.length_ref_m
-    w_ref = max(abs(units.rate_to_hill(problem.formation.spin_rate_radps)), 1.0)
+    l0 = float(np.mean(problem.formation.initial_lengths_m))
+    lf = float(np.mean(problem.final.lengths_m)) if problem.final.lengths_m is not None else l0
+    w_ref = max(abs(units.rate_to_hill(problem.formation.spin_rate_radps)) * l0 / lf, 1.0)
     m_ref = float(np.mean(problem.formation.masses_kg))
     box_km = problem.bounds.cm_box_km or problem.final.cm_box_km or 1.0
     cm_pos = units.km_to_hill(box_km)
