@@ -156,24 +156,49 @@ class Transcription:
         # needs an MX graph (the per-point functions stay SX); every other case is pure SX.
         sym = ca.MX if (self.free_time and lay.cm_states) or self.graph == "map" else ca.SX
         w = sym.sym("w", self.nw)
-        D = co.differentiation_matrix(self.degree)
-        b = co.quadrature_weights(self.degree)
         tau_f = self.tau_final(w)
+        t_nodes, rref = self._times_and_reference(tau_f)
+        self._g: list = []
+        self._lbg: list = []
+        self._ubg: list = []
+        self.g_family: list[str] = []
+        self.g_node: list[tuple[int, int]] = []
+        J = self._collocation_rows(w, tau_f, t_nodes, rref)
+        if self.problem.final.taut_after_stop:
+            tmin = self.problem.units.force_n_to_rel(self.problem.bounds.tension_min_N) / self.scales.tension
+            taut = self.model.taut_after_stop(w[self.ix[N - 1, d]], rref[N - 1][d])
+            self._push(taut, tmin, np.inf, [f"taut after stop on tether {k + 1}" for k in range(lay.n_teth)],
+                       (N - 1, d))
+        J = J + self.problem.objective.final_time * tau_f
+        self.nlp = {"x": w, "f": J, "g": ca.vertcat(*self._g)}
+        self.lbg = np.concatenate(self._lbg)
+        self.ubg = np.concatenate(self._ubg)
+        del self._g, self._lbg, self._ubg
+        self.lbx, self.ubx, self.x_family = node_bounds(self)
+        self.ng = self.lbg.size
+
+    def _times_and_reference(self, tau_f: float | ca.SX | ca.MX) -> tuple[list, list]:
+        """Node times (Hill) and reference CM positions, numeric unless the final time is free."""
+        N, d = self.N, self.degree
         frac = self.node_fractions()
         if self.free_time:
             t_nodes = [[frac[i, j] * tau_f * self.scales.t_ref_hill for j in range(d + 1)] for i in range(N)]
-            rref = [[self._r_ref(t_nodes[i][j]) for j in range(d + 1)] for i in range(N)]
-        else:
-            t_num = frac * tau_f * self.scales.t_ref_hill
-            t_nodes = t_num.tolist()
-            rr = self._r_ref(t_num.ravel()).reshape(N, d + 1, 3)
-            rref = [[ca.DM(rr[i, j]) for j in range(d + 1)] for i in range(N)]
-        g, J = [], 0.0
-        self.g_family: list[str] = []
-        self.g_node: list[tuple[int, int]] = []
-        lbg, ubg = [], []
-        pm = self.model
+            return t_nodes, [[self._r_ref(t_nodes[i][j]) for j in range(d + 1)] for i in range(N)]
+        t_num = frac * tau_f * self.scales.t_ref_hill
+        rr = self._r_ref(t_num.ravel()).reshape(N, d + 1, 3)
+        return t_num.tolist(), [[ca.DM(rr[i, j]) for j in range(d + 1)] for i in range(N)]
+
+    def _collocation_rows(self, w: ca.SX | ca.MX, tau_f: float | ca.SX | ca.MX, t_nodes: list,
+                          rref: list) -> ca.SX | ca.MX:
+        """Push the per-point rows (and continuity) stage by stage; return the quadrature cost."""
+        lay, N, d, pm = self.layout, self.N, self.degree, self.model
+        D = co.differentiation_matrix(d)
+        b = co.quadrature_weights(d)
+        state_names = self._state_names()
+        tether_rows = [f"tether constraint A T = b on tether {k + 1}" for k in range(lay.n_teth)]
+        families = ([f"dynamics of {n}" for n in state_names], tether_rows, pm.path_names)
         mapped = self._mapped_points(w, tau_f, t_nodes, rref) if self.graph == "map" else None
+        J = 0.0
         for i in range(N):
             h = (self.breaks[i + 1] - self.breaks[i]) * tau_f
             X = [w[self.ix[i, j]] for j in range(d + 1)]
@@ -185,26 +210,13 @@ class Transcription:
                 else:
                     dyn, ten, path, L = (out[:, i * d + j - 1] for out in mapped)
                 J = J + h * b[j - 1] * L
-                dyn_names = [f"dynamics of {n}" for n in self._state_names()]
-                for expr, lo, hi, names in ((dyn, 0.0, 0.0, dyn_names),
-                                            (ten, 0.0, 0.0, [f"tether constraint A T = b on tether {k + 1}"
-                                                             for k in range(lay.n_teth)]),
-                                            (path, pm.path_lb, pm.path_ub, pm.path_names)):
-                    self._push(g, lbg, ubg, expr, lo, hi, names, (i, j))
+                for expr, lo, hi, names in zip((dyn, ten, path), (0.0, 0.0, pm.path_lb),
+                                               (0.0, 0.0, pm.path_ub), families, strict=True):
+                    self._push(expr, lo, hi, names, (i, j))
             if i < N - 1 and self.explicit_starts:
-                self._push(g, lbg, ubg, w[self.ix[i + 1, 0]] - X[d], 0.0, 0.0,
-                           [f"continuity of {n}" for n in self._state_names()], (i + 1, 0))
-        if self.problem.final.taut_after_stop:
-            tmin = self.problem.units.force_n_to_rel(self.problem.bounds.tension_min_N) / self.scales.tension
-            taut = pm.taut_after_stop(w[self.ix[N - 1, d]], rref[N - 1][d])
-            self._push(g, lbg, ubg, taut, tmin, np.inf,
-                       [f"taut after stop on tether {k + 1}" for k in range(lay.n_teth)], (N - 1, d))
-        J = J + self.problem.objective.final_time * tau_f
-        self.nlp = {"x": w, "f": J, "g": ca.vertcat(*g)}
-        self.lbg = np.concatenate(lbg)
-        self.ubg = np.concatenate(ubg)
-        self.lbx, self.ubx, self.x_family = node_bounds(self)
-        self.ng = self.lbg.size
+                self._push(w[self.ix[i + 1, 0]] - X[d], 0.0, 0.0, [f"continuity of {n}" for n in state_names],
+                           (i + 1, 0))
+        return J
 
     def _mapped_points(self, w: ca.MX, tau_f: float | ca.MX, t_nodes: list, rref: list) -> list[ca.MX]:
         """All collocation points in one ``map`` call of the SX point function (``graph='map'``).
@@ -242,14 +254,14 @@ class Transcription:
             names += ["CM position"] * 3 + ["CM velocity"] * 3
         return names
 
-    def _push(self, g: list, lbg: list, ubg: list, expr: ca.SX, lo: float | np.ndarray,
-              hi: float | np.ndarray, names: list[str], node: tuple[int, int]) -> None:
+    def _push(self, expr: ca.SX, lo: float | np.ndarray, hi: float | np.ndarray, names: list[str],
+              node: tuple[int, int]) -> None:
         n = expr.numel()
         if n == 0:
             return
-        g.append(expr)
-        lbg.append(np.broadcast_to(np.asarray(lo, float), (n,)).copy())
-        ubg.append(np.broadcast_to(np.asarray(hi, float), (n,)).copy())
+        self._g.append(expr)
+        self._lbg.append(np.broadcast_to(np.asarray(lo, float), (n,)).copy())
+        self._ubg.append(np.broadcast_to(np.asarray(hi, float), (n,)).copy())
         self.g_family += list(names)
         self.g_node += [node] * n
 
