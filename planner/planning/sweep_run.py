@@ -3,8 +3,9 @@
 Metrics (the table columns of :mod:`planner.surfaces.sweep`):
 
 - ``min_tension_N``, ``min_tension_days``: least tension on a grid of ``samples_per_spin``
-  samples per spin period; ``first_slack_days``: the simulator's first negative tension
-  (event root or tether impulse), empty if the tethers stay taut;
+  samples per spin period; ``first_slack_days``: the first negative tension (simulator event
+  root, tether impulse, or a negative tension on the metric grid), empty if the tethers stay
+  taut;
 - ``max_libration_deg``: largest angle between the formation normal and its inertially fixed
   initial direction (DESIGN section 3); ``spin_min_n``, ``spin_max_n``: range of the inertial
   spin rate;
@@ -179,6 +180,19 @@ def metric_grid(duration_hill: float, spin_n: float, l0: np.ndarray, l1: np.ndar
     return np.linspace(0.0, duration_hill, n)
 
 
+def first_slack_time(traj: Trajectory) -> float | None:
+    """Earliest of the simulator's slack events and the first grid sample with a negative tension.
+
+    The simulator finds sign changes of each tension between its own steps; a dip below zero
+    and back within one step is seen only on the (finer) metric grid.
+    """
+    times = [] if traj.first_slack_time is None else [traj.first_slack_time]
+    negative = np.flatnonzero(np.any(traj.T_N < 0.0, axis=1))
+    if negative.size:
+        times.append(float(traj.t[negative[0]]))
+    return min(times) if times else None
+
+
 def trajectory_metrics(traj: Trajectory, reference: ReferenceOrbit, cm_dt_hill: float) -> dict[str, Any]:
     """Every simulate-mode metric of one trajectory, plus the stored CM deviation history."""
     units = traj.formation.units
@@ -190,7 +204,7 @@ def trajectory_metrics(traj: Trajectory, reference: ReferenceOrbit, cm_dt_hill: 
     raw = traj.R - reference.state(t)[:, 0:3]
     i_min = np.unravel_index(int(np.argmin(traj.T_N)), traj.T_N.shape)
     min_t = min(float(traj.T_N[i_min]), traj.min_tension_N)
-    slack = traj.first_slack_time
+    slack = first_slack_time(traj)
     spin = traj.derived.spin_n
     return {
         "min_tension_N": min_t,
@@ -271,16 +285,49 @@ def optimize_run(spec: SweepSpec, run: RunSpec,
     check = verify(problem, solution)
     reference = reference_orbit(problem.orbit, problem.units)
     cm_dt = problem.units.days_to_hill(spec.simulate.cm_sample_days)
-    metrics = trajectory_metrics(check.trajectory, reference, cm_dt)
     l0, l1 = end_lengths_m(problem)
+    if settings.horizon_days is None:
+        traj = check.trajectory
+        metrics = trajectory_metrics(traj, reference, cm_dt)
+        metrics.update(min_tension_N=check.tension_min.tension_N,
+                       min_tension_days=check.tension_min.time_s / 86400.0)
+    else:
+        traj = _replay_over_window(problem, solution, settings.horizon_days, settings.samples_per_spin)
+        metrics = trajectory_metrics(traj, reference, cm_dt)
     metrics.update(
-        min_tension_N=check.tension_min.tension_N, min_tension_days=check.tension_min.time_s / 86400.0,
         sk_delta_v_mps=check.delta_v_mps, objective=solution.objective, solver_status=solution.solver_status,
         solution_status=solution.status, iterations=solution.iterations,
         kkt_worst=kkt_report(problem, solution).worst(), sim_state_error_max=check.agreement.scaled_error,
         sim_drift_max=check.max_drift,
         verified=bool(check.passed and solution.status == "optimal"))
-    return {**resolved_parameters(problem, duration_s, l0, l1), **metrics}, solution, check.trajectory
+    return {**resolved_parameters(problem, duration_s, l0, l1), **metrics}, solution, traj
+
+
+def _replay_over_window(problem: Problem, solution: Any, horizon_days: float, per_spin: int) -> Trajectory:
+    """The plan's reel and station keeping replayed, then the reels held and the thrust off, up to the window.
+
+    The collocated controls are replayed exactly as in :mod:`planner.planning.verify`; the reel
+    holds its final lengths after the plan (:class:`~planner.planning.reels.PiecewisePolynomialReel`).
+    """
+    from planner.planning.verify import initial_node_state, replay_inputs
+
+    units = problem.units
+    end = float(solution.breaks_hill[-1])
+    total = units.days_to_hill(horizon_days)
+    if total < end * (1.0 - 1e-12):
+        raise InputError(f"the plan takes {units.hill_to_days(end):.6g} d, longer than optimize.horizon_days "
+                         f"= {horizon_days:g}; lengthen the window")
+    reel, usk = replay_inputs(solution)
+
+    def usk_fn(t: float) -> np.ndarray:
+        if usk is None or t > end:
+            return np.zeros(3)
+        return np.asarray(usk(min(max(float(t), 0.0), end)), float).reshape(3)
+
+    l0, l1 = end_lengths_m(problem)
+    grid = metric_grid(total, units.rate_to_hill(problem.formation.spin_rate_radps), l0, l1, per_spin)
+    return simulate(problem.formation.formation(units), initial_node_state(solution), reel, total, usk=usk_fn,
+                    rtol=1e-10, t_eval=grid, breakpoints=tuple(float(b) for b in solution.breaks_hill[1:]))
 
 
 def execute_run(spec: SweepSpec, run: RunSpec,

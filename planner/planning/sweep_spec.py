@@ -32,6 +32,10 @@ Schema (``*`` = required)::
                    cm_sample_days = 1.0    (spacing of the stored CM deviation history)
     [optimize]     intervals, degree  (default: the base problem's mesh)
                    continuation = true (warm-start each run from its solved predecessor in its chain)
+                   horizon_days       (measure the plan over this window: after the maneuver the
+                                       reels and the station keeping stop and the formation spins
+                                       freely, as in a simulate-mode run with horizon_days)
+                   samples_per_spin = 100
 """
 
 from __future__ import annotations
@@ -108,6 +112,8 @@ class OptimizeSettings:
     intervals: int | None = None
     degree: int | None = None
     continuation: bool = True
+    horizon_days: float | None = None
+    samples_per_spin: int = 100
 
 
 @dataclass(frozen=True)
@@ -256,7 +262,9 @@ def _optimize(table: Table | None) -> OptimizeSettings:
         return OptimizeSettings()
     intervals = table.integer("intervals", 1, 5000, 0) or None
     degree = table.integer("degree", 1, 9, 0) or None
-    out = OptimizeSettings(intervals, degree, table.boolean("continuation", True))
+    out = OptimizeSettings(intervals, degree, table.boolean("continuation", True),
+                           table.positive("horizon_days", "days"),
+                           table.integer("samples_per_spin", 8, 10_000, 100))
     table.finish()
     return out
 

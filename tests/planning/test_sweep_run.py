@@ -88,3 +88,16 @@ def test_failing_run_is_recorded(tmp_path: Path) -> None:
     assert record["status"] == "error" and solution is None and traj is None
     assert "InputError" in record["error"] and "horizon_days" in record["error"]
     assert record["metrics"] == {}
+
+
+def test_first_slack_takes_the_earlier_of_event_and_grid() -> None:
+    """A dip below zero and back inside one integrator step has no event root; the grid sees it."""
+    from types import SimpleNamespace
+
+    from planner.planning.sweep_run import first_slack_time
+
+    T = np.array([[1.0, 1.0], [1.0, -0.1], [1.0, 1.0], [-1.0, 1.0]])
+    t = np.array([0.0, 1.0, 2.0, 3.0])
+    assert first_slack_time(SimpleNamespace(first_slack_time=None, T_N=T, t=t)) == 1.0
+    assert first_slack_time(SimpleNamespace(first_slack_time=0.5, T_N=T, t=t)) == 0.5
+    assert first_slack_time(SimpleNamespace(first_slack_time=None, T_N=np.abs(T), t=t)) is None

@@ -143,6 +143,7 @@ mode = "optimize"
 spin_rate_n = [11.0, 12.0, 13.0]
 [optimize]
 intervals = 20
+horizon_days = 130.0
 """
 
 
@@ -159,6 +160,11 @@ def test_optimized_sweep_continuation_and_resume(tmp_path: Path) -> None:
     rows = _rows(first.table_path)
     assert [r["solution_status"] for r in rows] == ["optimal"] * 3
     assert all(float(r["kkt_worst"]) <= 1e-6 and int(r["iterations"]) > 0 for r in rows)
+    # Judged over a 130-day window: the plans end at 2/n = 116.26 d with W L^2 conserved, so the
+    # 11 n formation is left at 2.75 n < sqrt(10) n (DESIGN section 3) and goes slack once the
+    # reels stop, while 13 n (3.25 n at the end) stays taut.
+    assert float(rows[0]["first_slack_days"]) > 116.26
+    assert rows[2]["first_slack_days"] == "" and float(rows[2]["min_tension_N"]) > 0.0
     assert (tmp_path / "out" / "runs" / "run-0001.npz").is_file()
     text = first.table_path.read_text()
     for suffix in (".json", ".npz"):
