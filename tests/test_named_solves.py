@@ -21,15 +21,16 @@ COARSE = {
     "retrieve": 30,
     "deploy-min-time": 20,
     "reshape": 20,
-    "halo-hold": 20,
+    "halo-hold": 30,
     "deploy-fast-spin": 40,
 }
 """Coarse meshes (intervals, Radau degree 3). Spin phase dominates the node error, which falls as
-h^5: deploy (5 revolutions) and retrieve need 30 intervals for the 1 % claim, the others pass at 20
+h^5: deploy (5 revolutions), retrieve and halo-hold (one 179-day halo period at 10 n: scaled error
+1.67 at 20 intervals, 0.04 at 40) need 30 intervals for the 1 % claim, the others pass at 20
 (deploy-fast-spin, 2 turns in 2 h, uses its default 40)."""
 
 MAX_ITER = 200
-"""Iteration cap for the test: the named problems that converge at these meshes need <= 120 iterations
+"""Iteration cap for the test: the named problems that converge at these meshes need <= 140 iterations
 (deploy-min-time, the most); a run that stalls fails after this many instead of the problem's 1000."""
 
 KKT_TOL = 1e-6
