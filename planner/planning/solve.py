@@ -18,7 +18,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from planner.planning.guess import Guess, simulated_guess, warm_start_guess
+from planner.errors import SolveError
+from planner.planning.guess import Guess, naive_guess, simulated_guess, warm_start_guess
 from planner.planning.initial import InitialState, initial_state
 from planner.planning.kkt import kkt_check, solver_kkt_functions, violations_by_family
 from planner.planning.reference import reference_orbit
@@ -221,7 +222,12 @@ def solve(problem: Problem, *, intervals: int | None = None, degree: int | None 
         if warm_start is not None:
             guess = warm_start_guess(tr, warm_start)
         else:
-            guess = simulated_guess(tr, prep.initial)
+            try:
+                guess = simulated_guess(tr, prep.initial)
+            except (SolveError, ValueError):
+                # The heuristic law could not be simulated (integration failure, degenerate
+                # geometry): start from the constant initial state instead.
+                guess = naive_guess(tr)
     return run(prep, guess)
 
 
