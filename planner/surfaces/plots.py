@@ -47,12 +47,15 @@ class _Curves:
         t, _ = fine_grid(solution.breaks_hill, SAMPLES_PER_INTERVAL)
         n = solution.n_radps
         X = solution.state_at(t)
-        self.days = t / n / SECONDS_PER_DAY
+        span_s = float(solution.breaks_hill[-1]) / n
+        unit_s, self.time_label = (SECONDS_PER_DAY, "time (days)") if span_s > 2 * SECONDS_PER_DAY \
+            else (3600.0, "time (hours)")
+        self.times = t / n / unit_s
         self.length = X[:, 6 * S:6 * S + K]
         self.rate = X[:, 6 * S + K:6 * S + 2 * K] * n
         self.accel = solution.control_at(t)[:, :K] * n**2
         self.tension = solution.tension_at(t) * n**2
-        self.node_days = solution.t_hill[:, 1:].ravel() / n / SECONDS_PER_DAY
+        self.node_times = solution.t_hill[:, 1:].ravel() / n / unit_s
         self.node_tension = solution.tension_N.reshape(-1, K)
         r = X[:, 0:3 * S].reshape(-1, S, 3).transpose(0, 2, 1)
         v = X[:, 3 * S:6 * S].reshape(-1, S, 3).transpose(0, 2, 1)
@@ -82,9 +85,9 @@ def reels_figure(c: _Curves, data: dict[str, Any], path: Path) -> Path:
     fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8, 8))
     for k in range(c.length.shape[1]):
         label = f"tether {k + 1}"
-        axes[0].plot(c.days, c.length[:, k], label=label)
-        axes[1].plot(c.days, c.rate[:, k], label=label)
-        axes[2].plot(c.days, c.accel[:, k], label=label)
+        axes[0].plot(c.times, c.length[:, k], label=label)
+        axes[1].plot(c.times, c.rate[:, k], label=label)
+        axes[2].plot(c.times, c.accel[:, k], label=label)
     rate_max = data["parameters"]["bounds"].get("rate_max_mps")
     if rate_max is not None:
         for sign in (1, -1):
@@ -93,7 +96,7 @@ def reels_figure(c: _Curves, data: dict[str, Any], path: Path) -> Path:
     axes[0].set_ylabel("length l (m)")
     axes[1].set_ylabel("rate dl/dt (m/s)")
     axes[2].set_ylabel("acceleration d2l/dt2 (m/s$^2$)")
-    axes[2].set_xlabel("time (days)")
+    axes[2].set_xlabel(c.time_label)
     for ax in axes:
         ax.grid(alpha=0.3)
     axes[0].legend(loc="best", fontsize=8)
@@ -106,8 +109,8 @@ def tensions_figure(c: _Curves, data: dict[str, Any], path: Path) -> Path:
     """Tensions with the floor (and ceiling); log scale when they span more than a decade above it."""
     fig, ax = plt.subplots(figsize=(8, 5))
     for k in range(c.tension.shape[1]):
-        (line,) = ax.plot(c.days, c.tension[:, k], label=f"T{k + 1}")
-        ax.plot(c.node_days, c.node_tension[:, k], ".", color=line.get_color(), ms=3)
+        (line,) = ax.plot(c.times, c.tension[:, k], label=f"T{k + 1}")
+        ax.plot(c.node_times, c.node_tension[:, k], ".", color=line.get_color(), ms=3)
     floor = data["tension_min_N"]
     ax.axhline(floor, color="r", ls="--", lw=1.5, label=f"floor {floor:.3g} N")
     if data.get("tension_max_N") is not None:
@@ -116,7 +119,7 @@ def tensions_figure(c: _Curves, data: dict[str, Any], path: Path) -> Path:
     if np.nanmax(c.tension) > 10.0 * floor > 0.0:
         ax.set_yscale("log")
         ax.set_ylim(bottom=0.5 * min(floor, float(np.nanmin(c.tension[c.tension > 0], initial=floor))))
-    ax.set_xlabel("time (days)")
+    ax.set_xlabel(c.time_label)
     ax.set_ylabel("tension (N)")
     ax.grid(alpha=0.3, which="both")
     ax.legend(loc="best", fontsize=8)
@@ -127,13 +130,13 @@ def tensions_figure(c: _Curves, data: dict[str, Any], path: Path) -> Path:
 def attitude_figure(c: _Curves, data: dict[str, Any], path: Path) -> Path:
     """Libration about the inertial reference normal, tilt from +z, and the inertial spin rate."""
     fig, axes = plt.subplots(2, 1, sharex=True, figsize=(8, 6))
-    axes[0].plot(c.days, c.derived.libration_deg, label="libration (from the initial normal, inertial)")
-    axes[0].plot(c.days, c.derived.tilt_deg, label="tilt from ecliptic normal +z")
+    axes[0].plot(c.times, c.derived.libration_deg, label="libration (from the initial normal, inertial)")
+    axes[0].plot(c.times, c.derived.tilt_deg, label="tilt from ecliptic normal +z")
     axes[0].set_ylabel("angle (deg)")
     axes[0].legend(loc="best", fontsize=8)
-    axes[1].plot(c.days, c.derived.spin_radps)
+    axes[1].plot(c.times, c.derived.spin_radps)
     axes[1].set_ylabel("inertial spin rate (rad/s)")
-    axes[1].set_xlabel("time (days)")
+    axes[1].set_xlabel(c.time_label)
     for ax in axes:
         ax.grid(alpha=0.3)
     _title(fig, data, "libration and spin")
