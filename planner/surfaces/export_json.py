@@ -18,6 +18,7 @@ import dataclasses
 import json
 import math
 from importlib import metadata
+from pathlib import Path
 from typing import Any
 
 from planner import __version__
@@ -58,13 +59,22 @@ def package_versions() -> dict[str, str]:
     return out
 
 
+def _shown_source(source: str) -> str:
+    """The problem file relative to the current directory when it lies below it."""
+    try:
+        return str(Path(source).resolve().relative_to(Path.cwd().resolve()))
+    except (ValueError, OSError):
+        return source
+
+
 def parameters(problem: Problem) -> dict[str, Any]:
-    """The resolved problem parameters (SI and named units, 0-based tether pairs as in the spec)."""
+    """The resolved problem parameters (SI and named units; tether pairs 1-based as in the files)."""
     parts = ("formation", "orbit", "horizon", "bounds", "final", "objective", "scales", "mesh", "guess")
     out = {name: dataclasses.asdict(getattr(problem, name)) for name in parts}
+    out["formation"]["tethers"] = [[a + 1, b + 1] for a, b in problem.formation.tethers]
     out["solver"] = {"backend": problem.solver.backend, "options": problem.solver.options_dict()}
     out["description"] = problem.description
-    out["source"] = problem.source
+    out["source"] = _shown_source(problem.source)
     return out
 
 
