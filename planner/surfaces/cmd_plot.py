@@ -40,6 +40,7 @@ def run(args: argparse.Namespace) -> int:
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``plot`` sub-command."""
     parser = subparsers.add_parser("plot", help="redraw the figures of a results folder",
-                                   description=__doc__.splitlines()[0])
+                                   description="Redraw figures/*.png of a results folder written by "
+                                               "tetherplan solve from its solution.npz and summary.json.")
     parser.add_argument("dir", metavar="DIR", help="results folder (with solution.npz and summary.json)")
     parser.set_defaults(handler=run)

@@ -27,6 +27,11 @@ from planner.planning.verify import Verification, solution_kkt, verify
 from planner.surfaces.export import write_results
 from planner.surfaces.progress import IterationProgress
 
+_HELP = """Solve a named maneuver or a problem file by Radau collocation and IPOPT, verify the optimum
+(independent KKT check, replay through the forward simulator) and write profile.csv, summary.json,
+solution.npz and figures/ into --out (default results/NAME/). Exit code 0 for a verified optimum,
+1 for an infeasible, failed or unverified solve (the summary still says why), 2 for bad input."""
+
 KKT_TOL = 1e-6
 """Largest scaled KKT residual of a verified optimum (issue 3)."""
 
@@ -133,7 +138,7 @@ def run(args: argparse.Namespace) -> int:
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``solve`` sub-command."""
     p = subparsers.add_parser("solve", help="solve a maneuver to a verified optimum and export it",
-                              description=__doc__.splitlines()[0])
+                              description=_HELP)
     p.add_argument("problem", metavar="NAME|FILE", help="named maneuver (tetherplan list) or a problem file")
     p.add_argument("--intervals", type=int, metavar="N", help="mesh intervals (default: the problem's)")
     p.add_argument("--degree", type=int, metavar="D", help="Radau degree (default: the problem's)")
