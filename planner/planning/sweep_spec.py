@@ -32,6 +32,7 @@ Schema (``*`` = required)::
                    cm_sample_days = 1.0    (spacing of the stored CM deviation history)
     [optimize]     intervals, degree  (default: the base problem's mesh)
                    continuation = true (warm-start each run from its solved predecessor in its chain)
+                   continuation_along = NAME (the parameter a chain varies; default: the last one)
                    horizon_days       (measure the plan over this window: after the maneuver the
                                        reels and the station keeping stop and the formation spins
                                        freely, as in a simulate-mode run with horizon_days)
@@ -114,6 +115,7 @@ class OptimizeSettings:
     continuation: bool = True
     horizon_days: float | None = None
     samples_per_spin: int = 100
+    continuation_along: str | None = None
 
 
 @dataclass(frozen=True)
@@ -174,16 +176,18 @@ class SweepSpec:
         raise ProblemFileError(self.source, "baseline", "names no run of the sweep")
 
     def chains(self) -> tuple[tuple[int, ...], ...]:
-        """Continuation chains: runs that differ only in the last parameter, in sweep order.
+        """Continuation chains: runs that differ only in the continuation parameter, in its file order.
 
-        In simulate mode (or without continuation) every run is its own chain.
+        The parameter is ``optimize.continuation_along`` (default: the last one). In simulate
+        mode (or without continuation) every run is its own chain.
         """
         runs = self.runs()
         if self.mode != "optimize" or not self.optimize.continuation or self.combine == "zip":
             return tuple((r.index,) for r in runs)
+        along = self.optimize.continuation_along or self.parameter_names[-1]
         groups: dict[tuple[tuple[str, float], ...], list[int]] = {}
         for r in runs:
-            groups.setdefault(r.values[:-1], []).append(r.index)
+            groups.setdefault(tuple(v for v in r.values if v[0] != along), []).append(r.index)
         return tuple(tuple(g) for g in groups.values())
 
 
@@ -264,7 +268,8 @@ def _optimize(table: Table | None) -> OptimizeSettings:
     degree = table.integer("degree", 1, 9, 0) or None
     out = OptimizeSettings(intervals, degree, table.boolean("continuation", True),
                            table.positive("horizon_days", "days"),
-                           table.integer("samples_per_spin", 8, 10_000, 100))
+                           table.integer("samples_per_spin", 8, 10_000, 100),
+                           table.choice("continuation_along", PARAMETERS))
     table.finish()
     return out
 
@@ -329,6 +334,9 @@ def _check_against_problem(top: Table, spec: SweepSpec) -> None:
             raise top.error("simulate", "reel_rate_mps/duration_days are swept; remove them from [simulate]")
     elif "rtol" in names:
         raise top.error("parameters.rtol", "rtol is a simulate-mode parameter")
+    along = spec.optimize.continuation_along
+    if along is not None and along not in names:
+        raise top.error("optimize.continuation_along", f"expected a swept parameter ({', '.join(names)})")
 
 
 def parse_sweep(text: str, source: str = "<string>", base_dir: Path | None = None) -> SweepSpec:

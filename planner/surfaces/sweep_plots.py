@@ -120,17 +120,20 @@ def slack_boundary(records: Sequence[Record]) -> list[tuple[float, float]]:
 
 
 def _optimized_points(ax: Any, optimized: Sequence[Record]) -> None:
-    """Optimized runs on the map: a verified optimum, or a solve that found none."""
-    good = [r["metrics"] for r in _ok(optimized) if r["metrics"].get("verified")]
-    bad = [r["metrics"] for r in _ok(optimized) if not r["metrics"].get("verified")]
+    """Optimized runs on the map: verified and taut over the window, verified but slack later, or neither."""
+    ok = [r["metrics"] for r in _ok(optimized)]
+    taut = [m for m in ok if m.get("verified") and m.get("first_slack_days") is None]
+    later = [m for m in ok if m.get("verified") and m.get("first_slack_days") is not None]
+    bad = [m for m in ok if not m.get("verified")]
     bad += [{k: r["parameters"].get(k) for k in ("spin_rate_n", "reel_rate_mps")}
             for r in optimized if r.get("status") != "ok"]
-    styles = ((good, {"marker": "o", "mec": "b"}, "optimized reel: verified optimum"),
-              (bad, {"marker": "s", "mec": "m"}, "optimized reel: no verified optimum"))
+    styles = ((taut, {"marker": "o", "mec": "b"}, "optimized: verified plan, taut over the window"),
+              (later, {"marker": "^", "mec": "darkorange"}, "optimized: verified plan, slack after it"),
+              (bad, {"marker": "s", "mec": "m"}, "optimized: no verified optimum"))
     for pts, style, label in styles:
         if pts:
-            ax.plot([p["spin_rate_n"] for p in pts], [p["reel_rate_mps"] * 1e4 for p in pts], ls="none", ms=9,
-                    mfc="none", label=label, **style)
+            ax.plot([p["spin_rate_n"] for p in pts], [p["reel_rate_mps"] * 1e4 for p in pts], ls="none",
+                    ms=10, mfc="none", mew=1.5, label=label, **style)
 
 
 def stability_map(records: Sequence[Record], path: Path, optimized: Sequence[Record] = ()) -> Path:
@@ -157,7 +160,7 @@ def stability_map(records: Sequence[Record], path: Path, optimized: Sequence[Rec
         if optimized:
             _optimized_points(ax, optimized)
         ax.set(xlabel="initial spin rate (n)", ylabel="mean reel rate (1e-4 m/s)", title=title)
-        ax.legend(fontsize=8, loc="upper left")
+        ax.legend(fontsize=8, loc="lower right", framealpha=0.8)
     fig.tight_layout()
     return _save(fig, path)
 

@@ -64,6 +64,11 @@ def test_zip_and_optimize_chains(folder: Path) -> None:
     text = SWEEP.replace('name = "s"', 'name = "s"\nmode = "optimize"')
     spec = _parse(folder, text)
     assert spec.chains() == ((0, 1, 2), (3, 4, 5))
+    along_spin = _parse(folder, text + '[optimize]\ncontinuation_along = "spin_rate_n"\n')
+    assert along_spin.chains() == ((0, 3), (1, 4), (2, 5))
+    with pytest.raises(ProblemFileError) as err:
+        _parse(folder, text + '[optimize]\ncontinuation_along = "duration_days"\n')
+    assert err.value.key == "optimize.continuation_along"
     text = SWEEP.replace("num = 3", "num = 2").replace('name = "s"', 'name = "s"\ncombine = "zip"')
     zipped = _parse(folder, text)
     assert zipped.runs()[1].values == (("spin_rate_n", 16.0), ("reel_rate_mps", pytest.approx(4e-4)))
