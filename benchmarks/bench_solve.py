@@ -34,6 +34,7 @@ OPTION_SETS: dict[str, dict[str, object]] = {
     "monotone mu": {"ipopt.mu_strategy": "monotone"},
     "mumps pivtol 1e-6": {"ipopt.mumps_pivtol": 1e-6},
     "mumps AMD": {"ipopt.mumps_pivot_order": 0},
+    "mumps auto order": {"ipopt.mumps_pivot_order": 7},
     "mumps METIS": {"ipopt.mumps_pivot_order": 5},
     "no nlp scaling": {"ipopt.nlp_scaling_method": "none"},
 }

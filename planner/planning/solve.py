@@ -43,6 +43,7 @@ DEFAULT_OPTIONS: dict[str, object] = {
     "ipopt.mu_strategy": "adaptive",
     "ipopt.mumps_pivtol": 1e-8,
     "ipopt.mumps_scaling": 0,
+    "ipopt.mumps_pivot_order": 2,
     "ipopt.tol": 1e-8,
     "ipopt.honor_original_bounds": "yes",
     "ipopt.max_iter": 500,
@@ -53,8 +54,9 @@ DEFAULT_OPTIONS: dict[str, object] = {
 """Measured on bench-planar-deploy (see benchmarks/bench_solve.py): the adaptive barrier
 update cuts the iterations from ~50 to ~15, a small MUMPS pivot tolerance avoids repeated
 factorizations, and switching MUMPS' own scaling off (the NLP is scaled already) brings the
-iterations to 11. Honouring the original bounds keeps the tension floor exact (IPOPT relaxes
-bounds by 1e-8 absolute in the scaled variables, 2e-6 of the benchmark's floor)."""
+iterations to 10-11; the AMF ordering (2) matches the automatic choice at 40 intervals and is
+1.6x faster than it (METIS) at 160. Honouring the original bounds keeps the tension floor
+exact (IPOPT relaxes bounds by 1e-8 absolute in the scaled variables, 2e-6 of the floor)."""
 
 WARM_START_OPTIONS: dict[str, object] = {
     "ipopt.warm_start_init_point": "yes",
