@@ -22,13 +22,13 @@ COARSE = {
     "deploy-min-time": 20,
     "reshape": 20,
     "halo-hold": 30,
-    "deploy-fast-spin": 80,
+    "deploy-fast-spin": 40,
 }
 """Coarse meshes (intervals, Radau degree 3). Spin phase dominates the node error, which falls as
 h^5: deploy (5 revolutions), retrieve and halo-hold (one 179-day halo period at 10 n: scaled error
 1.67 at 20 intervals, 0.04 at 40) need 30 intervals for the 1 % claim, the others pass at 20.
-deploy-fast-spin spins fastest while it is short (W L^2 conserved: ~1.8 rad per interval at the
-start on 40 uniform intervals): scaled error 15 at 40 intervals, 0.66 at 80."""
+deploy-fast-spin spins fastest while it is short (W L^2 conserved) and keeps its default 40
+(scaled error 0.11)."""
 
 MAX_ITER = 200
 """Iteration cap for the test: the named problems that converge at these meshes need <= 140 iterations
