@@ -134,12 +134,19 @@ class _ProgressCallback(ca.Callback):
 
 def prepare(problem: Problem, *, intervals: int | None = None, degree: int | None = None,
             breaks: np.ndarray | None = None, callback: IterationCallback | None = None,
-            options: dict[str, object] | None = None) -> Prepared:
-    """Build the transcription and the IPOPT solver (timed as the build)."""
+            options: dict[str, object] | None = None, explicit_starts: bool = False,
+            graph: str = "sx") -> Prepared:
+    """Build the transcription and the IPOPT solver (timed as the build).
+
+    ``explicit_starts`` and ``graph`` select the transcription variants of
+    :class:`~planner.planning.transcription.Transcription` (the stage form a
+    structure-exploiting solver needs, and the mapped MX graph).
+    """
     start = time.perf_counter()
     reference = reference_orbit(problem.orbit, problem.units)
     initial = initial_state(problem, reference)
-    tr = Transcription(problem, initial, reference, intervals=intervals, degree=degree, breaks=breaks)
+    tr = Transcription(problem, initial, reference, intervals=intervals, degree=degree, breaks=breaks,
+                       explicit_starts=explicit_starts, graph=graph)
     opts = solver_options(problem, options)
     if callback is not None:
         tr.progress_callback = _ProgressCallback(tr, callback)  # kept alive with the transcription

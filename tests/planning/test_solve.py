@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from planner.errors import InfeasibleError
+from planner.planning.guess import simulated_guess
 from planner.planning.initial import initial_state
 from planner.planning.kkt import kkt_check
 from planner.planning.problem_file import load_problem
@@ -16,7 +17,7 @@ from planner.planning.reels import PiecewisePolynomialReel
 from planner.planning.reference import reference_orbit
 from planner.planning.simulator import simulate
 from planner.planning.solution import Solution
-from planner.planning.solve import prepare, solve
+from planner.planning.solve import prepare, run, solve
 from planner.planning.spec import Problem
 
 BEST_KNOWN_40 = 0.0457315537
@@ -133,6 +134,18 @@ def test_infeasible_variant_names_the_family(bench: Problem) -> None:
     assert "reel rate bound" in sol.message
     with pytest.raises(InfeasibleError):
         sol.raise_for_status()
+
+
+@pytest.mark.parametrize("variant", [{"explicit_starts": True}, {"graph": "map"}])
+def test_transcription_variants_reach_the_same_optimum(bench: Problem, variant: dict) -> None:
+    """The stage form with explicit interval starts, and the mapped MX graph, solve the same NLP."""
+    base = solve(bench, intervals=20)
+    prep = prepare(bench, intervals=20, **variant)
+    sol = run(prep, simulated_guess(prep.transcription, prep.initial))
+    assert sol.status == "optimal", sol.message
+    # Same optimum to IPOPT's tolerance (the objective is normalised, O(0.05)).
+    assert sol.objective == pytest.approx(base.objective, rel=1e-6)
+    np.testing.assert_allclose(sol.X[:, -1], base.X[:, -1], rtol=0, atol=1e-3 * np.abs(base.X).max())
 
 
 @pytest.mark.slow
