@@ -21,8 +21,9 @@ from planner.planning.solve import prepare, run, solve
 from planner.planning.spec import Problem
 
 BEST_KNOWN_40 = 0.0457315537
-"""Best objective found for bench-planar-deploy at 40 intervals (see benchmarks/bench_solve.py and
-the report of this module's author: the other local optimum found is 0.0528779)."""
+"""Best objective found for bench-planar-deploy at 40 intervals: the default guess and about 60
+alternative reel guesses (cosine over part of the horizon, time-warped, with phase-shifted and
+per-tether asymmetric modulations) all reached either this value or 0.0528779."""
 
 
 @pytest.fixture(scope="module")
