@@ -221,6 +221,21 @@ def station_keeping_delta_v_mps(solution: Solution, usk: PPoly | None, units: Un
     return integral_hill * units.acceleration_mps2 * units.time_s
 
 
+def reel_limit_ratios(problem: Problem, ldot: np.ndarray, lddot: np.ndarray) -> dict[str, float | None]:
+    """Largest ``|ldot| / rate_max`` and ``|lddot| / accel_max`` of the replayed reel on the fine grid.
+
+    Reported, not part of the pass/fail verdict: the transcription bounds the rates and
+    accelerations at the collocation points only, so a value above 1 shows by how much the
+    polynomials exceed a limit between them (``None`` where the problem sets no limit).
+    """
+    u, b = problem.units, problem.bounds
+    rate = (None if b.rate_max_mps is None
+            else float(np.max(np.abs(u.speed_rel_to_mps(ldot)))) / b.rate_max_mps)
+    accel = (None if b.accel_max_mps2 is None
+             else float(np.max(np.abs(u.accel_rel_to_mps2(lddot)))) / b.accel_max_mps2)
+    return {"rate_max_ratio": rate, "accel_max_ratio": accel}
+
+
 @dataclass(frozen=True, eq=False)
 class Verification:
     """Simulator agreement of one solution (DESIGN section 5); ``checks`` maps each check to pass/fail."""
@@ -240,6 +255,7 @@ class Verification:
     max_drift: float
     delta_v_mps: float
     rhs_calls: int
+    reel_limits: dict[str, float | None]
     trajectory: Trajectory = field(repr=False)
 
     def as_dict(self) -> dict[str, object]:
@@ -264,7 +280,7 @@ class Verification:
             "tension_max_time_s": self.tension_max.time_s, "tension_max_tether": self.tension_max.tether,
             "fine_grid_points": self.fine_grid_points, "first_slack_time_s": self.first_slack_time_s,
             "max_constraint_drift": self.max_drift, "station_keeping_delta_v_mps": self.delta_v_mps,
-            "rhs_calls": self.rhs_calls,
+            "rhs_calls": self.rhs_calls, "reel_limits": dict(self.reel_limits),
         }
 
     def _n(self) -> float:
@@ -284,7 +300,7 @@ def verify(problem: Problem, solution: Solution, *, state_rtol: float = STATE_RT
     T_sim = tension_on_grid(traj, t_eval)
     T_col = units.force_rel_to_n(solution.tension_at(t_eval))
     sample = traj.sample(t_eval)
-    length, _, _ = traj.reel.profile(t_eval)
+    length, ldot, lddot = traj.reel.profile(t_eval)
     drift = derived_quantities(traj.formation, t_eval, sample.R, sample.V, sample.r, sample.v, length).drift
     floor = problem.bounds.tension_min_N
     t_min = _minimum(T_sim, label, units)
@@ -302,7 +318,7 @@ def verify(problem: Problem, solution: Solution, *, state_rtol: float = STATE_RT
         collocation_tension_min=_minimum(T_col, label, units), tension_ceiling_N=ceiling, tension_max=t_max,
         fine_grid_points=int(t_eval.size),
         first_slack_time_s=None if slack is None else float(units.time_to_s(slack)),
-        max_drift=float(np.max(drift, initial=0.0)),
+        max_drift=float(np.max(drift, initial=0.0)), reel_limits=reel_limit_ratios(problem, ldot, lddot),
         delta_v_mps=station_keeping_delta_v_mps(solution, usk, units),
         rhs_calls=traj.rhs_calls, trajectory=traj)
 

@@ -74,6 +74,39 @@ def _checks(solution: Solution, problem: Problem) -> tuple[Verification | None, 
     return verification, kkt, ""
 
 
+def _when(t_s: float) -> str:
+    """A time for the summary: days beyond two days, hours beyond two hours, else seconds."""
+    if t_s >= 2 * SECONDS_PER_DAY:
+        return f"{t_s / SECONDS_PER_DAY:.4g} d"
+    return f"{t_s / 3600.0:.4g} h" if t_s >= 7200.0 else f"{t_s:.4g} s"
+
+
+def _verification_lines(ver: Verification, station_keeping: bool) -> list[str]:
+    """Summary lines of the simulator replay: state agreement, tensions, reel limits, delta-v."""
+    a, tm = ver.agreement, ver.tension_min
+    ok = "pass" if ver.checks["state_agreement"] else "FAIL"
+    lines = [f"  simulator replay: scaled state error {a.scaled_error:.3g} at rtol {ver.state_rtol:g} "
+             f"[{ok} <= 1], max position error {a.position_error_m:.3g} m, drift {ver.max_drift:.1e}"]
+    ok = "pass" if ver.checks["tension_floor"] and ver.checks["no_slack"] else "FAIL"
+    slack = "" if ver.first_slack_time_s is None else f", slack at {_when(ver.first_slack_time_s)}"
+    lines.append(f"  min tension {tm.tension_N:.4g} N on tether {tm.tether} at {_when(tm.time_s)} "
+                 f"vs floor {ver.tension_floor_N:.4g} N [{ok}]{slack}")
+    if ver.tension_ceiling_N is not None:
+        ok = "pass" if ver.checks["tension_ceiling"] else "FAIL"
+        tx = ver.tension_max
+        lines.append(f"  max tension {tx.tension_N:.4g} N on tether {tx.tether} at {_when(tx.time_s)} "
+                     f"vs ceiling {ver.tension_ceiling_N:.4g} N [{ok}]")
+    ratios = (("max reel rate", ver.reel_limits["rate_max_ratio"]),
+              ("max reel acceleration", ver.reel_limits["accel_max_ratio"]))
+    limits = [f"{name} {value:.4g} x limit" for name, value in ratios if value is not None]
+    if limits:
+        over = any(value is not None and value > 1.0 + 1e-6 for _, value in ratios)
+        lines.append("  " + ", ".join(limits) + (" (exceeded between collocation points)" if over else ""))
+    if station_keeping:
+        lines.append(f"  station-keeping delta-v {ver.delta_v_mps:.3g} m/s")
+    return lines
+
+
 def _report(problem: Problem, sol: Solution, ver: Verification | None, kkt: KKTReport | None,
             out: Path, note: str) -> list[str]:
     lines = [f"{problem.name}: {sol.status} ({sol.solver_status}), objective {sol.objective:.9g}, "
@@ -87,24 +120,7 @@ def _report(problem: Problem, sol: Solution, ver: Verification | None, kkt: KKTR
                      f"complementarity {kkt.complementarity:.1e}, signs {kkt.sign_violation:.1e} "
                      f"[{verdict} <= {KKT_TOL:g}]")
     if ver is not None:
-        a, tm = ver.agreement, ver.tension_min
-        ok = "pass" if ver.checks["state_agreement"] else "FAIL"
-        lines.append(f"  simulator replay: scaled state error {a.scaled_error:.3g} at rtol "
-                     f"{ver.state_rtol:g} [{ok} <= 1], max position error {a.position_error_m:.3g} m, "
-                     f"drift {ver.max_drift:.1e}")
-        ok = "pass" if ver.checks["tension_floor"] and ver.checks["no_slack"] else "FAIL"
-        lines.append(f"  min tension {tm.tension_N:.4g} N on tether {tm.tether} at "
-                     f"{tm.time_s / SECONDS_PER_DAY:.4g} d vs floor {ver.tension_floor_N:.4g} N [{ok}]"
-                     + ("" if ver.first_slack_time_s is None else
-                        f", slack at {ver.first_slack_time_s / SECONDS_PER_DAY:.4g} d"))
-        if ver.tension_ceiling_N is not None:
-            ok = "pass" if ver.checks["tension_ceiling"] else "FAIL"
-            tx = ver.tension_max
-            lines.append(f"  max tension {tx.tension_N:.4g} N on tether {tx.tether} at "
-                         f"{tx.time_s / SECONDS_PER_DAY:.4g} d vs ceiling {ver.tension_ceiling_N:.4g} N "
-                         f"[{ok}]")
-        if sol.station_keeping:
-            lines.append(f"  station-keeping delta-v {ver.delta_v_mps:.3g} m/s")
+        lines += _verification_lines(ver, sol.station_keeping)
     if note:
         lines.append(f"  {note}")
     lines.append(f"  results: {out}")

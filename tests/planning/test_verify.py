@@ -165,3 +165,14 @@ def test_kkt_report_of_the_solution(bench: Problem, bench_solution: Solution) ->
     assert rep.passes(1e-6), rep
     with pytest.raises(ValueError, match="does not belong"):
         vf.kkt_report(load_problem("deploy"), bench_solution)
+
+
+def test_reel_limit_ratios(bench: Problem, bench_solution: Solution, bench_check: vf.Verification) -> None:
+    ratios = bench_check.reel_limits
+    assert ratios["accel_max_ratio"] is None  # the benchmark sets no acceleration limit
+    # The benchmark's rate peaks near 1.5e-4 m/s against its 3.98e-4 m/s limit.
+    assert 0.2 < ratios["rate_max_ratio"] < 1.0
+    peak = float(np.max(np.abs(bench_solution.accel_mps2)))
+    limited = dataclasses.replace(bench, bounds=dataclasses.replace(bench.bounds, accel_max_mps2=0.5 * peak))
+    # The replayed polynomials reach at least the collocated peak: twice a limit set at half of it.
+    assert vf.verify(limited, bench_solution).reel_limits["accel_max_ratio"] >= 2.0 * (1.0 - 1e-9)
