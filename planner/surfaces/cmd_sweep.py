@@ -46,8 +46,14 @@ def run(args: argparse.Namespace) -> int:
     """Handler of ``tetherplan sweep``."""
     spec = load_sweep(args.spec)
     out = Path(args.out) if args.out else Path("results") / "sweeps" / safe_name(spec.name)
-    result = run_sweep(spec, out, executor=args.executor, workers=args.workers, scheduler=args.scheduler,
-                       resume=args.resume, progress=False if args.no_progress else None)
+    try:
+        result = run_sweep(spec, out, executor=args.executor, workers=args.workers, scheduler=args.scheduler,
+                           resume=args.resume, progress=False if args.no_progress else None)
+    except KeyboardInterrupt:
+        stored = len(list((out / "runs").glob("run-*.json"))) if (out / "runs").is_dir() else 0
+        print(f"{spec.name}: interrupted with {stored} of {len(spec.runs())} runs stored in {out / 'runs'}; "
+              "run again with --resume to finish", file=sys.stderr)
+        raise
     failed = [r for r in result.records if r["status"] != "ok"]
     if args.plots:
         from planner.surfaces.sweep_plots import plot_sweep

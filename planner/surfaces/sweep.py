@@ -116,6 +116,7 @@ def plan_chains(spec: SweepSpec, done: dict[int, dict[str, Any]], out: Path) -> 
 def _store(spec: SweepSpec, out: Path, result: TaskResult) -> dict[str, Any]:
     record, blob, csv_bytes = result
     record = {**record, "fingerprint": spec_fingerprint(spec)}
+    (out / "runs").mkdir(parents=True, exist_ok=True)
     if blob is not None:
         _atomic_write(_record_path(out, record["run_id"], ".npz"), blob)
     if csv_bytes is not None:
@@ -142,7 +143,6 @@ def run_sweep(spec: SweepSpec, out: Path | str, executor: str = "process", worke
     """
     check_options(executor, workers, scheduler)
     out = Path(out)
-    (out / "runs").mkdir(parents=True, exist_ok=True)
     done = stored_records(spec, out) if resume else {}
     chains = plan_chains(spec, done, out)
     executed = 0
@@ -153,6 +153,7 @@ def run_sweep(spec: SweepSpec, out: Path | str, executor: str = "process", worke
             executed += 1
             bar.update(1)
     records = tuple(done[i] for i in sorted(done))
+    out.mkdir(parents=True, exist_ok=True)
     table = write_table(spec, records, out)
     summary = {"sweep": spec.name, "description": spec.description, "source": spec.source, "mode": spec.mode,
                "base_problem": spec.base_problem, "runs": len(spec.runs()), "complete": len(records),
