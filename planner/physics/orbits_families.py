@@ -176,7 +176,31 @@ def halo_bifurcation_member() -> Member:
     return Member(0.0, bif.half, bif.ax, bif.az, bif.jacobi)
 
 
+KNOWN_RANGES: dict[tuple[str, str], tuple[float, float]] = {
+    ("lyapunov", "ax"): (0.0, 0.36791851226370675),
+    ("lyapunov", "jacobi"): (4.326748710922225, 1.8796425781418393),
+    ("halo", "ax"): (0.09669639189631818, 0.17240006069664068),
+    ("halo", "az"): (0.0, 0.5),
+    ("halo", "jacobi"): (4.0053126531395, 2.7118372698733473),
+    ("vertical", "ax"): (0.0, 0.04291654174396403),
+    ("vertical", "az"): (0.0, 0.5018460396241108),
+    ("vertical", "jacobi"): (4.326748710922225, 3.336893827743033),
+}
+"""Ranges of :func:`computed_value_range` (Hill units). Hill's problem has no parameter, so these
+are constants of the problem; they are tabulated so that a request outside a family is refused
+without continuing the family first (tests check the table against the continuation)."""
+
+
 def value_range(name: str, quantity: str) -> tuple[float, float]:
+    """``(start, end)`` of ``quantity`` over the monotonic leading part of a family (Hill units).
+
+    From :data:`KNOWN_RANGES` where tabulated, else from :func:`computed_value_range`.
+    """
+    known = KNOWN_RANGES.get((name, quantity))
+    return known if known is not None else computed_value_range(name, quantity)
+
+
+def computed_value_range(name: str, quantity: str) -> tuple[float, float]:
     """``(start, end)`` of ``quantity`` over the monotonic leading part of a family (Hill units).
 
     ``start`` belongs to the zero-amplitude limit (L2: amplitude 0, Jacobi constant ``3^(4/3)``)

@@ -15,6 +15,8 @@ from collections.abc import Sequence
 from planner import __version__
 from planner.errors import InputError, SolveError, TetherplanError
 
+DESCRIPTION = "Optimal-control planner for rotating tethered satellite formations near Sun-Earth L2."
+
 COMMAND_MODULES: tuple[str, ...] = ("cmd_orbit", "cmd_check", "cmd_list", "cmd_simulate", "cmd_sweep",
                                     "cmd_solve", "cmd_plot")
 
@@ -26,19 +28,30 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The full parser with every registered sub-command."""
-    parser = _Parser(prog="tetherplan", description=__doc__.splitlines()[0])
+def _selected(argv: Sequence[str]) -> tuple[str, ...]:
+    """The command modules a command line needs: only the named command's, else all.
+
+    Importing one command (not every command's numerical stack) keeps a rejected input fast.
+    """
+    first = next((a for a in argv if not a.startswith("-")), None)
+    wanted = f"cmd_{first}" if first else None
+    return (wanted,) if wanted in COMMAND_MODULES else COMMAND_MODULES
+
+
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The parser with the sub-commands ``argv`` needs (every one when ``argv`` is None)."""
+    parser = _Parser(prog="tetherplan", description=DESCRIPTION)
     parser.add_argument("--version", action="version", version=f"tetherplan {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    for name in COMMAND_MODULES:
+    for name in COMMAND_MODULES if argv is None else _selected(argv):
         importlib.import_module(f"planner.surfaces.{name}").register(sub)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the process exit code."""
-    args = build_parser().parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = build_parser(argv).parse_args(argv)
     try:
         return int(args.handler(args) or 0)
     except InputError as exc:

@@ -13,6 +13,7 @@ from planner.errors import InputError
 from planner.physics import hill
 from planner.physics.constants import DEFAULT_UNITS
 from planner.physics.orbits import PeriodicOrbit, find_orbit, halo_bifurcation, periodic_orbit
+from planner.physics.orbits_families import KNOWN_RANGES, computed_value_range
 from planner.physics.orbits_richardson import (
     legendre_coefficient,
     richardson_bifurcation_ax,
@@ -290,3 +291,11 @@ def test_corrector_failure_is_a_solve_error(monkeypatch: pytest.MonkeyPatch) -> 
     monkeypatch.setattr(orbits_module, "locate", fail)
     with pytest.raises(SolveError, match="not found"):
         orbits_module.periodic_orbit("halo", "az", 0.0123456, "northern")
+
+
+@pytest.mark.parametrize("key", sorted(KNOWN_RANGES))
+def test_tabulated_ranges_match_the_continuation(key: tuple[str, str]) -> None:
+    # The table only saves the continuation's time; it must be what the continuation gives.
+    # 1e-9 relative: the skeleton is corrected to ~1e-12, the table printed to 17 digits.
+    computed = computed_value_range(*key)
+    assert np.allclose(KNOWN_RANGES[key], computed, rtol=1e-9, atol=1e-12)
