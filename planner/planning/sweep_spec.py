@@ -81,6 +81,8 @@ METRICS = OPTIMIZE_METRICS
 """Metric groups; each maps to one or more table columns (see :mod:`planner.planning.sweep_run`)."""
 
 REEL_LAWS = ("constant", "exponential", "cosine")
+EXECUTORS = ("serial", "process", "dask")
+"""Where a sweep's runs can execute (``tetherplan sweep --executor``)."""
 MAX_RUNS = 10_000
 
 

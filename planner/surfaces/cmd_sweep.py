@@ -16,9 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from planner.planning.problem_file import safe_name
-from planner.planning.sweep_spec import load_sweep
-from planner.surfaces.sweep import run_sweep
-from planner.surfaces.sweep_executors import EXECUTORS
+from planner.planning.sweep_spec import EXECUTORS, load_sweep
 
 _HELP = """Run the sweep described by SPEC (a TOML sweep file): every combination of the swept
 parameters is simulated under the sweep's reel law or optimized, and the metrics go to a CSV
@@ -45,6 +43,7 @@ def register(subparsers: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     """Handler of ``tetherplan sweep``."""
     spec = load_sweep(args.spec)
+    from planner.surfaces.sweep import run_sweep  # after validation: a bad file fails fast
     out = Path(args.out) if args.out else Path("results") / "sweeps" / safe_name(spec.name)
     try:
         result = run_sweep(spec, out, executor=args.executor, workers=args.workers, scheduler=args.scheduler,

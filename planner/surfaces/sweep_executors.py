@@ -25,9 +25,7 @@ import numpy as np
 
 from planner.errors import InputError
 from planner.planning.sweep_run import execute_run
-from planner.planning.sweep_spec import RunSpec, SweepSpec
-
-EXECUTORS = ("serial", "process", "dask")
+from planner.planning.sweep_spec import EXECUTORS, RunSpec, SweepSpec
 
 
 @dataclass(frozen=True)
