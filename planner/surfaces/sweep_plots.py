@@ -166,8 +166,8 @@ def stability_map(records: Sequence[Record], path: Path, optimized: Sequence[Rec
 
 
 def metric_curves(spec: SweepSpec, records: Sequence[Record], path: Path) -> Path:
-    """Metrics against the first swept parameter (one curve per value of the others)."""
-    x_name = spec.parameter_names[0]
+    """Metrics against the swept parameter with the most values (one curve per value of the others)."""
+    x_name = max(spec.axes, key=lambda a: len(a.values)).name
     keys = ("min_tension_N", "max_libration_deg", "cm_dev_reference_max_km", "spin_min_n")
     fig, axes = plt.subplots(1, len(keys), figsize=(4 * len(keys), 4))
     groups: dict[tuple[Any, ...], list[Record]] = {}
