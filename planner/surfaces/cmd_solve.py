@@ -137,6 +137,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--out {out} exists and is not a directory")
     warm = _warm_start(args.warm_start, problem) if args.warm_start else None
     progress = IterationProgress(sys.stderr, enabled=False if args.quiet else None, label=problem.name)
+    progress.show(f"{problem.name}: building the transcription and the solver ...")
     try:
         sol = solve(problem, intervals=args.intervals, degree=args.degree, warm_start=warm, callback=progress)
     finally:

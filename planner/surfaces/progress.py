@@ -33,9 +33,12 @@ class IterationProgress:
 
     def __call__(self, iteration: int, objective: float, inf_pr: float, inf_du: float) -> None:
         self.calls += 1
+        self.show(self.line(iteration, objective, inf_pr, inf_du))
+
+    def show(self, text: str) -> None:
+        """Redraw the line with ``text`` (nothing when disabled)."""
         if not self.enabled:
             return
-        text = self.line(iteration, objective, inf_pr, inf_du)
         pad = max(self.width - len(text), 0)
         self.width = len(text)
         self.stream.write("\r" + text + " " * pad)
