@@ -25,7 +25,7 @@ from planner.planning.kkt import kkt_check, solver_kkt_functions, violations_by_
 from planner.planning.reference import reference_orbit
 from planner.planning.solution import Solution
 from planner.planning.spec import Problem
-from planner.planning.transcription import Transcription
+from planner.planning.transcription import CHECK_POINTS, Transcription
 
 OPTIMAL_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 INFEASIBLE_STATUSES = ("Infeasible_Problem_Detected",)
@@ -135,7 +135,7 @@ class _ProgressCallback(ca.Callback):
 def prepare(problem: Problem, *, intervals: int | None = None, degree: int | None = None,
             breaks: np.ndarray | None = None, callback: IterationCallback | None = None,
             options: dict[str, object] | None = None, explicit_starts: bool = False,
-            graph: str = "sx") -> Prepared:
+            graph: str = "sx", check_points: int = CHECK_POINTS) -> Prepared:
     """Build the transcription and the IPOPT solver (timed as the build).
 
     ``explicit_starts`` and ``graph`` select the transcription variants of
@@ -146,7 +146,7 @@ def prepare(problem: Problem, *, intervals: int | None = None, degree: int | Non
     reference = reference_orbit(problem.orbit, problem.units)
     initial = initial_state(problem, reference)
     tr = Transcription(problem, initial, reference, intervals=intervals, degree=degree, breaks=breaks,
-                       explicit_starts=explicit_starts, graph=graph)
+                       explicit_starts=explicit_starts, graph=graph, check_points=check_points)
     opts = solver_options(problem, options)
     if callback is not None:
         tr.progress_callback = _ProgressCallback(tr, callback)  # kept alive with the transcription
@@ -201,7 +201,8 @@ def package(tr: Transcription, x: np.ndarray, res: dict, stats: dict, status: st
 
 def solve(problem: Problem, *, intervals: int | None = None, degree: int | None = None,
           warm_start: Solution | None = None, callback: IterationCallback | None = None,
-          guess: Guess | None = None, options: dict[str, object] | None = None) -> Solution:
+          guess: Guess | None = None, options: dict[str, object] | None = None,
+          check_points: int = CHECK_POINTS) -> Solution:
     """Transcribe and solve ``problem``; see the module docstring.
 
     Parameters
@@ -218,6 +219,9 @@ def solve(problem: Problem, *, intervals: int | None = None, degree: int | None 
         An explicit starting point (overrides ``warm_start`` and the simulated guess).
     options
         Extra solver options (after the problem's own).
+    check_points
+        Check points per interval where the tension and reel limits are also enforced
+        (:meth:`Transcription.check_fractions`); 0 bounds the collocation points only.
     """
     opts = dict(options or {})
     n_int = int(intervals or problem.mesh.intervals)
@@ -225,7 +229,8 @@ def solve(problem: Problem, *, intervals: int | None = None, degree: int | None 
     same_mesh = warm_start is not None and warm_start.intervals == n_int and warm_start.degree == deg
     if guess is None and same_mesh:
         opts = {**WARM_START_OPTIONS, **opts}
-    prep = prepare(problem, intervals=n_int, degree=deg, callback=callback, options=opts)
+    prep = prepare(problem, intervals=n_int, degree=deg, callback=callback, options=opts,
+                   check_points=check_points)
     if guess is None:
         tr = prep.transcription
         if warm_start is not None:

@@ -14,6 +14,14 @@ right end, continuity coefficients ``e_d``), which keeps the stage-wise order an
 the trivial rows; tension, length, rate, acceleration, CM-box and
 terminal length/rate/acceleration conditions are simple bounds.
 
+Check points (issue 5): between the nodes of every interval the tension of the state and
+control polynomials can dip below the floor (3.7 % on bench-planar-deploy at 40 intervals).
+At the points of :meth:`Transcription.check_fractions` each interval therefore also carries a
+copy of the interpolated state and the tensions there as variables, tied by the state
+interpolation and by ``A(r) T = b`` (so ``T = A^-1 b`` of the polynomials), with the tension
+floor and ceiling as simple bounds and the reel-rate and reel-acceleration limits as rows;
+they come after the interval's collocation points (stage order kept).
+
 Time: ``tau = t / t_ref``; interval ``i`` spans ``[s_i, s_{i+1}] tau_f`` with the mesh
 breaks ``s`` in ``[0, 1]``. All variables are scaled by :mod:`planner.planning.scaling`.
 """
@@ -30,8 +38,11 @@ from planner.errors import InputError
 from planner.physics import formation as fm
 from planner.planning import collocation as co
 from planner.planning.spec import Problem
-from planner.planning.transcription_bounds import node_bounds
+from planner.planning.transcription_bounds import check_limits, node_bounds
 from planner.planning.transcription_model import PointModel
+
+CHECK_POINTS = 1
+"""Default check points in each gap between consecutive nodes (see :meth:`Transcription.check_fractions`)."""
 
 
 class InitialLike(Protocol):
@@ -56,7 +67,8 @@ class Transcription:
 
     def __init__(self, problem: Problem, initial: InitialLike, reference: ReferenceLike, *,
                  intervals: int | None = None, degree: int | None = None,
-                 breaks: np.ndarray | None = None, explicit_starts: bool = False, graph: str = "sx") -> None:
+                 breaks: np.ndarray | None = None, explicit_starts: bool = False, graph: str = "sx",
+                 check_points: int = CHECK_POINTS, check_intervals: np.ndarray | None = None) -> None:
         start = time.perf_counter()
         self.problem = problem
         self.reference = reference
@@ -81,6 +93,17 @@ class Transcription:
         self.tau_nominal = units.time_to_hill(problem.horizon.duration_s) / self.scales.t_ref_hill
         self.free_time = bool(problem.horizon.free_final_time)
         self.tau_points = co.radau_points(self.degree)
+        if check_points < 0:
+            raise InputError(f"check_points must be >= 0, not {check_points}")
+        nodes = co.state_nodes(self.degree)
+        inner = np.arange(1, check_points + 1) / (check_points + 1)
+        gaps = (nodes[:-1, None] + np.diff(nodes)[:, None] * inner[None, :]).ravel()
+        self.check_s = np.concatenate([[0.0] if check_points else [], gaps])
+        mask = np.ones(self.N, bool) if check_intervals is None else np.asarray(check_intervals, bool)
+        if mask.shape != (self.N,):
+            raise InputError(f"check_intervals must hold one flag per interval ({self.N})")
+        self.checked = np.flatnonzero(mask) if self.check_s.size else np.zeros(0, int)
+        """Intervals with check points (all by default)."""
         self._allocate()
         self.x_initial = self._initial_scaled(initial)
         self._assemble()
@@ -92,6 +115,10 @@ class Transcription:
         self.ix = np.zeros((N, d + 1, lay.nx), dtype=int)
         self.iu = np.zeros((N, d, lay.nu), dtype=int)
         self.iz = np.zeros((N, d, lay.nz), dtype=int)
+        m = self.check_s.size
+        self.ixc = np.zeros((self.checked.size, m, lay.nx), dtype=int)
+        self.izc = np.zeros((self.checked.size, m, lay.nz), dtype=int)
+        row = {int(i): c for c, i in enumerate(self.checked)}
         pos = 0
         self.itf = None
         if self.free_time:
@@ -108,6 +135,10 @@ class Transcription:
                 for arr, size in blocks:
                     arr[:] = np.arange(pos, pos + size)
                     pos += size
+            for k in range(m if i in row else 0):
+                self.ixc[row[i], k] = np.arange(pos, pos + lay.nx)
+                self.izc[row[i], k] = np.arange(pos + lay.nx, pos + lay.nx + lay.nz)
+                pos += lay.nx + lay.nz
         self.nw = pos
         self.x_node = np.zeros((self.nw, 2), dtype=int)
         for i in range(N):
@@ -116,6 +147,24 @@ class Transcription:
             for j in range(d):
                 self.x_node[self.iu[i, j]] = (i, j + 1)
                 self.x_node[self.iz[i, j]] = (i, j + 1)
+        for c, i in enumerate(self.checked):
+            for k, sk in enumerate(self.check_s):
+                self.x_node[self.ixc[c, k]] = (i, self._check_node(sk))
+                self.x_node[self.izc[c, k]] = (i, self._check_node(sk))
+
+    def check_fractions(self) -> np.ndarray:
+        """``(Nc, m)`` check-point positions (intervals :attr:`checked`) as fractions of the horizon.
+
+        In each interval's unit time: its start seen from the right (where the control
+        polynomial of the interval takes over) and ``check_points`` evenly spaced points
+        inside each gap between consecutive nodes ``0, tau_1, ..., tau_d``, so
+        ``m = 1 + d check_points`` per interval (none when ``check_points = 0``). At each the
+        tensions of the state and control polynomials, their length rates and reel
+        accelerations are bounded like the collocation values, so that the limits hold between
+        the nodes too.
+        """
+        h = np.diff(self.breaks)[self.checked]
+        return self.breaks[self.checked, None] + h[:, None] * self.check_s[None, :]
 
     def node_fractions(self) -> np.ndarray:
         """``(N, d+1)`` node positions as fractions of the horizon."""
@@ -198,6 +247,7 @@ class Transcription:
         tether_rows = [f"tether constraint A T = b on tether {k + 1}" for k in range(lay.n_teth)]
         families = ([f"dynamics of {n}" for n in state_names], tether_rows, pm.path_names)
         mapped = self._mapped_points(w, tau_f, t_nodes, rref) if self.graph == "map" else None
+        rcheck = self._check_reference(tau_f)
         J = 0.0
         for i in range(N):
             h = (self.breaks[i + 1] - self.breaks[i]) * tau_f
@@ -213,10 +263,59 @@ class Transcription:
                 for expr, lo, hi, names in zip((dyn, ten, path), (0.0, 0.0, pm.path_lb),
                                                (0.0, 0.0, pm.path_ub), families, strict=True):
                     self._push(expr, lo, hi, names, (i, j))
+            if i in rcheck:
+                self._check_rows(w, i, X, rcheck[i])
             if i < N - 1 and self.explicit_starts:
                 self._push(w[self.ix[i + 1, 0]] - X[d], 0.0, 0.0, [f"continuity of {n}" for n in state_names],
                            (i + 1, 0))
         return J
+
+    def _check_reference(self, tau_f: float | ca.SX | ca.MX) -> dict[int, tuple[int, list]]:
+        """Interval -> (row in :attr:`checked`, reference CM positions at its check points)."""
+        frac = self.check_fractions()
+        Nc, m = frac.shape
+        if self.free_time:
+            rr = [[self._r_ref(frac[c, k] * tau_f * self.scales.t_ref_hill) for k in range(m)]
+                  for c in range(Nc)]
+        else:
+            num = self._r_ref((frac * tau_f * self.scales.t_ref_hill).ravel()).reshape(Nc, m, 3)
+            rr = [[ca.DM(num[c, k]) for k in range(m)] for c in range(Nc)]
+        return {int(i): (c, rr[c]) for c, i in enumerate(self.checked)}
+
+    def _check_node(self, s: float) -> int:
+        """Node label of a check point: the next collocation point (messages, stage order)."""
+        return int(np.searchsorted(self.tau_points, s, side="right")) + 1
+
+    def _check_rows(self, w: ca.SX | ca.MX, i: int, X: list, rref: tuple[int, list]) -> None:
+        """Limits at the check points of interval ``i`` (see :meth:`check_fractions`).
+
+        The tensions there are decision variables ``Tc`` (simply bounded by the floor and
+        ceiling) tied to the interpolated state and control by the acceleration-level tether
+        constraint ``A(r) Tc = b`` (the residual of the collocation points), which defines
+        ``Tc = A^-1 b`` where ``A`` is regular; the reel rate and acceleration of the
+        polynomials there are linear rows.
+        """
+        c, rref = rref
+        d, lay = self.degree, self.layout
+        K = lay.n_teth
+        Ls = co.state_interpolation_matrix(d, self.check_s)
+        Lc = co.control_interpolation_matrix(d, self.check_s)
+        limits = check_limits(self)
+        ldot = lay.slices()["ldot"]
+        U = [w[self.iu[i, j]] for j in range(d)]
+        for k, s in enumerate(self.check_s):
+            xs = w[self.ixc[c, k]]
+            us = sum(Lc[k, m] * U[m] for m in range(d))
+            node = (i, self._check_node(s))
+            self._push(xs - sum(Ls[k, m] * X[m] for m in range(d + 1)), 0.0, 0.0,
+                       [f"state polynomial at a check point: {n}" for n in self._state_names()], node)
+            self._push(self.model.check_residual(xs, us, w[self.izc[c, k]], rref[k]), 0.0, 0.0,
+                       [f"tether constraint A T = b on tether {t + 1} between nodes" for t in range(K)], node)
+            rows = {"rate": (xs[ldot], "reel rate bound"), "accel": (us[0:K], "reel acceleration bound")}
+            for key, (expr, label) in rows.items():
+                if key in limits:
+                    names = [f"{label} on tether {t + 1} between nodes" for t in range(K)]
+                    self._push(expr, *limits[key], names, node)
 
     def _mapped_points(self, w: ca.MX, tau_f: float | ca.MX, t_nodes: list, rref: list) -> list[ca.MX]:
         """All collocation points in one ``map`` call of the SX point function (``graph='map'``).
@@ -277,7 +376,23 @@ class Transcription:
         w[self.iz] = np.asarray(Z) / lay.z_scale
         if self.free_time:
             w[self.itf] = (tau_f if tau_f is not None else self.tau_nominal) / self.tau_nominal
+        if self.checked.size:
+            w[self.ixc] = np.einsum("km,imn->ikn", co.state_interpolation_matrix(self.degree, self.check_s),
+                                    w[self.ix[self.checked]])
+            w[self.izc] = self._check_tensions(w, tau_f if tau_f is not None else self.tau_nominal)
         return w
+
+    def _check_tensions(self, w: np.ndarray, tau_f: float) -> np.ndarray:
+        """Scaled tensions ``A^-1 b`` at the check points of the state and control polynomials in ``w``."""
+        Lc = co.control_interpolation_matrix(self.degree, self.check_s)
+        xs = w[self.ixc]
+        us = np.einsum("km,imn->ikn", Lc, w[self.iu[self.checked]])
+        t = self.check_fractions() * tau_f * self.scales.t_ref_hill
+        rr = self._r_ref(t.ravel()).reshape(*t.shape, 3)
+        n = xs.shape[0] * xs.shape[1]
+        fn = self.model.check.map(n)
+        out = fn(xs.reshape(n, -1).T, us.reshape(n, -1).T, rr.reshape(n, 3).T)
+        return np.asarray(out).T.reshape(self.izc.shape)
 
     def unpack(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Internal-unit ``X (N, d+1, nx)``, ``U (N, d, nu)``, ``Z (N, d, nz)`` of a decision vector."""

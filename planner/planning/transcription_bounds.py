@@ -106,6 +106,9 @@ def node_bounds(tr: Transcription) -> tuple[np.ndarray, np.ndarray, list[str]]:
             put(tr.ix[i, j + 1], *_state_box(tr, last), lay.x_scale)
             put(tr.iu[i, j], *_control_box(tr, last), lay.u_scale)
             put(tr.iz[i, j], tlo, thi, tnames, lay.z_scale)
+    checks = [f"tension floor on tether {k + 1} between nodes" for k in range(lay.n_teth)]
+    for idx in tr.izc.reshape(-1, lay.nz):
+        put(idx, tlo, thi, checks, lay.z_scale)
     lbx[tr.ix[0, 0]] = ubx[tr.ix[0, 0]] = tr.x_initial
     for k in tr.ix[0, 0]:
         fam[k] = "initial state"
@@ -117,3 +120,24 @@ def node_bounds(tr: Transcription) -> tuple[np.ndarray, np.ndarray, list[str]]:
         lbx[tr.itf], ubx[tr.itf] = max(lo, 1e-3), hi
         fam[tr.itf] = "final time bounds"
     return lbx, ubx, fam
+
+
+def check_limits(tr: Transcription) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Scaled ``(lo, hi)`` per tether of the reel limits enforced as rows at the check points.
+
+    ``rate`` and ``accel`` where the problem sets a reel-rate or reel-acceleration limit, in the
+    scales of the length-rate and reel-acceleration variables (the check-point tensions are
+    variables with simple bounds, set in :func:`node_bounds`).
+    """
+    p, lay = tr.problem, tr.layout
+    u = p.units
+    K = lay.n_teth
+    sl = lay.slices()
+    out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    if p.bounds.rate_max_mps is not None:
+        vmax = u.speed_mps_to_rel(p.bounds.rate_max_mps) / lay.x_scale[sl["ldot"]]
+        out["rate"] = (-vmax, vmax)
+    if p.bounds.accel_max_mps2 is not None:
+        amax = u.accel_mps2_to_rel(p.bounds.accel_max_mps2) / lay.u_scale[0:K]
+        out["accel"] = (-amax, amax)
+    return out

@@ -95,6 +95,7 @@ class PointModel:
         self.n_ref0 = np.asarray(n_ref0, dtype=float)
         self.w0 = problem.units.rate_to_hill(problem.formation.spin_rate_radps)
         self.point = self._point_function()
+        self.check = self._check_function()
 
     def unpack(self, xs: ca.SX, us: ca.SX, zs: ca.SX, R_ref: ca.SX) -> dict[str, ca.SX]:
         """Physical quantities of one node from its scaled variables."""
@@ -182,6 +183,26 @@ class PointModel:
         outs = ca.cse([dyn, ten, path, self.integrand(q, t)])
         return ca.Function("colloc_point", [xs, dxs, us, zs, h, t, R_ref], outs,
                            ["xs", "dxs", "us", "zs", "h", "t", "R_ref"], ["dyn", "ten", "path", "L"])
+
+    def _check_function(self) -> ca.Function:
+        """``(xs, us, R_ref) -> T`` (tension scale units) at a check point between the nodes.
+
+        The tensions of the state and controls given, from the acceleration-level tether
+        constraint ``A(r) T = b(r, v, l, ldot, lddot)`` of
+        :func:`planner.physics.formation.tension_system` solved for ``T`` (DESIGN section 3).
+        """
+        lay = self.layout
+        xs, us, R_ref = ca.SX.sym("xs", lay.nx), ca.SX.sym("us", lay.nu), ca.SX.sym("R_ref", 3)
+        q = self.unpack(xs, us, ca.DM.zeros(lay.nz), R_ref)
+        A, bvec = fm.tension_system(self.formation, q["R"], q["r"], q["v"], q["l"], q["ldot"], q["lddot"])
+        T = ca.cse(ca.solve(A, bvec) / self.scales.tension)
+        return ca.Function("check_point", [xs, us, R_ref], [T], ["xs", "us", "R_ref"], ["T"])
+
+    def check_residual(self, xs: ca.SX, us: ca.SX, zs: ca.SX, R_ref: ca.SX) -> ca.SX:
+        """``(A T - b) / (l_ref^2 w_ref^2)`` of scaled state, control and tensions (a check point)."""
+        q = self.unpack(xs, us, zs, R_ref)
+        A, bvec = fm.tension_system(self.formation, q["R"], q["r"], q["v"], q["l"], q["ldot"], q["lddot"])
+        return (A @ q["T"] - bvec) / self.scales.tension_equation
 
     def taut_after_stop(self, xs: ca.SX, R_ref: ca.SX) -> ca.SX:
         """Tension of the final configuration spinning rigidly with the reels stopped.

@@ -20,10 +20,12 @@ from planner.planning.solution import Solution
 from planner.planning.solve import prepare, run, solve
 from planner.planning.spec import Problem
 
-BEST_KNOWN_40 = 0.0457315537
-"""Best objective found for bench-planar-deploy at 40 intervals: the default guess and about 60
-alternative reel guesses (cosine over part of the horizon, time-warped, with phase-shifted and
-per-tether asymmetric modulations) all reached either this value or 0.0528779."""
+BEST_KNOWN_40 = 0.0457335310
+"""Best objective found for bench-planar-deploy at 40 intervals with the default check points
+(tension floor also enforced between the nodes). Without them (check_points=0) the optimum is
+0.0457315537: the default guess and about 60 alternative reel guesses (cosine over part of the
+horizon, time-warped, with phase-shifted and per-tether asymmetric modulations) all reached
+either that value or 0.0528779; the check points make the floor bind more and cost 2e-6."""
 
 
 @pytest.fixture(scope="module")
@@ -172,3 +174,18 @@ def test_mesh_refinement_converges(bench: Problem) -> None:
     t = coarse.t_hill[:, -1]
     l_fine = fine.state_at(t)[:, 18:21]
     assert np.abs(l_fine - coarse.length_m[:, -1]).max() < 5.0
+
+
+def test_check_points_keep_the_replayed_tension_above_the_floor(bench: Problem,
+                                                                bench_solution: Solution) -> None:
+    """Issue 5 item 2: without check points the replay dips 3.7 % below the floor at 40 intervals.
+
+    With the default check points the replay's fine-grid minimum is 0.9955 of the floor (measured);
+    what remains is the collocation's state error at this mesh (the polynomials themselves stay
+    above the floor at every check point), hence the 1 % claim of the verification.
+    """
+    from planner.planning.verify import verify
+
+    check = verify(bench, bench_solution)
+    assert check.tension_min.tension_N >= 0.99 * bench.bounds.tension_min_N
+    assert check.checks["tension_floor"]

@@ -23,7 +23,7 @@ def _build(n: int = 4, d: int = 3, **kw: object) -> Transcription:
 
 @pytest.mark.parametrize(("n", "d"), [(3, 2), (4, 3), (2, 5)])
 def test_dimensions(n: int, d: int) -> None:
-    tr = _build(n, d)
+    tr = _build(n, d, check_points=0)
     # Bench: CM held at L2, so a node has 6 S + 2 K = 24 states, 3 controls, 3 tensions.
     nx, nu, nz = 24, 3, 3
     assert (tr.layout.nx, tr.layout.nu, tr.layout.nz) == (nx, nu, nz)
@@ -31,15 +31,22 @@ def test_dimensions(n: int, d: int) -> None:
     # Per collocation point: dynamics, A T = b and three triangle inequalities.
     assert tr.ng == n * d * (nx + 3 + 3)
     assert tr.nlp["g"].numel() == tr.ng and tr.lbg.size == tr.ng == len(tr.g_family)
-    explicit = _build(n, d, explicit_starts=True)
+    explicit = _build(n, d, explicit_starts=True, check_points=0)
     assert explicit.nw == n * nx + n * d * (nx + nu + nz)
     assert explicit.ng == tr.ng + (n - 1) * nx
+    # Check points (default: the interval start and one point in each of the d gaps): a state
+    # copy and the tensions as variables; rows: state interpolation, A T = b, reel-rate bound.
+    checked = _build(n, d)
+    m = 1 + d
+    assert checked.check_s.size == m
+    assert checked.nw == tr.nw + n * m * (nx + nz)
+    assert checked.ng == tr.ng + n * m * (nx + 3 + 3)
 
 
 def test_stage_by_stage_ordering() -> None:
     tr = _build(4, 3)
     firsts = [tr.ix[i, 1].min() for i in range(tr.N)]
-    lasts = [max(tr.ix[i, -1].max(), tr.iz[i, -1].max()) for i in range(tr.N)]
+    lasts = [max(tr.ix[i, -1].max(), tr.iz[i, -1].max(), tr.izc[i].max()) for i in range(tr.N)]
     assert all(lasts[i] < firsts[i + 1] for i in range(tr.N - 1))
     nodes = [node[0] for node in tr.g_node]
     assert nodes == sorted(nodes)
@@ -63,7 +70,7 @@ def _residual_function(tr: Transcription) -> ca.Function:
 def test_collocation_residual_is_exact_for_polynomial_states() -> None:
     """On a degree-d polynomial state trajectory the residual equals h (p'(t_j) - c f) / x_ref."""
     n, d = 3, 3
-    tr = _build(n, d)
+    tr = _build(n, d, check_points=0)
     rng = np.random.default_rng(1)
     nx = tr.layout.nx
     coef = rng.normal(size=(d + 1, nx)) * tr.layout.x_scale
@@ -96,7 +103,7 @@ def test_collocation_residual_is_exact_for_polynomial_states() -> None:
 def test_residual_vanishes_on_exact_reel_kinematics() -> None:
     """Quadratic lengths with constant reel acceleration satisfy the l, ldot rows exactly."""
     n, d = 4, 3
-    tr = _build(n, d)
+    tr = _build(n, d, check_points=0)
     sl = tr.layout.slices()
     a = 37.0  # m per Hill time^2, any constant
     t = tr.node_fractions() * tr.tau_nominal
@@ -147,3 +154,27 @@ def test_taut_after_stop_matches_rigid_triangle_law(spin_n: float) -> None:
     expected = 100.0 * 1000.0 / 3.0 * (spin_n**2 - 10.0)
     # The law neglects the third-order gravity terms (relative size l / L_H ~ 5e-7).
     np.testing.assert_allclose(got, expected, rtol=1e-5, atol=1e-6 * 100.0 * 1000.0 * spin_n**2)
+
+
+def test_check_points_hold_the_tensions_of_the_polynomials() -> None:
+    """pack() fills the check-point states and tensions so that their rows vanish, and the
+    check tensions are A^-1 b of the interpolated state and control (planner.physics.formation)."""
+    n, d = 3, 3
+    tr = _build(n, d)
+    rng = np.random.default_rng(2)
+    X = np.tile(tr.x_initial * tr.layout.x_scale, (n, d + 1, 1))
+    X = X * (1.0 + 1e-3 * rng.normal(size=X.shape))
+    U = rng.normal(size=(n, d, tr.layout.nu)) * tr.layout.u_scale
+    w = tr.pack(X, U, np.ones((n, d, tr.layout.nz)))
+    g = np.asarray(_residual_function(tr)(w)).ravel()
+    rows = [k for k, fam in enumerate(tr.g_family)
+            if fam.startswith("state polynomial at a check point") or fam.endswith("between nodes")
+            and fam.startswith("tether constraint")]
+    assert len(rows) == n * (1 + d) * (tr.layout.nx + 3)
+    # Residuals of O(1) scaled quantities: round-off only.
+    np.testing.assert_allclose(g[rows], 0.0, atol=1e-9)
+    # The first check point of an interval is its start: the state there is X[i, 0] itself.
+    np.testing.assert_allclose(w[tr.ixc[1, 0]], w[tr.ix[1, 0]], rtol=1e-13)
+    assert set(tr.x_family[k] for k in tr.izc.ravel()) == {
+        f"tension floor on tether {k} between nodes" for k in (1, 2, 3)}
+    np.testing.assert_array_equal(tr.lbx[tr.izc], tr.lbx[tr.iz[:, :1]].repeat(1 + d, axis=1))
