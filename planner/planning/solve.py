@@ -21,7 +21,8 @@ import numpy as np
 from planner.errors import SolveError
 from planner.planning.guess import Guess, naive_guess, simulated_guess, warm_start_guess
 from planner.planning.initial import InitialState, initial_state
-from planner.planning.kkt import kkt_check, solver_kkt_functions, violations_by_family
+from planner.planning.kkt import KKTReport, kkt_check, solver_kkt_functions, violations_by_family
+from planner.planning.precheck import Violation, necessary_conditions, summarize
 from planner.planning.reference import reference_orbit
 from planner.planning.solution import Solution
 from planner.planning.spec import Problem
@@ -33,6 +34,33 @@ INFEASIBLE_IF_VIOLATED = ("Restoration_Failed", "Error_In_Step_Computation",
                           "Search_Direction_Becomes_Too_Small")
 PRIMAL_TOL = 1e-6
 """Scaled constraint violation above which a stalled run counts as infeasible."""
+
+ACCEPTABLE_KKT_TOL = 1e-6
+"""An IPOPT "acceptable" point counts as optimal only if the independent KKT check passes this."""
+
+STATUS_HINTS: dict[str, str] = {
+    "Maximum_Iterations_Exceeded":
+        "IPOPT reached its iteration limit: raise max_iter in [solver.options], refine the mesh or "
+        "warm-start from a nearby solution",
+    "Maximum_WallTime_Exceeded": "IPOPT reached the wall-clock limit: raise the time limit (--time-limit-s)",
+    "Maximum_CpuTime_Exceeded": "IPOPT reached its CPU-time limit: raise max_cpu_time",
+    "Restoration_Failed":
+        "IPOPT's feasibility restoration failed (the constraints look inconsistent near this point): "
+        "relax the named constraint or the horizon",
+    "Invalid_Number_Detected":
+        "a model function returned NaN or Inf at an iterate (a degenerate, collinear or collapsed "
+        "formation): check the length bounds, the triangle margin and the guess",
+    "Infeasible_Problem_Detected":
+        "IPOPT converged to a point of locally minimal infeasibility: relax the named constraint or "
+        "the horizon",
+    "Solved_To_Acceptable_Level":
+        "IPOPT stopped at an acceptable point that fails the independent KKT check: tighten "
+        "acceptable_tol or refine the mesh",
+    "Error_In_Step_Computation":
+        "IPOPT could not compute a step (singular KKT matrix): check for redundant constraints or a "
+        "degenerate formation",
+}
+"""What each non-optimal IPOPT status means for the user, and what to change."""
 
 IterationCallback = Callable[[int, float, float, float], None]
 """Called after every IPOPT iteration with ``(iteration, objective, inf_pr, inf_du)``."""
@@ -163,15 +191,44 @@ def run(prep: Prepared, guess: Guess) -> Solution:
     if guess.lam_g is not None and guess.lam_x is not None:
         args.update(lam_g0=guess.lam_g, lam_x0=guess.lam_x)
     start = time.perf_counter()
-    res = prep.solver(**args)
+    try:
+        res = prep.solver(**args)
+        stats = prep.solver.stats()
+    except RuntimeError as exc:  # an evaluation error CasADi raises instead of returning a status
+        res = {"x": x0, "f": np.nan, "lam_g": np.zeros(tr.ng), "lam_x": np.zeros(tr.nw)}
+        stats = {"return_status": f"Solver_Error: {str(exc).splitlines()[0][:200]}", "iter_count": 0}
     solve_time = time.perf_counter() - start
-    stats = prep.solver.stats()
     x = np.asarray(res["x"]).ravel()
-    status = classify(stats["return_status"], tr, x)
-    message = failure_message(status, stats["return_status"], tr, x)
-    sol = package(tr, x, res, stats, status, message, prep.build_time_s, solve_time)
+    solver_status = str(stats["return_status"])
     parts = solver_kkt_functions(prep.solver)
-    report = kkt_check(parts, x, sol.lam_g, sol.lam_x, tr.lbx, tr.ubx, tr.lbg, tr.ubg)
+    report = kkt_check(parts, x, np.asarray(res["lam_g"]).ravel(), np.asarray(res["lam_x"]).ravel(), tr.lbx,
+                       tr.ubx, tr.lbg, tr.ubg)
+    status = classify(solver_status, tr, x, report)
+    message = failure_message(status, solver_status, tr, x)
+    sol = package(tr, x, res, stats, status, message, prep.build_time_s, solve_time)
+    return dataclasses.replace(sol, kkt=report.as_dict())
+
+
+def precheck_report(problem: Problem, violations: list[Violation], *, intervals: int, degree: int,
+                    check_points: int = CHECK_POINTS) -> Solution:
+    """The ``infeasible`` :class:`Solution` of a request that fails a necessary condition.
+
+    IPOPT is not run: the transcription is built (exports need its layout) and the report
+    holds the constant-state starting point, zero multipliers and its KKT residuals, with the
+    violated conditions as the message.
+    """
+    start = time.perf_counter()
+    reference = reference_orbit(problem.orbit, problem.units)
+    initial = initial_state(problem, reference)
+    tr = Transcription(problem, initial, reference, intervals=intervals, degree=degree,
+                       check_points=check_points)
+    x = np.clip(naive_guess(tr).x, tr.lbx, tr.ubx)
+    f = float(ca.Function("f", [tr.nlp["x"]], [tr.nlp["f"]])(x))
+    res = {"f": f, "lam_g": np.zeros(tr.ng), "lam_x": np.zeros(tr.nw)}
+    stats = {"return_status": "Not_Solved_Infeasible_Request", "iter_count": 0}
+    message = summarize(violations) + " (found before the solve)"
+    sol = package(tr, x, res, stats, "infeasible", message, time.perf_counter() - start, 0.0)
+    report = kkt_check(tr.nlp, x, sol.lam_g, sol.lam_x, tr.lbx, tr.ubx, tr.lbg, tr.ubg)
     return dataclasses.replace(sol, kkt=report.as_dict())
 
 
@@ -202,7 +259,7 @@ def package(tr: Transcription, x: np.ndarray, res: dict, stats: dict, status: st
 def solve(problem: Problem, *, intervals: int | None = None, degree: int | None = None,
           warm_start: Solution | None = None, callback: IterationCallback | None = None,
           guess: Guess | None = None, options: dict[str, object] | None = None,
-          check_points: int = CHECK_POINTS) -> Solution:
+          check_points: int = CHECK_POINTS, time_limit_s: float | None = None) -> Solution:
     """Transcribe and solve ``problem``; see the module docstring.
 
     Parameters
@@ -222,10 +279,20 @@ def solve(problem: Problem, *, intervals: int | None = None, degree: int | None 
     check_points
         Check points per interval where the tension and reel limits are also enforced
         (:meth:`Transcription.check_fractions`); 0 bounds the collocation points only.
+    time_limit_s
+        Wall-clock limit of the IPOPT run (its ``max_wall_time``), s; ``None`` for none.
+
+    A request that violates a necessary condition (:mod:`planner.planning.precheck`) is
+    reported ``infeasible`` without running IPOPT.
     """
     opts = dict(options or {})
+    if time_limit_s is not None:
+        opts["ipopt.max_wall_time"] = float(time_limit_s)
     n_int = int(intervals or problem.mesh.intervals)
     deg = int(degree or problem.mesh.degree)
+    violations = necessary_conditions(problem)
+    if violations:
+        return precheck_report(problem, violations, intervals=n_int, degree=deg, check_points=check_points)
     same_mesh = warm_start is not None and warm_start.intervals == n_int and warm_start.degree == deg
     if guess is None and same_mesh:
         opts = {**WARM_START_OPTIONS, **opts}
@@ -251,8 +318,14 @@ def _g_values(tr: Transcription, x: np.ndarray) -> np.ndarray:
     return np.asarray(tr.g_fn(x)).ravel()
 
 
-def classify(solver_status: str, tr: Transcription, x: np.ndarray) -> str:
-    """``optimal``, ``infeasible`` or ``failed`` from IPOPT's status and the returned point."""
+def classify(solver_status: str, tr: Transcription, x: np.ndarray, kkt: KKTReport | None = None) -> str:
+    """``optimal``, ``infeasible`` or ``failed`` from IPOPT's status and the returned point.
+
+    ``Solved_To_Acceptable_Level`` is optimal only when the independent KKT check ``kkt``
+    passes :data:`ACCEPTABLE_KKT_TOL`.
+    """
+    if solver_status == "Solved_To_Acceptable_Level":
+        return "optimal" if kkt is not None and kkt.passes(ACCEPTABLE_KKT_TOL) else "failed"
     if solver_status in OPTIMAL_STATUSES:
         return "optimal"
     if solver_status in INFEASIBLE_STATUSES:
@@ -286,7 +359,8 @@ def failure_message(status: str, solver_status: str, tr: Transcription, x: np.nd
         listed = ", ".join(f"{name} ({count} nodes)" for name, count in active)
         parts.append(f"bounds active at most nodes: {listed}")
     verb = "reports an infeasible problem" if status == "infeasible" else "did not converge"
-    return "; ".join(parts) + f"; IPOPT {verb} ({solver_status}): relax the named constraint or the horizon"
+    hint = STATUS_HINTS.get(solver_status, "relax the named constraint or the horizon")
+    return "; ".join(parts) + f"; IPOPT {verb} ({solver_status}): {hint}"
 
 
 def _active_bounds(tr: Transcription, x: np.ndarray, count: int = 2) -> list[tuple[str, int]]:

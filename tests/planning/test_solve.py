@@ -128,15 +128,48 @@ def test_free_final_time(bench: Problem) -> None:
 
 
 def test_infeasible_variant_names_the_family(bench: Problem) -> None:
-    """1 km of extra length in 0.3/n needs ~3.3 l0 n of reel rate; the limit is 2 l0 n."""
+    """1 km of extra length in 0.3/n needs ~3.3 l0 n of reel rate; the limit is 2 l0 n.
+
+    The pre-solve check reports it without running IPOPT: at most 2 l0 n x 0.3/n = 600 m.
+    """
     n = bench.units.n_radps
     prob = dataclasses.replace(bench, horizon=dataclasses.replace(bench.horizon, duration_s=0.3 / n))
     sol = solve(prob, intervals=20)
-    assert sol.status == "infeasible"
-    assert "cannot be met" in sol.message and "tether" in sol.message and " d" in sol.message
-    assert "reel rate bound" in sol.message
+    assert sol.status == "infeasible" and sol.iterations == 0
+    assert "reel rate limit on tethers 1, 2 and 3" in sol.message
+    assert "change by 1000 m" in sol.message and "allows 600 m" in sol.message
     with pytest.raises(InfeasibleError):
         sol.raise_for_status()
+
+
+def test_deploy_too_fast_is_infeasible_before_the_solve(tmp_path: Path) -> None:
+    """tests/data/deploy-too-fast.toml: 1000 m in one day at 4e-4 m/s (at most 34.56 m)."""
+    data = Path(__file__).parents[1] / "data" / "deploy-too-fast.toml"
+    problem = load_problem(str(data))
+    sol = solve(problem)
+    assert sol.status == "infeasible" and sol.solver_status == "Not_Solved_Infeasible_Request"
+    assert "allows 34.56 m" in sol.message and "1 d" in sol.message
+    assert sol.kkt is not None and sol.kkt["primal_g"] > 1e-6
+    back = Solution.load(sol.save(tmp_path / "solution.npz"))  # exports can write and reload it
+    assert back.status == "infeasible" and back.message == sol.message
+
+
+def test_time_limit_is_a_clear_failure(bench: Problem) -> None:
+    sol = solve(bench, intervals=10, time_limit_s=1e-3)
+    assert sol.status == "failed" and sol.solver_status == "Maximum_WallTime_Exceeded"
+    assert "--time-limit-s" in sol.message
+
+
+def test_acceptable_level_needs_the_independent_kkt_check() -> None:
+    from planner.planning.kkt import KKTReport
+    from planner.planning.solve import classify
+
+    good = KKTReport(1e-9, 1e-9, 0.0, 1e-10, 0.0, 1.0)
+    bad = KKTReport(1e-3, 1e-9, 0.0, 1e-10, 0.0, 1.0)
+    tr = None  # not consulted for these statuses
+    assert classify("Solved_To_Acceptable_Level", tr, np.zeros(1), good) == "optimal"  # type: ignore[arg-type]
+    assert classify("Solved_To_Acceptable_Level", tr, np.zeros(1), bad) == "failed"  # type: ignore[arg-type]
+    assert classify("Maximum_Iterations_Exceeded", tr, np.zeros(1), good) == "failed"  # type: ignore[arg-type]
 
 
 @pytest.mark.parametrize("variant", [{"explicit_starts": True}, {"graph": "map"}])
