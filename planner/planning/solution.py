@@ -66,6 +66,8 @@ class Solution:
     z_scale: np.ndarray
     history: np.ndarray
     kkt: dict[str, float] | None = None
+    mesh_history: list[dict[str, object]] | None = None
+    """Adaptive refinement passes (:func:`planner.planning.refine.solve_adaptive`), else ``None``."""
 
     # ------------------------------------------------------------------ status
     @property

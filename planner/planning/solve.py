@@ -259,7 +259,8 @@ def package(tr: Transcription, x: np.ndarray, res: dict, stats: dict, status: st
 def solve(problem: Problem, *, intervals: int | None = None, degree: int | None = None,
           warm_start: Solution | None = None, callback: IterationCallback | None = None,
           guess: Guess | None = None, options: dict[str, object] | None = None,
-          check_points: int = CHECK_POINTS, time_limit_s: float | None = None) -> Solution:
+          check_points: int = CHECK_POINTS, time_limit_s: float | None = None,
+          breaks: np.ndarray | None = None) -> Solution:
     """Transcribe and solve ``problem``; see the module docstring.
 
     Parameters
@@ -281,6 +282,9 @@ def solve(problem: Problem, *, intervals: int | None = None, degree: int | None 
         (:meth:`Transcription.check_fractions`); 0 bounds the collocation points only.
     time_limit_s
         Wall-clock limit of the IPOPT run (its ``max_wall_time``), s; ``None`` for none.
+    breaks
+        Non-uniform mesh: increasing breaks from 0 to 1 as fractions of the horizon
+        (overrides ``intervals``).
 
     A request that violates a necessary condition (:mod:`planner.planning.precheck`) is
     reported ``infeasible`` without running IPOPT.
@@ -288,15 +292,17 @@ def solve(problem: Problem, *, intervals: int | None = None, degree: int | None 
     opts = dict(options or {})
     if time_limit_s is not None:
         opts["ipopt.max_wall_time"] = float(time_limit_s)
-    n_int = int(intervals or problem.mesh.intervals)
+    n_int = int(intervals or problem.mesh.intervals) if breaks is None else int(np.size(breaks) - 1)
     deg = int(degree or problem.mesh.degree)
     violations = necessary_conditions(problem)
     if violations:
         return precheck_report(problem, violations, intervals=n_int, degree=deg, check_points=check_points)
     same_mesh = warm_start is not None and warm_start.intervals == n_int and warm_start.degree == deg
+    if same_mesh and breaks is not None:
+        same_mesh = bool(np.allclose(warm_start.breaks_hill / warm_start.breaks_hill[-1], breaks))
     if guess is None and same_mesh:
         opts = {**WARM_START_OPTIONS, **opts}
-    prep = prepare(problem, intervals=n_int, degree=deg, callback=callback, options=opts,
+    prep = prepare(problem, intervals=n_int, degree=deg, breaks=breaks, callback=callback, options=opts,
                    check_points=check_points)
     if guess is None:
         tr = prep.transcription

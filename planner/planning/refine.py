@@ -1,0 +1,131 @@
+"""Adaptive mesh refinement of the collocation (issue 5, item 1), h-refinement after Patterson-Hager-Rao.
+
+The relative error of each interval is estimated from the collocation's dynamics residual
+*between* its collocation points (where it is not forced to zero): at ``s`` in the interval's
+unit time, with the state polynomial ``x(s)``, the control polynomial ``u(s)`` and the tensions
+``T(s) = A^-1 b`` of those (the check-point function of the transcription), the residual of
+the point function,
+
+    e(s) = x'(s) - h c f(x(s), u(s), T(s)) / x_ref,
+
+is the error of the state per unit of ``s`` in the state scales ``x_ref`` (the scaling of
+:mod:`planner.planning.scaling`), so its largest component over the samples is the
+interval's relative error ``e_i`` (Patterson, Hager & Rao, *A ph mesh refinement method for
+optimal control*, OCAM 36 (2015), eq. 17 uses the same residual at non-collocation points).
+An interval with ``e_i > tol`` is split into ``q = ceil((e_i / tol)^(1 / (d + 1)))`` equal
+parts (at least 2, at most :data:`MAX_SPLIT`), the local error of degree-``d`` collocation
+falling as ``h^(d+1)``; each new mesh is warm-started from the last solution through its
+polynomials. The degree is kept (h-refinement); the transcription takes non-uniform breaks.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from planner.planning import collocation as co
+from planner.planning.solution import Solution
+from planner.planning.spec import Problem
+from planner.planning.transcription import Transcription
+
+DEFAULT_TOL = 1e-6
+"""Default relative error tolerance of an interval (issue 5)."""
+
+MAX_SPLIT = 4
+"""Largest number of parts one interval is split into in one pass."""
+
+REFINED_START_OPTIONS: dict[str, object] = {
+    "ipopt.mu_init": 1e-6,
+    "ipopt.bound_push": 1e-8,
+    "ipopt.bound_frac": 1e-8,
+}
+"""IPOPT options of a pass started from the previous mesh's solution (primal only): a small
+barrier and no push away from the active bounds keep the start, whose tension floor is active
+on whole arcs, in the basin of the previous optimum (with IPOPT's default push of 1e-2 the
+benchmark moved from its best optimum 0.04573 to the other one, 0.05287, at 110 intervals)."""
+
+SAMPLES = 8
+"""Residual samples per interval (midpoints of 8 equal parts, away from the collocation points)."""
+
+
+def interval_errors(tr: Transcription, sol: Solution, samples: int = SAMPLES) -> np.ndarray:
+    """``(N,)`` relative error estimates of the intervals of ``sol`` (see the module docstring).
+
+    ``tr`` is a transcription of the same problem on the same mesh (it provides the point
+    functions, scales and reference orbit; its check points do not matter).
+    """
+    lay = tr.layout
+    d = sol.degree
+    s = (np.arange(samples) + 0.5) / samples
+    X, U = sol.X / lay.x_scale, sol.U / lay.u_scale
+    xs = np.einsum("km,imn->ikn", co.state_interpolation_matrix(d, s), X)
+    dxs = np.einsum("km,imn->ikn", co.lagrange_basis_derivative(co.state_nodes(d), s), X)
+    us = np.einsum("km,imn->ikn", co.control_interpolation_matrix(d, s), U)
+    br = sol.breaks_hill / tr.scales.t_ref_hill  # breaks in tau
+    t = (sol.breaks_hill[:-1, None] + np.diff(sol.breaks_hill)[:, None] * s[None, :]).ravel()
+    rr = tr.reference_states(t)[:, 0:3].T
+    n = t.size
+    flat = (xs.reshape(n, -1).T, us.reshape(n, -1).T)
+    zs = tr.model.check.map(n)(*flat, rr)
+    hh = np.repeat(np.diff(br), samples)[None, :]
+    dyn = tr.model.point.map(n)(flat[0], dxs.reshape(n, -1).T, flat[1], zs, hh, t[None, :], rr)[0]
+    return np.abs(np.asarray(dyn)).reshape(-1, sol.intervals, samples).max(axis=(0, 2))
+
+
+def refined_breaks(breaks: np.ndarray, errors: np.ndarray, tol: float, degree: int) -> np.ndarray:
+    """New breaks (fractions of the horizon): intervals above ``tol`` split into equal parts."""
+    out = [breaks[:1]]
+    for i, e in enumerate(errors):
+        q = 1
+        if e > tol:
+            q = min(max(math.ceil((e / tol) ** (1.0 / (degree + 1))), 2), MAX_SPLIT)
+        out.append(np.linspace(breaks[i], breaks[i + 1], q + 1)[1:])
+    return np.concatenate(out)
+
+
+def solve_adaptive(problem: Problem, *, tol: float = DEFAULT_TOL, max_passes: int = 6,
+                   max_intervals: int = 2000, intervals: int | None = None, degree: int | None = None,
+                   **kwargs: object) -> Solution:
+    """Solve on successively refined meshes until every interval error is at most ``tol``.
+
+    Starts from the problem's mesh (or ``intervals``); stops when the tolerance is met, after
+    ``max_passes`` solves, when the next mesh would exceed ``max_intervals`` or when a solve is
+    not optimal. Returns the last solution with ``mesh_history``: one entry per pass with
+    ``intervals``, ``degree``, ``max_error``, ``objective``, ``iterations``, ``solve_time_s``
+    and ``status``. Other keyword arguments go to :func:`planner.planning.solve.solve`.
+    """
+    from planner.planning.solve import solve
+
+    deg = int(degree or problem.mesh.degree)
+    breaks = np.linspace(0.0, 1.0, int(intervals or problem.mesh.intervals) + 1)
+    history: list[dict[str, object]] = []
+    base = dict(kwargs.pop("options", None) or {})  # type: ignore[call-overload]
+    sol: Solution | None = None
+    for _ in range(max_passes):
+        opts = base if sol is None else {**REFINED_START_OPTIONS, **base}
+        sol = solve(problem, degree=deg, breaks=breaks, warm_start=sol, options=opts, **kwargs)
+        tr = mesh_transcription(problem, sol)
+        errors = interval_errors(tr, sol) if sol.ok else np.full(breaks.size - 1, np.inf)
+        history.append({"intervals": int(breaks.size - 1), "degree": deg, "max_error": float(errors.max()),
+                        "objective": sol.objective, "iterations": sol.iterations,
+                        "solve_time_s": sol.solve_time_s, "status": sol.status})
+        if not sol.ok or errors.max() <= tol:
+            break
+        new = refined_breaks(breaks, errors, tol, deg)
+        if new.size - 1 > max_intervals:
+            break
+        breaks = new
+    assert sol is not None
+    return dataclasses.replace(sol, mesh_history=history)
+
+
+def mesh_transcription(problem: Problem, sol: Solution) -> Transcription:
+    """The transcription of ``sol``'s mesh (without building a solver)."""
+    from planner.planning.initial import initial_state
+    from planner.planning.reference import reference_orbit
+
+    reference = reference_orbit(problem.orbit, problem.units)
+    return Transcription(problem, initial_state(problem, reference), reference, degree=sol.degree,
+                         breaks=sol.breaks_hill / sol.breaks_hill[-1], check_points=0)
