@@ -77,9 +77,9 @@ def _reel_violation(problem: Problem, k: int, T: float) -> Violation | None:
     amax = b.accel_max_mps2
     if amax is not None and vf is not None and abs(vf - v0) > amax * T * (1 + 1e-9):
         return Violation("reel acceleration limit", k + 1,
-                         f"reel acceleration limit on tether {k + 1}: the rate must change from {v0:.3g} to "
-                         f"{vf:.3g} m/s in {_duration_text(T)} but |lddot| <= {amax:.3g} m/s^2 allows "
-                         f"{amax * T:.3g} m/s; lengthen the horizon or raise accel_max_mps2")
+                         f"reel acceleration limit on tether {k + 1} cannot be met: the rate must change "
+                         f"from {v0:.3g} to {vf:.3g} m/s in {_duration_text(T)} but |lddot| <= {amax:.3g} "
+                         f"m/s^2 allows {amax * T:.3g} m/s; lengthen the horizon or raise accel_max_mps2")
     if b.rate_max_mps is None:
         return None
     sign = 1.0 if lf >= l0 else -1.0
@@ -90,9 +90,9 @@ def _reel_violation(problem: Problem, k: int, T: float) -> Violation | None:
         return None
     limits = f"|ldot| <= {vmax:.3g} m/s" + (f" and |lddot| <= {amax:.3g} m/s^2" if amax is not None else "")
     return Violation("reel rate limit", k + 1,
-                     f"reel rate limit on tether {k + 1}: the length must change by {need:.4g} m in "
-                     f"{_duration_text(T)} but {limits} allows {reach:.4g} m; lengthen the horizon or "
-                     f"raise rate_max_mps")
+                     f"reel rate limit on tether {k + 1} cannot be met: the length must change by "
+                     f"{need:.4g} m in {_duration_text(T)} but {limits} allows {reach:.4g} m; lengthen the "
+                     f"horizon or raise rate_max_mps")
 
 
 def necessary_conditions(problem: Problem) -> list[Violation]:
@@ -109,13 +109,13 @@ def summarize(violations: list[Violation]) -> str:
     """One line for all violations; tethers failing the same way are named together."""
     groups: dict[str, list[int]] = {}
     for v in violations:
-        key = v.message.replace(f"tether {v.tether}:", "tether {}:", 1)
+        key = v.message.replace(f"tether {v.tether} cannot", "tether {} cannot", 1)
         groups.setdefault(key, []).append(v.tether)
     parts = []
     for key, tethers in groups.items():
         if len(tethers) == 1:
-            parts.append(key.replace("tether {}:", f"tether {tethers[0]}:"))
+            parts.append(key.replace("tether {} cannot", f"tether {tethers[0]} cannot"))
         else:
             names = ", ".join(str(t) for t in tethers[:-1]) + f" and {tethers[-1]}"
-            parts.append(key.replace("tether {}:", f"tethers {names}:"))
+            parts.append(key.replace("tether {} cannot", f"tethers {names} cannot"))
     return "; ".join(parts)

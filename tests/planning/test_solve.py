@@ -136,7 +136,7 @@ def test_infeasible_variant_names_the_family(bench: Problem) -> None:
     prob = dataclasses.replace(bench, horizon=dataclasses.replace(bench.horizon, duration_s=0.3 / n))
     sol = solve(prob, intervals=20)
     assert sol.status == "infeasible" and sol.iterations == 0
-    assert "reel rate limit on tethers 1, 2 and 3" in sol.message
+    assert "reel rate limit on tethers 1, 2 and 3 cannot be met" in sol.message
     assert "change by 1000 m" in sol.message and "allows 600 m" in sol.message
     with pytest.raises(InfeasibleError):
         sol.raise_for_status()
