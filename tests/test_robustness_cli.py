@@ -31,9 +31,15 @@ FILES = sorted(p.name for p in CORPUS.iterdir())
 TIME_LIMIT_S = 1.0
 """Issue 6: bad input is reported within a second (measured in-process, imports done first)."""
 
-PROCESS_TIME_LIMIT_S = 8.0
-"""A real process also pays interpreter start-up and the CasADi/NumPy/SciPy imports (0.5-0.8 s on
-the idle 2-core machine, several seconds when other test processes share the cores)."""
+PROCESS_TIME_LIMIT_S = 20.0
+"""Bound for a real process, which also pays interpreter start-up and the imports: 0.5-0.8 s for
+``check`` on the idle 2-core machine, but 9 s for ``solve`` (it imports CasADi, SciPy and
+Matplotlib first) measured with a load average of 11. The one-second rule is measured in-process;
+this bound only catches a hang."""
+
+SLOW_GAP_TIMEOUT_S = 20.0
+"""Timeout of a known slow failure: long enough for a fixed version to answer, far shorter than
+the failing behaviour (a solve of about a minute)."""
 
 ESCAPES = (Path("/tmp/tetherplan-escape"), Path("/tmp/tetherplan-pwned"), Path("/tmp/escaped"))
 """Paths the adversarial files try to reach (an output folder, a file touched by injected code)."""
@@ -210,8 +216,8 @@ def test_adversarial_file_is_rejected_in_one_line(command: str, name: str, tmp_p
     monkeypatch.chdir(tmp_path)  # a default output folder (results/NAME) would land here
     argv = _argv(command, path, tmp_path / "out")
     if (command, name) in SLOW_FAILURES:
-        code, out, err, elapsed = _run_process(argv, tmp_path, timeout=PROCESS_TIME_LIMIT_S)
-        assert_rejected(code, out, err, elapsed, PROCESS_TIME_LIMIT_S, tmp_path)
+        code, out, err, elapsed = _run_process(argv, tmp_path, timeout=SLOW_GAP_TIMEOUT_S)
+        assert_rejected(code, out, err, elapsed, SLOW_GAP_TIMEOUT_S, tmp_path)
         return
     code, out, err, elapsed = run_cli(argv)
     assert_rejected(code, out, err, elapsed, TIME_LIMIT_S, tmp_path)
