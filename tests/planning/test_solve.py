@@ -19,6 +19,7 @@ from planner.planning.simulator import simulate
 from planner.planning.solution import Solution
 from planner.planning.solve import prepare, run, solve
 from planner.planning.spec import Problem
+from planner.planning.transcription import Transcription
 
 BEST_KNOWN_40 = 0.0457335310
 """Best objective found for bench-planar-deploy at 40 intervals with the default check points
@@ -52,7 +53,8 @@ def test_bench_solves_to_the_best_known_optimum(bench_solution: Solution) -> Non
 
 
 def test_bench_kkt_residuals(bench: Problem, bench_solution: Solution) -> None:
-    tr = prepare(bench).transcription
+    ref = reference_orbit(bench.orbit, bench.units)
+    tr = Transcription(bench, initial_state(bench, ref), ref)  # the NLP alone, no solver build
     rep = kkt_check(tr.nlp, bench_solution.x, bench_solution.lam_g, bench_solution.lam_x, tr.lbx, tr.ubx,
                     tr.lbg, tr.ubg)
     assert rep.passes(1e-6), rep

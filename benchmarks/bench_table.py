@@ -1,0 +1,139 @@
+"""Benchmark table of issue 5: every named problem and bench-planar-deploy on a range of meshes.
+
+Usage::
+
+    python benchmarks/bench_table.py [--intervals 20 40 80 160 320 640 1000] [--repeats 5]
+                                     [--problems NAME ...] [--markdown results/benchmarks.md]
+                                     [--plot results/benchmarks-solve-time.png]
+
+For each case (backend IPOPT + MUMPS): variables, constraints, build time (transcription and
+solver with its derivatives), solve time (median, min, max over the repeats from the same
+simulated guess), iterations, objective and the replay's fine-grid minimum tension over the
+floor (one verification). The machine (cores, CPU model, RAM) and the load average at the
+start and end of every case are printed with the table: the figures are wall times.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+from pathlib import Path
+
+from planner.planning.guess import naive_guess, simulated_guess
+from planner.planning.problem_file import list_problems, load_problem
+from planner.planning.solve import prepare, run
+from planner.planning.verify import verify
+
+BENCH = "bench-planar-deploy"
+COLUMNS = ("problem", "N", "vars", "cons", "build_s", "median_s", "min_s", "max_s", "iter", "objective",
+           "Tmin/floor", "status", "load")
+
+
+def machine() -> str:
+    """Cores, CPU model and RAM of this machine."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+        mem_kb = next(int(line.split()[1]) for line in Path("/proc/meminfo").read_text().splitlines()
+                      if line.startswith("MemTotal"))
+        ram = f"{mem_kb / 2**20:.1f} GiB RAM"
+    except (OSError, StopIteration, ValueError):
+        ram = "RAM unknown"
+    return f"nproc {os.cpu_count()}, {cpu}, {ram}, Python {platform.python_version()}"
+
+
+def _load() -> str:
+    return f"{os.getloadavg()[0]:.1f}"
+
+
+def bench_case(name: str, intervals: int | None, repeats: int) -> dict[str, object]:
+    """Build once, solve ``repeats`` times from the simulated guess, verify the last solution."""
+    load0 = _load()
+    problem = load_problem(name)
+    prep = prepare(problem, intervals=intervals)
+    tr = prep.transcription
+    try:
+        guess = simulated_guess(tr, prep.initial)
+    except ValueError:
+        guess = naive_guess(tr)
+    times, sol = [], None
+    for _ in range(repeats):
+        sol = run(prep, guess)
+        times.append(sol.solve_time_s)
+    assert sol is not None
+    ratio = float("nan")
+    if sol.ok:
+        ratio = verify(problem, sol).tension_min.tension_N / problem.bounds.tension_min_N
+    return {"problem": name, "N": tr.N, "vars": tr.nw, "cons": tr.ng, "build_s": prep.build_time_s,
+            "median_s": statistics.median(times), "min_s": min(times), "max_s": max(times),
+            "iter": sol.iterations, "objective": sol.objective, "Tmin/floor": ratio, "status": sol.status,
+            "load": f"{load0}-{_load()}"}
+
+
+def _fmt(value: object) -> str:
+    if isinstance(value, float):
+        return f"{value:.10g}" if abs(value) < 1e-2 or abs(value) >= 1e3 else f"{value:.4g}"
+    return str(value)
+
+
+def markdown(rows: list[dict[str, object]]) -> str:
+    """The rows as a Markdown table."""
+    lines = ["| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
+    lines += ["| " + " | ".join(_fmt(r[c]) for c in COLUMNS) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def plot(rows: list[dict[str, object]], path: Path) -> None:
+    """Log-log solve time (median, min-max bars) versus intervals for the benchmark."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    pts = sorted((r["N"], r["median_s"], r["min_s"], r["max_s"]) for r in rows if r["problem"] == BENCH)
+    n = [p[0] for p in pts]
+    med = [p[1] for p in pts]
+    fig, ax = plt.subplots(figsize=(5, 4))
+    lo = [m - p[2] for m, p in zip(med, pts, strict=True)]
+    hi = [p[3] - m for m, p in zip(med, pts, strict=True)]
+    ax.errorbar(n, med, yerr=[lo, hi], fmt="o-", label="IPOPT + MUMPS")
+    ax.plot(n, [med[0] * x / n[0] for x in n], "k--", lw=0.8, label="linear in N")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("intervals N (Radau degree 3)")
+    ax.set_ylabel("solve time (s)")
+    ax.set_title(f"{BENCH}: solve time")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--intervals", type=int, nargs="+", default=[20, 40, 80, 160, 320, 640, 1000])
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--problems", nargs="*", default=None, help="named problems (default: all)")
+    parser.add_argument("--markdown", type=Path, default=None, help="write the table to this file")
+    parser.add_argument("--plot", type=Path, default=None, help="write the solve-time plot here")
+    args = parser.parse_args()
+    names = args.problems if args.problems is not None else [n for n, _ in list_problems()]
+    print(f"machine: {machine()}", flush=True)
+    rows: list[dict[str, object]] = []
+    cases = [(name, None) for name in names] + [(BENCH, n) for n in args.intervals]
+    for name, n in cases:
+        rows.append(bench_case(name, n, args.repeats))
+        print(markdown(rows[-1:]).splitlines()[-1], flush=True)
+        if args.markdown:  # rewritten after every case, so a long run leaves its table so far
+            args.markdown.write_text(f"machine: {machine()}\n\n{markdown(rows)}\n")
+    print(markdown(rows))
+    if args.plot:
+        plot(rows, args.plot)
+
+
+if __name__ == "__main__":
+    main()
