@@ -274,6 +274,8 @@ class Transcription:
         """Interval -> (row in :attr:`checked`, reference CM positions at its check points)."""
         frac = self.check_fractions()
         Nc, m = frac.shape
+        if frac.size == 0:
+            return {}
         if self.free_time:
             rr = [[self._r_ref(frac[c, k] * tau_f * self.scales.t_ref_hill) for k in range(m)]
                   for c in range(Nc)]

@@ -178,3 +178,12 @@ def test_check_points_hold_the_tensions_of_the_polynomials() -> None:
     assert set(tr.x_family[k] for k in tr.izc.ravel()) == {
         f"tension floor on tether {k} between nodes" for k in (1, 2, 3)}
     np.testing.assert_array_equal(tr.lbx[tr.izc], tr.lbx[tr.iz[:, :1]].repeat(1 + d, axis=1))
+
+
+def test_no_check_points_with_a_tracked_cm() -> None:
+    """check_points=0 on a problem whose CM is a decision variable (no reference samples needed)."""
+    p = load_problem("deploy")
+    ref = reference_orbit(p.orbit, p.units)
+    tr = Transcription(p, initial_state(p, ref), ref, intervals=2, degree=3, check_points=0)
+    assert tr.checked.size == 0 and tr.izc.size == 0
+    assert not any(f.endswith("between nodes") for f in tr.g_family)
