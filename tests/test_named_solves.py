@@ -16,7 +16,7 @@ from planner.planning.solve import solve
 from planner.planning.verify import solution_kkt, verify
 
 COARSE = {
-    "bench-planar-deploy": 20,
+    "bench-planar-deploy": 40,
     "deploy": 30,
     "retrieve": 30,
     "deploy-min-time": 20,
@@ -26,7 +26,9 @@ COARSE = {
 }
 """Coarse meshes (intervals, Radau degree 3). Spin phase dominates the node error, which falls as
 h^5: deploy (5 revolutions), retrieve and halo-hold (one 179-day halo period at 10 n: scaled error
-1.67 at 20 intervals, 0.04 at 40) need 30 intervals for the 1 % claim, the others pass at 20.
+1.67 at 20 intervals, 0.04 at 40) need 30 intervals for the 1 % claim, reshape and
+deploy-min-time pass at 20. bench-planar-deploy keeps its own 40 intervals: at 20 the replay dips
+to 0.86 of the floor near the end (check points at 40 intervals give 0.9955).
 deploy-fast-spin spins fastest while it is short (W L^2 conserved) and keeps its default 40
 (scaled error 0.11)."""
 
