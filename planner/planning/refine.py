@@ -15,7 +15,8 @@ optimal control*, OCAM 36 (2015), eq. 17 uses the same residual at non-collocati
 An interval with ``e_i > tol`` is split into ``q = ceil((e_i / tol)^(1 / (d + 1)))`` equal
 parts (at least 2, at most :data:`MAX_SPLIT`), the local error of degree-``d`` collocation
 falling as ``h^(d+1)``; each new mesh is warm-started from the last solution through its
-polynomials. The degree is kept (h-refinement); the transcription takes non-uniform breaks.
+polynomials (or from the simulated guess when that reaches a better optimum, see
+:data:`OBJECTIVE_JUMP`). The degree is kept (h-refinement); the transcription takes non-uniform breaks.
 """
 
 from __future__ import annotations
@@ -36,15 +37,12 @@ DEFAULT_TOL = 1e-6
 MAX_SPLIT = 4
 """Largest number of parts one interval is split into in one pass."""
 
-REFINED_START_OPTIONS: dict[str, object] = {
-    "ipopt.mu_init": 1e-6,
-    "ipopt.bound_push": 1e-8,
-    "ipopt.bound_frac": 1e-8,
-}
-"""IPOPT options of a pass started from the previous mesh's solution (primal only): a small
-barrier and no push away from the active bounds keep the start, whose tension floor is active
-on whole arcs, in the basin of the previous optimum (with IPOPT's default push of 1e-2 the
-benchmark moved from its best optimum 0.04573 to the other one, 0.05287, at 110 intervals)."""
+OBJECTIVE_JUMP = 1e-3
+"""Relative rise of the objective from one pass to the next beyond which the warm-started pass
+is repeated from the simulated guess (the better optimum is kept). A refinement changes the
+optimum's objective by far less (bench-planar-deploy: 4e-5 relative from 40 to 165 intervals),
+but the warm start of a split mesh can fall into another local optimum: the benchmark moved from
+its best optimum 0.04573 to the other one, 0.05287, at 110 intervals."""
 
 SAMPLES = 8
 """Residual samples per interval (midpoints of 8 equal parts, away from the collocation points)."""
@@ -93,24 +91,29 @@ def solve_adaptive(problem: Problem, *, tol: float = DEFAULT_TOL, max_passes: in
     Starts from the problem's mesh (or ``intervals``); stops when the tolerance is met, after
     ``max_passes`` solves, when the next mesh would exceed ``max_intervals`` or when a solve is
     not optimal. Returns the last solution with ``mesh_history``: one entry per pass with
-    ``intervals``, ``degree``, ``max_error``, ``objective``, ``iterations``, ``solve_time_s``
-    and ``status``. Other keyword arguments go to :func:`planner.planning.solve.solve`.
+    ``intervals``, ``degree``, ``max_error``, ``objective``, ``iterations``, ``solve_time_s``,
+    ``status`` and ``start`` (where the pass started: see :data:`OBJECTIVE_JUMP`). Other
+    keyword arguments go to :func:`planner.planning.solve.solve`.
     """
     from planner.planning.solve import solve
 
     deg = int(degree or problem.mesh.degree)
     breaks = np.linspace(0.0, 1.0, int(intervals or problem.mesh.intervals) + 1)
     history: list[dict[str, object]] = []
-    base = dict(kwargs.pop("options", None) or {})  # type: ignore[call-overload]
     sol: Solution | None = None
     for _ in range(max_passes):
-        opts = base if sol is None else {**REFINED_START_OPTIONS, **base}
-        sol = solve(problem, degree=deg, breaks=breaks, warm_start=sol, options=opts, **kwargs)
+        prev = sol
+        sol = solve(problem, degree=deg, breaks=breaks, warm_start=prev, **kwargs)
+        start = "simulated guess" if prev is None else "previous mesh"
+        if prev is not None and (not sol.ok or sol.objective > prev.objective * (1 + OBJECTIVE_JUMP)):
+            cold = solve(problem, degree=deg, breaks=breaks, **kwargs)
+            if cold.ok and (not sol.ok or cold.objective < sol.objective):
+                sol, start = cold, "simulated guess (warm start reached a worse optimum)"
         tr = mesh_transcription(problem, sol)
         errors = interval_errors(tr, sol) if sol.ok else np.full(breaks.size - 1, np.inf)
         history.append({"intervals": int(breaks.size - 1), "degree": deg, "max_error": float(errors.max()),
                         "objective": sol.objective, "iterations": sol.iterations,
-                        "solve_time_s": sol.solve_time_s, "status": sol.status})
+                        "solve_time_s": sol.solve_time_s, "status": sol.status, "start": start})
         if not sol.ok or errors.max() <= tol:
             break
         new = refined_breaks(breaks, errors, tol, deg)
