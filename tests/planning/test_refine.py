@@ -6,7 +6,13 @@ import numpy as np
 import pytest
 
 from planner.planning.problem_file import load_problem
-from planner.planning.refine import interval_errors, mesh_transcription, refined_breaks, solve_adaptive
+from planner.planning.refine import (
+    DEFAULT_TOL,
+    interval_errors,
+    mesh_transcription,
+    refined_breaks,
+    solve_adaptive,
+)
 from planner.planning.solve import solve
 from planner.planning.verify import verify
 
@@ -36,12 +42,17 @@ def test_error_estimate_falls_with_the_mesh() -> None:
 @pytest.mark.parametrize("name", ["bench-planar-deploy", "deploy"])
 def test_refinement_reaches_the_tolerance_and_the_floor(name: str) -> None:
     p = load_problem(name)
-    tol = 1e-5
+    tol = DEFAULT_TOL
     sol = solve_adaptive(p, tol=tol)
     hist = sol.mesh_history
     assert sol.status == "optimal" and hist is not None
     assert hist[-1]["max_error"] <= tol, hist
     assert [h["intervals"] for h in hist] == sorted(h["intervals"] for h in hist)
+    if name == "bench-planar-deploy":
+        # The best known optimum (0.0457275 on 160 uniform intervals), not the other one (0.05287).
+        assert sol.objective == pytest.approx(0.0457275, rel=1e-3), hist
     check = verify(p, sol)
+    # Issue 5: the refined solution replays at or above the floor within 0.1 % (measured on the
+    # benchmark: 0.9999986 of the floor at 165 intervals).
     assert check.tension_min.tension_N >= 0.999 * p.bounds.tension_min_N, check.tension_min
     assert check.checks["state_agreement"]
