@@ -28,8 +28,10 @@ import numpy as np
 
 from planner.physics import formation as fm
 
-PSI_SAMPLES = 12
-"""Azimuths about +z sampled over ``[0, pi)`` (the tension has period ``pi`` in ``psi``)."""
+PSI_SAMPLES = 4
+"""Azimuths about +z sampled over ``[0, pi)`` (the tension has period ``pi`` in ``psi``). The
+azimuthal variation is first order in the tilt of the spin axis and small (0.5 % of ``m L W^2 / 3``
+at 8 degrees, see the tests), far below that along the orbit, so four samples suffice."""
 
 _Z = np.array([0.0, 0.0, 1.0])
 
@@ -42,7 +44,8 @@ def _rotate_about(axis: ca.SX | np.ndarray, angle: float, r: ca.SX) -> ca.SX:
     return ca.horzcat(*cols)
 
 
-def _min_over_theta(formation: fm.Formation, R: ca.DM, r: ca.SX, nvec: ca.SX, spin: ca.SX) -> ca.SX:
+def _min_over_theta(formation: fm.Formation, R: ca.DM | ca.SX | ca.MX, r: ca.SX, nvec: ca.SX,
+                    spin: ca.SX) -> ca.SX:
     """``min_theta T_k`` of the rigid spin about ``nvec`` at rate ``spin`` (closed form)."""
     omega = spin * nvec - ca.DM(_Z)
     zero = ca.DM.zeros(formation.n_tethers)
@@ -59,7 +62,8 @@ def _min_over_theta(formation: fm.Formation, R: ca.DM, r: ca.SX, nvec: ca.SX, sp
 
 
 def rigid_spin_min_tensions(formation: fm.Formation, r: ca.SX, v: ca.SX,
-                            cm_positions: Sequence[np.ndarray], psi_samples: int = PSI_SAMPLES) -> ca.SX:
+                            cm_positions: Sequence[np.ndarray | ca.SX | ca.MX],
+                            psi_samples: int = PSI_SAMPLES) -> ca.SX:
     """Least rigid-spin tension per tether, azimuth sample and CM position.
 
     Parameters
@@ -88,5 +92,6 @@ def rigid_spin_min_tensions(formation: fm.Formation, r: ca.SX, v: ca.SX,
             psi = np.pi * j / psi_samples
             c, s = np.cos(psi), np.sin(psi)
             Rz = ca.DM([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-            out.append(_min_over_theta(formation, ca.DM(R), Rz @ r, Rz @ nvec, spin))
+            out.append(_min_over_theta(formation, R if isinstance(R, ca.SX | ca.MX) else ca.DM(R),
+                                       Rz @ r, Rz @ nvec, spin))
     return ca.vertcat(*out)

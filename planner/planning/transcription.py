@@ -216,8 +216,7 @@ class Transcription:
         if self.problem.final.taut_after_stop:
             tmin = self.problem.units.force_n_to_rel(self.problem.bounds.tension_min_N) / self.scales.tension
             taut = self.model.taut_after_stop(w[self.ix[N - 1, d]], rref[N - 1][d])
-            self._push(taut, tmin, np.inf, [f"taut after stop on tether {k + 1}" for k in range(lay.n_teth)],
-                       (N - 1, d))
+            self._push(taut, tmin, np.inf, self.model.taut_after_stop_names(), (N - 1, d))
         J = J + self.problem.objective.final_time * tau_f
         self.nlp = {"x": w, "f": J, "g": ca.vertcat(*self._g)}
         self.lbg = np.concatenate(self._lbg)

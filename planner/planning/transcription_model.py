@@ -20,8 +20,13 @@ import numpy as np
 from planner.errors import InputError
 from planner.physics import formation as fm
 from planner.physics import hill
+from planner.planning.reference import reference_orbit
 from planner.planning.scaling import Scales, problem_scales
 from planner.planning.spec import Problem
+from planner.planning.taut import PSI_SAMPLES, rigid_spin_min_tensions
+
+TAUT_ORBIT_SAMPLES = 6
+"""Reference-orbit points (evenly spaced in time) at which the taut-after-stop condition holds."""
 
 
 @dataclass(frozen=True)
@@ -205,34 +210,27 @@ class PointModel:
         return (A @ q["T"] - bvec) / self.scales.tension_equation
 
     def taut_after_stop(self, xs: ca.SX, R_ref: ca.SX) -> ca.SX:
-        """Tension of the final configuration spinning rigidly with the reels stopped.
+        """Least tensions of the final configuration left spinning rigidly with the reels stopped.
 
-        The final triangle is turned by ``theta`` about its normal ``n`` and given the
-        rigid velocities ``(W n - z) x r`` of its inertial spin ``W`` (the rigid
-        spinning-triangle law of DESIGN section 3 generalised to any shape and axis); the
-        tensions then follow from ``A T = b`` with ``ldot = lddot = 0``. Up to the
-        third-order gravity terms (relative size ``l / L_H``) each tension is
-        ``a_k + b_k cos 2 theta + c_k sin 2 theta``, because ``A`` is invariant under the
-        rotation and ``b`` is quadratic in the positions; ``a, b, c`` come from
-        ``theta = 0, pi/4, pi/2``. Returns the ``K`` values ``min_theta T_k`` in tension
-        scale units, written smoothly as ``a_k - sqrt(b_k^2 + c_k^2)``.
+        Over every in-plane angle, every azimuth of the inertially fixed normal as the Hill
+        frame turns, and the CM at its final position and at :data:`TAUT_ORBIT_SAMPLES`
+        points of the reference orbit (:func:`planner.planning.taut.rigid_spin_min_tensions`),
+        in tension scale units; rows named by :meth:`taut_after_stop_names`.
         """
         q = self.unpack(xs, ca.DM.zeros(self.layout.nu), ca.DM.zeros(self.layout.nz), R_ref)
-        r, f = q["r"], self.formation
-        nvec = fm.triangle_normal(r)
-        w = fm.inertial_spin_rate(f, r, q["v"], nvec)
-        omega = w * nvec - ca.DM([0.0, 0.0, 1.0])
-        zero = ca.DM.zeros(self.layout.n_teth)
-        tens = []
-        for theta in (0.0, np.pi / 4, np.pi / 2):
-            c, s = np.cos(theta), np.sin(theta)
-            cols = [c * r[:, i] + s * ca.cross(nvec, r[:, i]) + (1 - c) * ca.dot(nvec, r[:, i]) * nvec
-                    for i in range(self.layout.n_sat)]
-            rt = ca.horzcat(*cols)
-            vt = ca.horzcat(*[ca.cross(omega, rt[:, i]) for i in range(self.layout.n_sat)])
-            A, bvec = fm.tension_system(f, q["R"], rt, vt, fm.tether_lengths(f, rt), zero, zero)
-            tens.append(ca.solve(A, bvec) / self.scales.tension)
-        a = 0.5 * (tens[0] + tens[2])
-        bb = 0.5 * (tens[0] - tens[2])
-        cc = tens[1] - a
-        return a - ca.sqrt(bb**2 + cc**2 + 1e-30)
+        cms = [q["R"], *self._taut_orbit_positions()]
+        return rigid_spin_min_tensions(self.formation, q["r"], q["v"], cms) / self.scales.tension
+
+    def taut_after_stop_names(self) -> list[str]:
+        """Constraint family names of the rows of :meth:`taut_after_stop`."""
+        n_cm = 1 + len(self._taut_orbit_positions())
+        return [f"taut after stop on tether {k + 1}" for _ in range(n_cm * PSI_SAMPLES)
+                for k in range(self.layout.n_teth)]
+
+    def _taut_orbit_positions(self) -> list[np.ndarray]:
+        """CM positions on the reference orbit where the stopped formation must stay taut."""
+        ref = reference_orbit(self.problem.orbit, self.problem.units)
+        if not np.isfinite(ref.period):
+            return []
+        t = ref.period * np.arange(TAUT_ORBIT_SAMPLES) / TAUT_ORBIT_SAMPLES
+        return [np.asarray(ref.state(ti), float).ravel()[0:3] for ti in t]

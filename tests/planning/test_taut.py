@@ -53,9 +53,9 @@ def test_ecliptic_equilateral_reproduces_the_rigid_triangle_law(spin: float) -> 
 
 def test_tilted_plane_minimum_over_azimuth_matches_brute_force() -> None:
     # A tilted spin axis makes the tension depend on the azimuth of the normal, which sweeps
-    # every value once a year after the reels stop. The closed form in theta is exact; 12
-    # azimuth samples of a period-pi dependence and the 5-degree brute-force grid each miss the
-    # minimum by at most ~1.5 % of the variation: 2 % of the tension scale m L W^2 / 3.
+    # every value once a year after the reels stop. The closed form in theta is exact; the
+    # azimuth samples and the 5-degree brute-force grid each miss the minimum by a fraction of the
+    # (first-order in tilt, here ~0.5 %) azimuthal variation: 2 % of the tension scale m L W^2 / 3.
     r, v = _state(2000.0, 3.5, 8.0, 40.0)
     got = np.asarray(ca.evalf(rigid_spin_min_tensions(FORMATION, ca.DM(r), ca.DM(v), [L2]))).ravel()
     brute = _brute_force(r, v, L2)

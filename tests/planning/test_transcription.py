@@ -12,6 +12,7 @@ from planner.planning import collocation as co
 from planner.planning.initial import initial_state
 from planner.planning.problem_file import load_problem
 from planner.planning.reference import reference_orbit
+from planner.planning.taut import PSI_SAMPLES
 from planner.planning.transcription import Transcription
 
 
@@ -147,7 +148,10 @@ def test_taut_after_stop_matches_rigid_triangle_law(spin_n: float) -> None:
     ref = reference_orbit(p.orbit, p.units)
     ini = initial_state(p, ref)
     tr = Transcription(p, ini, ref, intervals=2, degree=2)
-    assert tr.g_family[-3:] == [f"taut after stop on tether {k}" for k in (1, 2, 3)]
+    names = tr.model.taut_after_stop_names()
+    # CM fixed at L2 (no orbit to sample): one CM position, PSI_SAMPLES azimuths, three tethers.
+    assert names == [f"taut after stop on tether {k}" for k in (1, 2, 3)] * PSI_SAMPLES
+    assert tr.g_family[-len(names):] == names
     xs = ca.SX.sym("xs", tr.layout.nx)
     fn = ca.Function("taut", [xs], [tr.model.taut_after_stop(xs, ca.DM(ref.state(0.0)[0:3]))])
     got = np.asarray(fn(tr.x_initial)).ravel() * tr.scales.tension
