@@ -113,6 +113,22 @@ def plot(rows: list[dict[str, object]], path: Path) -> None:
     fig.savefig(path, dpi=120)
 
 
+def rows_from_markdown(path: Path) -> list[dict[str, object]]:
+    """The rows of a table written by :func:`markdown` (for plotting a partial run)."""
+    rows = []
+    for line in path.read_text().splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) != len(COLUMNS) or cells[0] in ("problem", "---") or cells[0].startswith("-"):
+            continue
+        row: dict[str, object] = dict(zip(COLUMNS, cells, strict=True))
+        for key in ("N", "vars", "cons", "iter"):
+            row[key] = int(str(row[key]))
+        for key in ("build_s", "median_s", "min_s", "max_s"):
+            row[key] = float(str(row[key]))
+        rows.append(row)
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--intervals", type=int, nargs="+", default=[20, 40, 80, 160, 320, 640, 1000])
@@ -120,7 +136,12 @@ def main() -> None:
     parser.add_argument("--problems", nargs="*", default=None, help="named problems (default: all)")
     parser.add_argument("--markdown", type=Path, default=None, help="write the table to this file")
     parser.add_argument("--plot", type=Path, default=None, help="write the solve-time plot here")
+    parser.add_argument("--plot-from", type=Path, default=None, metavar="MD",
+                        help="only draw --plot from the table in MD (e.g. of an interrupted run)")
     args = parser.parse_args()
+    if args.plot_from is not None:
+        plot(rows_from_markdown(args.plot_from), args.plot)
+        return
     names = args.problems if args.problems is not None else [n for n, _ in list_problems()]
     print(f"machine: {machine()}", flush=True)
     rows: list[dict[str, object]] = []
