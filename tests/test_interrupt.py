@@ -43,21 +43,6 @@ SOLVE_INTERVALS = "80"
 EXIT_TIMEOUT_S = 30.0
 """How long an interrupted command may take to stop (the sweep waits for nothing in flight)."""
 
-_WIRED = ("the CLI does not install planner.surfaces.signals yet (edits to cli.py, cmd_solve.py and "
-          "the sweep modules are pending): ")
-SOLVE_GAPS = {
-    "SIGINT": _WIRED + "CasADi swallows Ctrl-C, the solve ends 'User_Requested_Stop', the CLI writes a "
-                       "'failed' result set, prints the report and exits 1",
-    "SIGTERM": _WIRED + "SIGTERM has no handler: the process dies at once (status -15), no message",
-}
-SWEEP_GAPS = {
-    "SIGINT": _WIRED + "two lines on stderr (the sweep's own line, then 'tetherplan: interrupted'); an "
-                       "interrupted record write can leave runs/.run-NNNN.json.PID.tmp behind",
-    "SIGTERM": _WIRED + "the main process dies at once (status -15) with no message and its process-pool "
-                        "workers are left running",
-}
-
-
 def _cli(*args: str) -> list[str]:
     return [sys.executable, "-m", "planner.surfaces.cli", *args]
 
@@ -341,12 +326,8 @@ def interrupted_solves(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Ou
     return {name: _finish(r) for name, r in runs.items()}
 
 
-def _solve_case(name: str) -> object:
-    return pytest.param(name, id=name, marks=pytest.mark.xfail(strict=True, reason=SOLVE_GAPS[name]))
-
-
 @pytest.mark.slow
-@pytest.mark.parametrize("name", [_solve_case("SIGINT"), _solve_case("SIGTERM")])
+@pytest.mark.parametrize("name", ["SIGINT", "SIGTERM"])
 def test_interrupted_solve(name: str, interrupted_solves: dict[str, Outcome]) -> None:
     o = interrupted_solves[name]
     assert o.code == {"SIGINT": 130, "SIGTERM": 143}[name], (o.code, o.stderr[-400:])
@@ -388,16 +369,12 @@ def interrupted_sweeps(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tu
     return result
 
 
-def _sweep_case(name: str) -> object:
-    return pytest.param(name, id=name, marks=pytest.mark.xfail(strict=True, reason=SWEEP_GAPS[name]))
-
-
 def _records(files: dict[str, str]) -> list[str]:
     return sorted(f for f in files if f.startswith("runs/run-") and f.endswith(".json"))
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", [_sweep_case("SIGINT"), _sweep_case("SIGTERM")])
+@pytest.mark.parametrize("name", ["SIGINT", "SIGTERM"])
 def test_interrupted_sweep(name: str, interrupted_sweeps: dict[str, tuple[Outcome, Outcome]]) -> None:
     o, _ = interrupted_sweeps[name]
     assert o.code == {"SIGINT": 130, "SIGTERM": 143}[name], (o.code, o.stderr[-400:])

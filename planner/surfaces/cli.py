@@ -14,6 +14,7 @@ from collections.abc import Sequence
 
 from planner import __version__
 from planner.errors import InputError, SolveError, TetherplanError
+from planner.surfaces import signals
 
 DESCRIPTION = "Optimal-control planner for rotating tethered satellite formations near Sun-Earth L2."
 
@@ -52,24 +53,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the process exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser(argv).parse_args(argv)
-    try:
-        return int(args.handler(args) or 0)
-    except InputError as exc:
-        print(f"tetherplan: error: {exc}", file=sys.stderr)
-        return 2
-    except SolveError as exc:
-        print(f"tetherplan: {exc}", file=sys.stderr)
-        return 1
-    except TetherplanError as exc:
-        print(f"tetherplan: error: {exc}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print("tetherplan: interrupted", file=sys.stderr)
-        return 130
-    except BrokenPipeError:
-        # The reader of stdout went away (e.g. `| head`); stop quietly like other Unix tools.
-        sys.stdout = None  # type: ignore[assignment]
-        return 141
+    with signals.handle_termination():
+        try:
+            return int(args.handler(args) or 0)
+        except InputError as exc:
+            print(f"tetherplan: error: {exc}", file=sys.stderr)
+            return 2
+        except SolveError as exc:
+            print(f"tetherplan: {exc}", file=sys.stderr)
+            return 1
+        except TetherplanError as exc:
+            print(f"tetherplan: error: {exc}", file=sys.stderr)
+            return 1
+        except KeyboardInterrupt as exc:
+            print(f"tetherplan: {signals.describe(exc)}", file=sys.stderr)
+            return signals.exit_code(exc)
+        except BrokenPipeError:
+            # The reader of stdout went away (e.g. `| head`); stop quietly like other Unix tools.
+            sys.stdout = None  # type: ignore[assignment]
+            return 141
 
 
 if __name__ == "__main__":  # pragma: no cover

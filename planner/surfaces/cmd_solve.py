@@ -24,6 +24,7 @@ from planner.planning.solution import Solution
 from planner.planning.solve import solve
 from planner.planning.spec import Problem
 from planner.planning.verify import Verification, solution_kkt, verify
+from planner.surfaces import signals
 from planner.surfaces.export import write_results
 from planner.surfaces.progress import IterationProgress
 
@@ -142,9 +143,13 @@ def run(args: argparse.Namespace) -> int:
         sol = solve(problem, intervals=args.intervals, degree=args.degree, warm_start=warm, callback=progress)
     finally:
         progress.finish()
+    signals.raise_if_interrupted(f"during the solve of {problem.name} at IPOPT iteration "
+                                 f"{max(sol.iterations, progress.calls - 1)}; nothing written to {out}")
     verification, kkt, note = _checks(sol, problem)
-    write_results(out, problem, sol, verification, kkt, wall_time_s=time.perf_counter() - start,
-                  warm_start=args.warm_start)
+    signals.raise_if_interrupted(f"while verifying the solution of {problem.name}; nothing written to {out}")
+    with signals.deferred(f"after writing the results of {problem.name} to {out}"):
+        write_results(out, problem, sol, verification, kkt, wall_time_s=time.perf_counter() - start,
+                      warm_start=args.warm_start)
     for line in _report(problem, sol, verification, kkt, out, note):
         print(line)
     ok = (sol.status == "optimal" and verification is not None and verification.passed

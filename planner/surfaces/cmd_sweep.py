@@ -17,6 +17,7 @@ from typing import Any
 
 from planner.planning.problem_file import safe_name
 from planner.planning.sweep_spec import EXECUTORS, load_sweep
+from planner.surfaces import signals
 
 _HELP = """Run the sweep described by SPEC (a TOML sweep file): every combination of the swept
 parameters is simulated under the sweep's reel law or optimized, and the metrics go to a CSV
@@ -48,11 +49,9 @@ def run(args: argparse.Namespace) -> int:
     try:
         result = run_sweep(spec, out, executor=args.executor, workers=args.workers, scheduler=args.scheduler,
                            resume=args.resume, progress=False if args.no_progress else None)
-    except KeyboardInterrupt:
-        stored = len(list((out / "runs").glob("run-*.json"))) if (out / "runs").is_dir() else 0
-        print(f"{spec.name}: interrupted with {stored} of {len(spec.runs())} runs stored in {out / 'runs'}; "
-              "run again with --resume to finish", file=sys.stderr)
-        raise
+    except KeyboardInterrupt as exc:
+        raise signals.located(exc, f"during sweep {spec.name} {signals.sweep_where(out, len(spec.runs()))}"
+                              ) from None
     failed = [r for r in result.records if r["status"] != "ok"]
     if args.plots:
         from planner.surfaces.sweep_plots import plot_sweep

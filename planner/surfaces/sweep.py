@@ -63,11 +63,15 @@ class SweepResult:
 
 def _atomic_write(path: Path, data: bytes) -> None:
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "wb") as fh:
-        fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:  # an interrupted write leaves neither a partial file nor the temporary
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def _record_path(out: Path, run_id: str, suffix: str = ".json") -> Path:

@@ -26,6 +26,7 @@ import numpy as np
 from planner.errors import InputError
 from planner.planning.sweep_run import execute_run
 from planner.planning.sweep_spec import EXECUTORS, RunSpec, SweepSpec
+from planner.surfaces import signals
 
 
 @dataclass(frozen=True)
@@ -85,6 +86,7 @@ def run_task(task: Task) -> TaskResult:
     """Execute one run (in a worker): the record, the solution bytes and the trajectory CSV bytes."""
     warm = _load_solution(task.warm) if task.warm is not None else None
     record, solution, traj = execute_run(task.spec, task.run, warm)
+    signals.raise_if_interrupted(f"in run {task.run.run_id}")  # a CasADi solve swallows Ctrl-C
     record["solution_status"] = getattr(solution, "status", None)
     blob = _solution_bytes(solution) if solution is not None else None
     csv_bytes = None
@@ -146,6 +148,10 @@ def _process(chains: Sequence[Chain], workers: int, fn: Callable[[Task], TaskRes
     try:
         yield from _drive(chains, lambda task: pool.submit(fn, task),
                           lambda futures: wait(futures, return_when=FIRST_COMPLETED).done)
+    except BaseException:
+        for proc in list((getattr(pool, "_processes", None) or {}).values()):  # stop the runs in flight
+            proc.terminate()
+        raise
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
 
