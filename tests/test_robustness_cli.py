@@ -133,31 +133,13 @@ EXPECTED_KEY: dict[str, str | None] = {
     "zero-mass.toml": "formation.masses_kg[3]",
 }
 
-_RECURSION = ("tomllib raises RecursionError on deeply nested values; the loader catches only "
-              "TOMLDecodeError, so the CLI dies with a traceback (cmd_check.is_sweep_file and "
-              "problem_file.parse_problem)")
-GAPS: dict[tuple[str, str], str] = {
-    ("check", "deeply-nested-arrays.toml"): _RECURSION,
-    ("solve", "deeply-nested-arrays.toml"): _RECURSION,
-    ("check", "deeply-nested-inline.toml"): _RECURSION,
-    ("solve", "deeply-nested-inline.toml"): _RECURSION,
-    ("check", "degenerate-triangle.toml"): "sides 1000, 1000, 2000 m (collinear) pass the loader's triangle "
-                                           "inequality (equality accepted with margin 0): check exits 0",
-    ("check", "huge-duration.toml"): "duration_days = 1e300 is accepted (no upper bound): check exits 0",
-    ("solve", "huge-duration.toml"): "duration_days = 1e300 is accepted: solve runs for about a minute with "
-                                     "CasADi NaN warnings on stderr, exits 1 and writes a failed result set",
-}
+GAPS: dict[tuple[str, str], str] = {}
 """Observed failures of the exit-2 contract (routed to the loader's owner)."""
 
-NAMING_GAPS: dict[tuple[str, str], str] = {
-    ("solve", "degenerate-triangle.toml"): "solve reports the degenerate triangle from the initial-state "
-                                           "computation without the file or the key",
-    ("solve", "orbit-amplitude-out-of-range.toml"): "solve loads without the orbit check; the orbit solver's "
-                                                    "InputError does not name the file or orbit.az_km",
-}
+NAMING_GAPS: dict[tuple[str, str], str] = {}
 """Errors with exit 2 and one line that do not name the file and the key."""
 
-SLOW_FAILURES = {("solve", "huge-duration.toml")}
+SLOW_FAILURES: set[tuple[str, str]] = set()
 """Gaps that take long to fail: run as a real process with a timeout instead of in-process."""
 
 
@@ -267,8 +249,7 @@ def test_injected_code_never_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatc
 @pytest.mark.slow
 @pytest.mark.parametrize(("command", "name"), [
     ("check", "binary-garbage.toml"), ("solve", "name-path-traversal.toml"), ("solve", "output-dir-key.toml"),
-    pytest.param("check", "deeply-nested-arrays.toml",
-                 marks=pytest.mark.xfail(strict=True, reason=GAPS[("check", "deeply-nested-arrays.toml")])),
+    ("check", "deeply-nested-arrays.toml"),
 ])
 def test_as_a_real_process(command: str, name: str, tmp_path: Path) -> None:
     argv = _argv(command, str(CORPUS / name), tmp_path / "out")

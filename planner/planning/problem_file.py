@@ -120,6 +120,8 @@ def parse_problem(text: str, source: str = "<string>", check_orbit: bool = False
         line = re.search(r"line (\d+)", str(exc))
         where = f"line {line.group(1)}" if line else "syntax"
         raise ProblemFileError(source, where, f"invalid TOML: {exc}") from None
+    except RecursionError:
+        raise ProblemFileError(source, "file", "nested too deeply for a problem file") from None
     problem = _build(Table(data, source), source)
     if check_orbit:
         check_orbit_parameters(problem)

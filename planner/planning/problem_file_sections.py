@@ -166,6 +166,10 @@ def orbit_section(t: Table | None) -> OrbitSpec:
                      start_phase=phase)  # type: ignore[arg-type]
 
 
+MAX_DURATION_S = 20 * 365.256363 * 86400.0
+"""Longest maneuver a problem file may ask for (20 sidereal years, ~126 Hill time units)."""
+
+
 def _duration_factors(units: Units) -> dict[str, float]:
     return {"days": SECONDS_PER_DAY, "s": 1.0, "hill": units.time_s}
 
@@ -182,6 +186,8 @@ def horizon_section(t: Table, units: Units, orbit: OrbitSpec, period_s: PeriodLo
         periods = duration
         duration = periods * period_s(orbit, units)
     free = t.boolean("free_final_time")
+    if duration > MAX_DURATION_S:
+        raise t.error(f"duration_{unit}", f"at most {MAX_DURATION_S / 86400.0:.0f} days (20 years)")
     lo = t.quantity("duration_min", _duration_factors(units), check=_positive, what="a positive duration")
     hi = t.quantity("duration_max", _duration_factors(units), check=_positive, what="a positive duration")
     if not free:
@@ -320,9 +326,10 @@ def _check_known_option(opts: Table, name: str, value: str | int | float) -> Non
 def _triangle_ok(lengths: tuple[float, ...], margin: float) -> str | None:
     for k in range(3):
         others = sum(lengths) - lengths[k]
-        if others < (1.0 + margin) * lengths[k]:
+        if others < (1.0 + margin) * lengths[k] or others <= lengths[k]:
             return (f"sides {', '.join(f'{x:g}' for x in lengths)} m violate the triangle inequality "
-                    f"with margin {margin:g} (needs sum of two sides >= {1.0 + margin:g} x the third)")
+                    f"with margin {margin:g} (needs sum of two sides >= {1.0 + margin:g} x the third, "
+                    "and a non-collinear triangle)")
     return None
 
 

@@ -355,6 +355,8 @@ def parse_sweep(text: str, source: str = "<string>", base_dir: Path | None = Non
         line = re.search(r"line (\d+)", str(exc))
         where = f"line {line.group(1)}" if line else "syntax"
         raise ProblemFileError(source, where, f"invalid TOML: {exc}") from None
+    except RecursionError:
+        raise ProblemFileError(source, "file", "nested too deeply for a sweep file") from None
     top = Table(data, source)
     name = top.string("name", required=True)
     if name is None or not NAME_PATTERN.match(name):

@@ -36,7 +36,7 @@ def is_sweep_file(arg: str) -> bool:
         if not path.is_file() or path.stat().st_size > MAX_FILE_BYTES:
             return False
         return "base_problem" in tomllib.loads(path.read_text("utf-8"))
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError, RecursionError):
         return False
 
 

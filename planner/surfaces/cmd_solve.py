@@ -132,7 +132,7 @@ def run(args: argparse.Namespace) -> int:
     """Solve, verify, export; see the module docstring for the exit codes."""
     start = time.perf_counter()
     _check_mesh(args)
-    problem = load_problem(args.problem)
+    problem = load_problem(args.problem, check_orbit=True)
     out = Path(args.out) if args.out else Path("results") / safe_name(problem.name)
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out} exists and is not a directory")
