@@ -26,6 +26,7 @@ from planner.planning.spec import Problem
 from planner.planning.verify import Verification, solution_kkt, verify
 from planner.surfaces import signals
 from planner.surfaces.export import write_results
+from planner.surfaces.export_json import is_verified, unverified_message
 from planner.surfaces.progress import IterationProgress
 
 _HELP = """Solve a named maneuver or a problem file by Radau collocation and IPOPT, verify the optimum
@@ -110,10 +111,14 @@ def _verification_lines(ver: Verification, station_keeping: bool) -> list[str]:
 
 def _report(problem: Problem, sol: Solution, ver: Verification | None, kkt: KKTReport | None,
             out: Path, note: str) -> list[str]:
-    lines = [f"{problem.name}: {sol.status} ({sol.solver_status}), objective {sol.objective:.9g}, "
+    verified = is_verified(sol, ver, kkt)
+    status = "failed" if sol.status == "optimal" and not verified else sol.status
+    lines = [f"{problem.name}: {status} ({sol.solver_status}), objective {sol.objective:.9g}, "
              f"{sol.iterations} iterations, solve {sol.solve_time_s:.2f} s (build {sol.build_time_s:.2f} s)"]
     if sol.status != "optimal":
         lines.append(f"  {sol.message}")
+    elif not verified:
+        lines.append(f"  {unverified_message(ver, kkt)}")
     if kkt is not None:
         verdict = "pass" if kkt.passes(KKT_TOL) else "FAIL"
         primal = max(kkt.primal_g, kkt.primal_x)
@@ -152,9 +157,7 @@ def run(args: argparse.Namespace) -> int:
                       warm_start=args.warm_start)
     for line in _report(problem, sol, verification, kkt, out, note):
         print(line)
-    ok = (sol.status == "optimal" and verification is not None and verification.passed
-          and kkt is not None and kkt.passes(KKT_TOL))
-    return 0 if ok else 1
+    return 0 if is_verified(sol, verification, kkt) else 1
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

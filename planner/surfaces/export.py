@@ -34,7 +34,7 @@ from planner.planning.spec import Problem
 from planner.planning.verify import Verification, control_ppoly
 from planner.surfaces import plots
 from planner.surfaces.atomic import write_text_atomic
-from planner.surfaces.export_json import summary, to_json
+from planner.surfaces.export_json import is_verified, summary, to_json
 from planner.surfaces.trajectory_csv import write_trajectory_csv
 
 ROWS_PER_INTERVAL = 10
@@ -124,7 +124,7 @@ def write_results(out_dir: str | Path, problem: Problem, solution: Solution,
     # The summary is written last: until then no summary (and no stale plan) describes the folder.
     remove_stale(out / "summary.json")
     remove_stale(profile)
-    if solution.status == "optimal" and verification is not None:
+    if is_verified(solution, verification, kkt):
         rows, node = profile_rows(problem, solution, verification)
         written.append(write_trajectory_csv(profile, rows, problem.units, node))
     written.append(solution.save(out / "solution.npz"))

@@ -78,19 +78,41 @@ def parameters(problem: Problem) -> dict[str, Any]:
     return out
 
 
+def is_verified(solution: Solution, verification: Verification | None, kkt: KKTReport | None) -> bool:
+    """Optimal for IPOPT, independent KKT check within 1e-6 and every replay check passed."""
+    return bool(solution.status == "optimal" and verification is not None and verification.passed
+                and kkt is not None and kkt.passes(1e-6))
+
+
+def unverified_message(verification: Verification | None, kkt: KKTReport | None) -> str:
+    """Why a converged solve is not a verified optimum (which checks failed)."""
+    failed = [] if kkt is not None and kkt.passes(1e-6) else ["independent KKT check above 1e-6"]
+    if verification is None:
+        failed.append("no simulator replay")
+    else:
+        failed += [f"simulator replay: {name.replace('_', ' ')}" for name, ok in verification.checks.items()
+                   if not ok]
+    return ("IPOPT converged but the point is not a verified optimum (" + "; ".join(failed)
+            + "): refine the mesh (--intervals) and solve again")
+
+
 def summary(problem: Problem, solution: Solution, verification: Verification | None, kkt: KKTReport | None,
             *, wall_time_s: float, warm_start: str | None = None, files: list[str] | None = None
             ) -> dict[str, Any]:
     """The ``summary.json`` content of one solve (see the module docstring)."""
     sim = verification.as_dict() if verification is not None else None
-    verified = bool(solution.status == "optimal" and verification is not None and verification.passed
-                    and kkt is not None and kkt.passes(1e-6))
+    verified = is_verified(solution, verification, kkt)
+    status, message = solution.status, solution.message
+    if status == "optimal" and not verified:
+        # The product claims an optimum only when it is verified: IPOPT's converged point whose
+        # KKT check or simulator replay fails is reported as a failed solve.
+        status, message = "failed", unverified_message(verification, kkt)
     return {
         "problem": problem.name,
-        "status": solution.status,
+        "status": status,
         "verified": verified,
         "solver_status": solution.solver_status,
-        "message": solution.message,
+        "message": message,
         "iterations": solution.iterations,
         "objective": solution.objective,
         "masses_kg": list(problem.formation.masses_kg),

@@ -19,7 +19,7 @@ from planner.planning.verify import Verification, kkt_report, verify
 from planner.surfaces.cli import main
 from planner.surfaces.export import ROWS_PER_INTERVAL, write_results
 
-INTERVALS = 20
+INTERVALS = 40  # the benchmark's own mesh: at 20 the replay dips below the floor (not a verified plan)
 DEGREE = 3
 Solved = tuple[Problem, Solution, Verification]
 
