@@ -275,7 +275,8 @@ def mesh_section(t: Table | None) -> MeshSpec:
     if t is None:
         return MeshSpec()
     spec = MeshSpec(intervals=t.integer("intervals", 1, 5000, MeshSpec.intervals),
-                    degree=t.integer("degree", 1, 9, MeshSpec.degree))
+                    degree=t.integer("degree", 1, 9, MeshSpec.degree),
+                    check_points=t.integer("check_points", 0, 8, MeshSpec.check_points))
     t.finish()
     return spec
 

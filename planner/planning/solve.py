@@ -26,7 +26,7 @@ from planner.planning.precheck import Violation, necessary_conditions, summarize
 from planner.planning.reference import reference_orbit
 from planner.planning.solution import Solution
 from planner.planning.spec import Problem
-from planner.planning.transcription import CHECK_POINTS, Transcription
+from planner.planning.transcription import Transcription
 
 OPTIMAL_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 INFEASIBLE_STATUSES = ("Infeasible_Problem_Detected",)
@@ -163,7 +163,7 @@ class _ProgressCallback(ca.Callback):
 def prepare(problem: Problem, *, intervals: int | None = None, degree: int | None = None,
             breaks: np.ndarray | None = None, callback: IterationCallback | None = None,
             options: dict[str, object] | None = None, explicit_starts: bool = False,
-            graph: str = "sx", check_points: int = CHECK_POINTS) -> Prepared:
+            graph: str = "sx", check_points: int | None = None) -> Prepared:
     """Build the transcription and the IPOPT solver (timed as the build).
 
     ``explicit_starts`` and ``graph`` select the transcription variants of
@@ -210,7 +210,7 @@ def run(prep: Prepared, guess: Guess) -> Solution:
 
 
 def precheck_report(problem: Problem, violations: list[Violation], *, intervals: int, degree: int,
-                    check_points: int = CHECK_POINTS) -> Solution:
+                    check_points: int | None = None) -> Solution:
     """The ``infeasible`` :class:`Solution` of a request that fails a necessary condition.
 
     IPOPT is not run: the transcription is built (exports need its layout) and the report
@@ -259,7 +259,7 @@ def package(tr: Transcription, x: np.ndarray, res: dict, stats: dict, status: st
 def solve(problem: Problem, *, intervals: int | None = None, degree: int | None = None,
           warm_start: Solution | None = None, callback: IterationCallback | None = None,
           guess: Guess | None = None, options: dict[str, object] | None = None,
-          check_points: int = CHECK_POINTS, time_limit_s: float | None = None,
+          check_points: int | None = None, time_limit_s: float | None = None,
           breaks: np.ndarray | None = None) -> Solution:
     """Transcribe and solve ``problem``; see the module docstring.
 

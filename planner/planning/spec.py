@@ -149,10 +149,16 @@ class ScalesSpec:
 
 @dataclass(frozen=True)
 class MeshSpec:
-    """Collocation mesh: ``intervals`` uniform Radau intervals of ``degree``."""
+    """Collocation mesh: ``intervals`` uniform Radau intervals of ``degree``.
+
+    ``check_points`` is the number of points in each gap between collocation nodes (plus the
+    interval start) where the tension and reel limits are also enforced; 0 enforces them at
+    the collocation points only.
+    """
 
     intervals: int = 40
     degree: int = 3
+    check_points: int = 1
 
 
 @dataclass(frozen=True)

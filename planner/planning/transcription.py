@@ -41,9 +41,6 @@ from planner.planning.spec import Problem
 from planner.planning.transcription_bounds import check_limits, node_bounds
 from planner.planning.transcription_model import PointModel
 
-CHECK_POINTS = 1
-"""Default check points in each gap between consecutive nodes (see :meth:`Transcription.check_fractions`)."""
-
 
 class InitialLike(Protocol):
     """The consistent initial state: CM ``R, V`` (Hill units), ``r, v`` (3 x S, m, m per Hill time)."""
@@ -68,7 +65,7 @@ class Transcription:
     def __init__(self, problem: Problem, initial: InitialLike, reference: ReferenceLike, *,
                  intervals: int | None = None, degree: int | None = None,
                  breaks: np.ndarray | None = None, explicit_starts: bool = False, graph: str = "sx",
-                 check_points: int = CHECK_POINTS, check_intervals: np.ndarray | None = None) -> None:
+                 check_points: int | None = None, check_intervals: np.ndarray | None = None) -> None:
         start = time.perf_counter()
         self.problem = problem
         self.reference = reference
@@ -93,6 +90,8 @@ class Transcription:
         self.tau_nominal = units.time_to_hill(problem.horizon.duration_s) / self.scales.t_ref_hill
         self.free_time = bool(problem.horizon.free_final_time)
         self.tau_points = co.radau_points(self.degree)
+        if check_points is None:
+            check_points = problem.mesh.check_points
         if check_points < 0:
             raise InputError(f"check_points must be >= 0, not {check_points}")
         nodes = co.state_nodes(self.degree)
