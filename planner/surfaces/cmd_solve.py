@@ -1,4 +1,5 @@
-"""``tetherplan solve NAME|FILE [--intervals N] [--degree D] [--out DIR] [--warm-start DIR] [--quiet]``.
+"""``tetherplan solve NAME|FILE [--intervals N] [--degree D] [--out DIR] [--warm-start DIR] [--quiet]
+[--time-limit-s S]``.
 
 Solves a named maneuver or a problem file, verifies the optimum (independent KKT check and
 simulator replay, :mod:`planner.planning.verify`) and writes the exports of DESIGN section 8
@@ -62,6 +63,8 @@ def _check_mesh(args: argparse.Namespace) -> None:
         raise InputError(f"--intervals must be a positive integer, not {args.intervals}")
     if args.degree is not None and not 1 <= args.degree <= MAX_DEGREE:
         raise InputError(f"--degree must lie in 1..{MAX_DEGREE}, not {args.degree}")
+    if args.time_limit_s is not None and not args.time_limit_s > 0:
+        raise InputError(f"--time-limit-s must be a positive number of seconds, not {args.time_limit_s}")
 
 
 def _checks(solution: Solution, problem: Problem) -> tuple[Verification | None, KKTReport | None, str]:
@@ -145,7 +148,8 @@ def run(args: argparse.Namespace) -> int:
     progress = IterationProgress(sys.stderr, enabled=False if args.quiet else None, label=problem.name)
     progress.show(f"{problem.name}: building the transcription and the solver ...")
     try:
-        sol = solve(problem, intervals=args.intervals, degree=args.degree, warm_start=warm, callback=progress)
+        sol = solve(problem, intervals=args.intervals, degree=args.degree, warm_start=warm, callback=progress,
+                    time_limit_s=args.time_limit_s)
     finally:
         progress.finish()
     signals.raise_if_interrupted(f"during the solve of {problem.name} at IPOPT iteration "
@@ -170,4 +174,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--out", metavar="DIR", help="output folder (default results/NAME/)")
     p.add_argument("--warm-start", metavar="DIR", help="start from the solution.npz in DIR")
     p.add_argument("--quiet", action="store_true", help="no progress display")
+    p.add_argument("--time-limit-s", type=float, metavar="S",
+                   help="wall-clock limit of the IPOPT run, s (default: none); a stopped run is failed")
     p.set_defaults(handler=run)

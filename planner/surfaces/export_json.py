@@ -130,6 +130,7 @@ def summary(problem: Problem, solution: Solution, verification: Verification | N
         "mesh": {"intervals": solution.intervals, "degree": solution.degree, "collocation": "Radau IIA",
                  "breaks_s": (solution.breaks_hill / solution.n_radps).tolist()},
         "warm_start": warm_start,
+        "mesh_history": getattr(solution, "mesh_history", None),
         "parameters": parameters(problem),
         "versions": package_versions(),
         "files": list(files or []),

@@ -48,6 +48,7 @@ def test_no_progress_when_not_a_terminal_or_quiet(stream: io.StringIO, enabled: 
     (["solve", "bench-planar-deploy", "--intervals", "0"], "--intervals"),
     (["solve", "bench-planar-deploy", "--degree", "0"], "--degree"),
     (["solve", "bench-planar-deploy", "--warm-start", "{tmp}"], "--warm-start"),
+    (["solve", "bench-planar-deploy", "--time-limit-s", "-1"], "--time-limit-s"),
 ])
 def test_bad_input_exits_2(argv: list[str], fragment: str, tmp_path: Path,
                            capsys: pytest.CaptureFixture) -> None:
