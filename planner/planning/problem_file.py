@@ -67,7 +67,7 @@ from typing import Any
 from planner.errors import InputError, ProblemFileError
 from planner.physics.constants import Units
 from planner.planning import problem_file_sections as sections
-from planner.planning.problem_file_reader import Table
+from planner.planning.problem_file_reader import Table, parse_toml
 from planner.planning.spec import OrbitSpec, Problem
 
 NAME_PATTERN = re.compile(r"^[a-z0-9][a-z0-9-]{0,63}$")
@@ -114,14 +114,7 @@ def parse_problem(text: str, source: str = "<string>", check_orbit: bool = False
     ProblemFileError
         On any syntax error, unknown, missing or mistyped key or non-physical value.
     """
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        line = re.search(r"line (\d+)", str(exc))
-        where = f"line {line.group(1)}" if line else "syntax"
-        raise ProblemFileError(source, where, f"invalid TOML: {exc}") from None
-    except RecursionError:
-        raise ProblemFileError(source, "file", "nested too deeply for a problem file") from None
+    data = parse_toml(text, source, "problem file")
     problem = _build(Table(data, source), source)
     if check_orbit:
         check_orbit_parameters(problem)

@@ -11,10 +11,27 @@ from __future__ import annotations
 
 import difflib
 import math
+import re
+import tomllib
 from collections.abc import Callable, Iterable
 from typing import Any
 
 from planner.errors import ProblemFileError
+
+
+def parse_toml(text: str, source: str, kind: str) -> dict[str, Any]:
+    """Parse TOML text; a syntax error (with its line) or absurd nesting is a :class:`ProblemFileError`.
+
+    ``kind`` names the file type in the message ("problem file", "sweep file").
+    """
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        line = re.search(r"line (\d+)", str(exc))
+        where = f"line {line.group(1)}" if line else "syntax"
+        raise ProblemFileError(source, where, f"invalid TOML: {exc}") from None
+    except RecursionError:
+        raise ProblemFileError(source, "file", f"nested too deeply for a {kind}") from None
 
 _MAX_REPR = 40
 

@@ -44,8 +44,6 @@ from __future__ import annotations
 import difflib
 import itertools
 import math
-import re
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -54,7 +52,7 @@ import numpy as np
 
 from planner.errors import InputError, ProblemFileError
 from planner.planning.problem_file import MAX_FILE_BYTES, NAME_PATTERN, load_problem
-from planner.planning.problem_file_reader import Table, show
+from planner.planning.problem_file_reader import Table, parse_toml, show
 from planner.planning.spec import Problem
 
 Mode = Literal["simulate", "optimize"]
@@ -349,14 +347,7 @@ def parse_sweep(text: str, source: str = "<string>", base_dir: Path | None = Non
     ProblemFileError
         On a syntax error, an unknown, missing or mistyped key, or an inconsistent sweep.
     """
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        line = re.search(r"line (\d+)", str(exc))
-        where = f"line {line.group(1)}" if line else "syntax"
-        raise ProblemFileError(source, where, f"invalid TOML: {exc}") from None
-    except RecursionError:
-        raise ProblemFileError(source, "file", "nested too deeply for a sweep file") from None
+    data = parse_toml(text, source, "sweep file")
     top = Table(data, source)
     name = top.string("name", required=True)
     if name is None or not NAME_PATTERN.match(name):
