@@ -192,10 +192,13 @@ def test_mesh_refinement_converges(bench: Problem) -> None:
 
     Continuation (warm start interpolated from the previous mesh) reaches the same optima but took
     more iterations than the simulated guess (19 vs 11 at 40, 36 vs 12 at 160), so it is not used.
+    Without check points, so that every mesh discretises the same continuous problem (the check
+    points add between-node constraints that themselves change with the mesh: with them the last
+    difference is 1.2e-5 relative instead of 8e-6).
     """
     sols = []
     for n in (20, 40, 80, 160):
-        sol = solve(bench, intervals=n)
+        sol = solve(bench, intervals=n, check_points=0)
         assert sol.status == "optimal", (n, sol.message)
         sols.append(sol)
     J = np.array([s.objective for s in sols])
