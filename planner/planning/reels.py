@@ -93,8 +93,38 @@ def _shape(t_hill: float | np.ndarray, values: ReelValues) -> ReelValues:
     return values
 
 
+class _StopsThenHolds:
+    """Shared bookkeeping of the laws that reel each tether until its stop time, then hold.
+
+    Subclasses provide ``l0`` (initial lengths) and ``_stop`` (per-tether stop times, Hill units).
+    """
+
+    l0: np.ndarray
+    _stop: np.ndarray
+
+    @property
+    def n_tethers(self) -> int:
+        """Number of tethers."""
+        return int(self.l0.size)
+
+    @property
+    def t_end(self) -> float:
+        """Time the last tether reaches its target (Hill units)."""
+        return float(self._stop.max())
+
+    @property
+    def breakpoints(self) -> tuple[float, ...]:
+        """The stop times of the tethers that move (where the rate jumps to zero)."""
+        return self.rate_jumps
+
+    @property
+    def rate_jumps(self) -> tuple[float, ...]:
+        """The stop times of the tethers that move (where the rate jumps to zero)."""
+        return tuple(sorted({float(s) for s in self._stop if s > 0.0}))
+
+
 @dataclass(frozen=True, eq=False)
-class ConstantRateReel:
+class ConstantRateReel(_StopsThenHolds):
     """``l_k = l0_k + s_k rate_k t`` for ``t < t_stop_k``, then ``l1_k`` (rate in m per Hill time).
 
     ``s_k = sign(l1_k - l0_k)`` and ``t_stop_k = |l1_k - l0_k| / rate_k``. The rate is on
@@ -125,26 +155,6 @@ class ConstantRateReel:
         return cls(np.asarray(l0_m, float), np.asarray(l1_m, float),
                    units.speed_mps_to_rel(np.asarray(rate_mps, float)))
 
-    @property
-    def n_tethers(self) -> int:
-        """Number of tethers."""
-        return int(self.l0.size)
-
-    @property
-    def t_end(self) -> float:
-        """Time the last tether reaches its target (Hill units)."""
-        return float(self._stop.max())
-
-    @property
-    def breakpoints(self) -> tuple[float, ...]:
-        """The stop times of the tethers that move."""
-        return self.rate_jumps
-
-    @property
-    def rate_jumps(self) -> tuple[float, ...]:
-        """The stop times of the tethers that move."""
-        return tuple(sorted({float(s) for s in self._stop if s > 0.0}))
-
     def profile(self, t_hill: float | np.ndarray) -> ReelValues:
         """``(l, ldot, lddot)``; see the class docstring."""
         sgn = np.sign(self.l1 - self.l0)
@@ -161,7 +171,7 @@ class ConstantRateReel:
 
 
 @dataclass(frozen=True, eq=False)
-class ExponentialReel:
+class ExponentialReel(_StopsThenHolds):
     """``l_k = l0_k exp(c_k t)`` for ``t < t_stop_k``, then ``l1_k``; ``c_k = s_k |c|`` per Hill time.
 
     ``t_stop_k = ln(l1_k / l0_k) / c_k``; ``ldot = c l`` and ``lddot = c^2 l`` while
@@ -199,26 +209,6 @@ class ExponentialReel:
         if ratio == 0.0 or not duration_hill > 0.0:
             raise ValueError("an exponential reel needs a length change and a positive duration")
         return cls(l0, l1, ratio / duration_hill)
-
-    @property
-    def n_tethers(self) -> int:
-        """Number of tethers."""
-        return int(self.l0.size)
-
-    @property
-    def t_end(self) -> float:
-        """Time the last tether reaches its target (Hill units)."""
-        return float(self._stop.max())
-
-    @property
-    def breakpoints(self) -> tuple[float, ...]:
-        """The reel-to-hold switch of every tether that moves."""
-        return self.rate_jumps
-
-    @property
-    def rate_jumps(self) -> tuple[float, ...]:
-        """The reel-to-hold switch of every tether that moves."""
-        return tuple(sorted({float(s) for s in self._stop if s > 0.0}))
 
     def profile(self, t_hill: float | np.ndarray) -> ReelValues:
         """``(l, ldot, lddot)``; see the class docstring."""
