@@ -78,7 +78,10 @@ def solver_kkt_functions(solver: ca.Function) -> ca.Function:
     n = grad_f.size1_in(0)
     x = ca.MX.sym("x", n)
     p = ca.MX(grad_f.size1_in(1), 1)
-    f, gf = grad_f(x, p)
+    if grad_f.n_out() == 2:
+        f, gf = grad_f(x, p)
+    else:  # a solver (fatrop) whose gradient function returns the gradient only
+        f, gf = solver.get_function("nlp_f")(x, p), grad_f(x, p)
     g, jg = jac_g(x, p)
     return ca.Function("kkt_parts", [x], [f, g, gf, jg])
 

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from planner.errors import SolveError
+from planner.errors import InputError, SolveError
 from planner.planning.guess import Guess, naive_guess, simulated_guess, warm_start_guess
 from planner.planning.initial import InitialState, initial_state
 from planner.planning.kkt import KKTReport, kkt_check, solver_kkt_functions, violations_by_family
@@ -26,6 +26,7 @@ from planner.planning.precheck import Violation, necessary_conditions, summarize
 from planner.planning.reference import reference_orbit
 from planner.planning.solution import Solution
 from planner.planning.spec import Problem
+from planner.planning.stage_form import StageForm, stage_form
 from planner.planning.transcription import Transcription
 
 OPTIMAL_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
@@ -95,14 +96,42 @@ WARM_START_OPTIONS: dict[str, object] = {
 }
 """Used when the warm start carries multipliers on the same mesh."""
 
-_CASADI_LEVEL = {"print_time", "expand", "record_time", "error_on_fail", "verbose", "calc_lam_p"}
+_CASADI_LEVEL = {"print_time", "expand", "record_time", "error_on_fail", "verbose", "calc_lam_p", "jit",
+                 "compiler", "jit_options", "jit_temp_suffix", "jit_cleanup", "jit_name"}
 
 
-def solver_options(problem: Problem, extra: dict[str, object] | None = None) -> dict[str, object]:
-    """IPOPT/CasADi options: defaults, then the problem's data, then ``extra``."""
-    opts = dict(DEFAULT_OPTIONS)
-    for key, value in [*problem.solver.options, *(extra or {}).items()]:
-        name = key if ("." in key or key in _CASADI_LEVEL) else f"ipopt.{key}"
+FATROP_OPTIONS: dict[str, object] = {
+    "fatrop.print_level": 0,
+    "fatrop.tol": 1e-8,
+    "fatrop.mu_init": 1e-5,
+    "fatrop.max_iter": 500,
+    "print_time": False,
+}
+"""Defaults of the fatrop backend. Fatrop's barrier update is monotone; from the simulated
+guess a small initial barrier keeps it in the basin IPOPT's adaptive update finds (on
+bench-planar-deploy at 40 intervals ``mu_init`` 0.1 and 1e-3 end at the other local optimum
+0.05288, 1e-5 at 0.0457335 in 30 iterations)."""
+
+FATROP_STATUS = {"SOLVER_RET_SUCCESS": "Solve_Succeeded", "SOLVER_RET_LIMITED": "Maximum_Iterations_Exceeded",
+                 "SOLVER_RET_NAN": "Invalid_Number_Detected",
+                 "SOLVER_RET_INFEASIBLE": "Infeasible_Problem_Detected"}
+"""Fatrop's unified return statuses in IPOPT's names (which :func:`classify` reads)."""
+
+BACKENDS = ("ipopt", "fatrop")
+
+
+def solver_options(problem: Problem, extra: dict[str, object] | None = None,
+                   backend: str = "ipopt") -> dict[str, object]:
+    """Solver/CasADi options: the backend's defaults, then the problem's data, then ``extra``.
+
+    Option names without a dot go to the backend (``ipopt.`` or ``fatrop.`` prefix); CasADi's
+    own options (``print_time``, ``jit``, ...) pass as they are. The problem's options are
+    written for its own ``[solver] backend`` and are left out when another backend is asked for.
+    """
+    opts = dict(DEFAULT_OPTIONS if backend == "ipopt" else FATROP_OPTIONS)
+    own = list(problem.solver.options) if backend == problem.solver.backend else []
+    for key, value in [*own, *(extra or {}).items()]:
+        name = key if ("." in key or key in _CASADI_LEVEL) else f"{backend}.{key}"
         opts[name] = value
     return opts
 
@@ -115,6 +144,8 @@ class Prepared:
     initial: InitialState
     solver: ca.Function
     build_time_s: float
+    stage: StageForm | None = None
+    """The stage-ordered form the solver was built on (fatrop backend), else ``None``."""
 
 
 class _ProgressCallback(ca.Callback):
@@ -163,19 +194,31 @@ class _ProgressCallback(ca.Callback):
 def prepare(problem: Problem, *, intervals: int | None = None, degree: int | None = None,
             breaks: np.ndarray | None = None, callback: IterationCallback | None = None,
             options: dict[str, object] | None = None, explicit_starts: bool = False,
-            graph: str = "sx", check_points: int | None = None) -> Prepared:
-    """Build the transcription and the IPOPT solver (timed as the build).
+            graph: str = "sx", check_points: int | None = None, backend: str | None = None) -> Prepared:
+    """Build the transcription and the solver (timed as the build).
 
     ``explicit_starts`` and ``graph`` select the transcription variants of
     :class:`~planner.planning.transcription.Transcription` (the stage form a
-    structure-exploiting solver needs, and the mapped MX graph).
+    structure-exploiting solver needs, and the mapped MX graph). ``backend`` is ``ipopt``
+    or ``fatrop`` (default: the problem's ``[solver] backend``); fatrop is built on the
+    :mod:`~planner.planning.stage_form` of an ``explicit_starts`` transcription and reports
+    no iterations to ``callback``.
     """
     start = time.perf_counter()
+    backend = backend or problem.solver.backend
+    if backend not in BACKENDS:
+        raise InputError(f"unknown solver backend {backend!r}: expected one of {', '.join(BACKENDS)}")
     reference = reference_orbit(problem.orbit, problem.units)
     initial = initial_state(problem, reference)
     tr = Transcription(problem, initial, reference, intervals=intervals, degree=degree, breaks=breaks,
-                       explicit_starts=explicit_starts, graph=graph, check_points=check_points)
-    opts = solver_options(problem, options)
+                       explicit_starts=explicit_starts or backend == "fatrop", graph=graph,
+                       check_points=check_points)
+    opts = solver_options(problem, options, backend)
+    if backend == "fatrop":
+        sf = stage_form(tr)
+        opts.update(structure_detection="manual", **sf.structure)
+        solver = ca.nlpsol("tetherplan", "fatrop", sf.nlp, opts)
+        return Prepared(tr, initial, solver, time.perf_counter() - start, sf)
     if callback is not None:
         tr.progress_callback = _ProgressCallback(tr, callback)  # kept alive with the transcription
         opts["iteration_callback"] = tr.progress_callback
@@ -185,28 +228,45 @@ def prepare(problem: Problem, *, intervals: int | None = None, degree: int | Non
 
 def run(prep: Prepared, guess: Guess) -> Solution:
     """Solve a prepared NLP from ``guess`` and package the result with its independent KKT check."""
-    tr = prep.transcription
+    tr, sf = prep.transcription, prep.stage
     x0 = np.clip(guess.x, tr.lbx, tr.ubx)
-    args: dict[str, object] = {"x0": x0, "lbx": tr.lbx, "ubx": tr.ubx, "lbg": tr.lbg, "ubg": tr.ubg}
+    bounds = (tr.lbx, tr.ubx, tr.lbg, tr.ubg) if sf is None else (sf.lbx, sf.ubx, sf.lbg, sf.ubg)
+    args: dict[str, object] = dict(zip(("lbx", "ubx", "lbg", "ubg"), bounds, strict=True))
+    args["x0"] = x0 if sf is None else sf.primal(x0)
     if guess.lam_g is not None and guess.lam_x is not None:
-        args.update(lam_g0=guess.lam_g, lam_x0=guess.lam_x)
+        lam = (guess.lam_g, guess.lam_x) if sf is None else sf.multipliers(guess.lam_g, guess.lam_x)
+        args.update(lam_g0=lam[0], lam_x0=lam[1])
     start = time.perf_counter()
     try:
-        res = prep.solver(**args)
+        res = dict(prep.solver(**args))
         stats = prep.solver.stats()
     except RuntimeError as exc:  # an evaluation error CasADi raises instead of returning a status
-        res = {"x": x0, "f": np.nan, "lam_g": np.zeros(tr.ng), "lam_x": np.zeros(tr.nw)}
+        res = {"x": args["x0"], "f": np.nan, "lam_g": np.zeros(bounds[2].size),
+               "lam_x": np.zeros(bounds[0].size)}
         stats = {"return_status": f"Solver_Error: {str(exc).splitlines()[0][:200]}", "iter_count": 0}
     solve_time = time.perf_counter() - start
+    # The independent check runs in the solver's own ordering (CasADi's derivatives of that NLP).
+    report = kkt_check(solver_kkt_functions(prep.solver), np.asarray(res["x"]).ravel(),
+                       np.asarray(res["lam_g"]).ravel(), np.asarray(res["lam_x"]).ravel(), *bounds)
+    if sf is not None:
+        res["x"], res["lam_g"], res["lam_x"] = sf.back(res["x"], res["lam_g"], res["lam_x"])
+        stats = _fatrop_stats(stats)
     x = np.asarray(res["x"]).ravel()
     solver_status = str(stats["return_status"])
-    parts = solver_kkt_functions(prep.solver)
-    report = kkt_check(parts, x, np.asarray(res["lam_g"]).ravel(), np.asarray(res["lam_x"]).ravel(), tr.lbx,
-                       tr.ubx, tr.lbg, tr.ubg)
     status = classify(solver_status, tr, x, report)
     message = failure_message(status, solver_status, tr, x)
     sol = package(tr, x, res, stats, status, message, prep.build_time_s, solve_time)
     return dataclasses.replace(sol, kkt=report.as_dict())
+
+
+def _fatrop_stats(stats: dict) -> dict:
+    """Fatrop's statistics with its status in IPOPT's names (:data:`FATROP_STATUS`)."""
+    unified = str(stats.get("unified_return_status", ""))
+    flag = stats.get("return_status")
+    status = FATROP_STATUS.get(unified, f"Fatrop_Failed (return flag {flag}, {unified})")
+    if str(flag).startswith("Solver_Error"):
+        status = str(flag)
+    return {**stats, "return_status": status}
 
 
 def precheck_report(problem: Problem, violations: list[Violation], *, intervals: int, degree: int,
@@ -260,7 +320,7 @@ def solve(problem: Problem, *, intervals: int | None = None, degree: int | None 
           warm_start: Solution | None = None, callback: IterationCallback | None = None,
           guess: Guess | None = None, options: dict[str, object] | None = None,
           check_points: int | None = None, time_limit_s: float | None = None,
-          breaks: np.ndarray | None = None) -> Solution:
+          breaks: np.ndarray | None = None, backend: str | None = None) -> Solution:
     """Transcribe and solve ``problem``; see the module docstring.
 
     Parameters
@@ -285,12 +345,18 @@ def solve(problem: Problem, *, intervals: int | None = None, degree: int | None 
     breaks
         Non-uniform mesh: increasing breaks from 0 to 1 as fractions of the horizon
         (overrides ``intervals``).
+    backend
+        ``ipopt`` or ``fatrop`` (default: the problem's ``[solver] backend``). Fatrop needs a
+        fixed final time and has no wall-clock limit.
 
     A request that violates a necessary condition (:mod:`planner.planning.precheck`) is
     reported ``infeasible`` without running IPOPT.
     """
     opts = dict(options or {})
+    backend = backend or problem.solver.backend
     if time_limit_s is not None:
+        if backend == "fatrop":
+            raise InputError("the fatrop backend has no wall-clock limit: drop the time limit or use ipopt")
         opts["ipopt.max_wall_time"] = float(time_limit_s)
     n_int = int(intervals or problem.mesh.intervals) if breaks is None else int(np.size(breaks) - 1)
     deg = int(degree or problem.mesh.degree)
@@ -300,10 +366,10 @@ def solve(problem: Problem, *, intervals: int | None = None, degree: int | None 
     same_mesh = warm_start is not None and warm_start.intervals == n_int and warm_start.degree == deg
     if same_mesh and breaks is not None:
         same_mesh = bool(np.allclose(warm_start.breaks_hill / warm_start.breaks_hill[-1], breaks))
-    if guess is None and same_mesh:
+    if guess is None and same_mesh and backend == "ipopt":
         opts = {**WARM_START_OPTIONS, **opts}
     prep = prepare(problem, intervals=n_int, degree=deg, breaks=breaks, callback=callback, options=opts,
-                   check_points=check_points)
+                   check_points=check_points, backend=backend)
     if guess is None:
         tr = prep.transcription
         if warm_start is not None:

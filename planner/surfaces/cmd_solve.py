@@ -22,7 +22,7 @@ from planner.physics.formation import DegenerateFormationError
 from planner.planning.kkt import KKTReport
 from planner.planning.problem_file import load_problem, safe_name
 from planner.planning.solution import Solution
-from planner.planning.solve import solve
+from planner.planning.solve import BACKENDS, solve
 from planner.planning.spec import Problem
 from planner.planning.verify import Verification, solution_kkt, verify
 from planner.surfaces import signals
@@ -149,7 +149,7 @@ def run(args: argparse.Namespace) -> int:
     progress.show(f"{problem.name}: building the transcription and the solver ...")
     try:
         sol = solve(problem, intervals=args.intervals, degree=args.degree, warm_start=warm, callback=progress,
-                    time_limit_s=args.time_limit_s)
+                    time_limit_s=args.time_limit_s, backend=args.backend)
     finally:
         progress.finish()
     signals.raise_if_interrupted(f"during the solve of {problem.name} at IPOPT iteration "
@@ -176,4 +176,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress display")
     p.add_argument("--time-limit-s", type=float, metavar="S",
                    help="wall-clock limit of the IPOPT run, s (default: none); a stopped run is failed")
+    p.add_argument("--backend", choices=BACKENDS, default=None,
+                   help="NLP solver (default: the problem's [solver] backend, ipopt unless set); fatrop "
+                        "exploits the stage structure, needs a fixed final time and shows no progress")
     p.set_defaults(handler=run)
