@@ -1,8 +1,10 @@
 """``tetherplan solve NAME|FILE [--intervals N] [--degree D] [--out DIR] [--warm-start DIR] [--quiet]
-[--time-limit-s S]``.
+[--time-limit-s S] [--max-refinements K] [--backend ipopt|fatrop]``.
 
 Solves a named maneuver or a problem file, verifies the optimum (independent KKT check and
-simulator replay, :mod:`planner.planning.verify`) and writes the exports of DESIGN section 8
+simulator replay, :mod:`planner.planning.verify`), solves again on a doubled mesh while a
+converged solve fails the replay (:mod:`planner.planning.verified_solve`, at most
+``--max-refinements`` times) and writes the exports of DESIGN section 8
 into ``--out`` (default ``results/NAME/`` under the current directory). On a terminal a
 one-line progress display follows IPOPT's iterations. Exit code 0 for a verified optimum, 1
 for an infeasible, failed or unverified solve (the summary is still written and says so),
@@ -16,18 +18,18 @@ import sys
 import time
 from pathlib import Path
 
-from planner.errors import InputError, SolveError
+from planner.errors import InputError
 from planner.physics.constants import SECONDS_PER_DAY
-from planner.physics.formation import DegenerateFormationError
 from planner.planning.kkt import KKTReport
 from planner.planning.problem_file import load_problem, safe_name
 from planner.planning.solution import Solution
-from planner.planning.solve import BACKENDS, solve
+from planner.planning.solve import BACKENDS
 from planner.planning.spec import Problem
-from planner.planning.verify import Verification, solution_kkt, verify
+from planner.planning.verified_solve import KKT_TOL, MAX_REFINEMENTS, is_verified, solve_verified
+from planner.planning.verify import Verification
 from planner.surfaces import signals
 from planner.surfaces.export import write_results
-from planner.surfaces.export_json import is_verified, unverified_message
+from planner.surfaces.export_json import unverified_message
 from planner.surfaces.progress import IterationProgress
 
 _HELP = """Solve a named maneuver or a problem file by Radau collocation and IPOPT, verify the optimum
@@ -35,8 +37,6 @@ _HELP = """Solve a named maneuver or a problem file by Radau collocation and IPO
 solution.npz and figures/ into --out (default results/NAME/). Exit code 0 for a verified optimum,
 1 for an infeasible, failed or unverified solve (the summary still says why), 2 for bad input."""
 
-KKT_TOL = 1e-6
-"""Largest scaled KKT residual of a verified optimum (issue 3)."""
 
 MAX_DEGREE = 9
 
@@ -63,20 +63,10 @@ def _check_mesh(args: argparse.Namespace) -> None:
         raise InputError(f"--intervals must be a positive integer, not {args.intervals}")
     if args.degree is not None and not 1 <= args.degree <= MAX_DEGREE:
         raise InputError(f"--degree must lie in 1..{MAX_DEGREE}, not {args.degree}")
+    if args.max_refinements < 0:
+        raise InputError(f"--max-refinements must be 0 or more, not {args.max_refinements}")
     if args.time_limit_s is not None and not args.time_limit_s > 0:
         raise InputError(f"--time-limit-s must be a positive number of seconds, not {args.time_limit_s}")
-
-
-def _checks(solution: Solution, problem: Problem) -> tuple[Verification | None, KKTReport | None, str]:
-    """KKT figures, the verification of an optimal solution (``None`` otherwise) and a note on failure."""
-    kkt = solution_kkt(problem, solution)
-    if solution.status != "optimal":
-        return None, kkt, ""
-    try:
-        verification = verify(problem, solution)
-    except (SolveError, DegenerateFormationError) as exc:
-        return None, kkt, f"the simulator replay failed: {exc}"
-    return verification, kkt, ""
 
 
 def _when(t_s: float) -> str:
@@ -132,6 +122,11 @@ def _report(problem: Problem, sol: Solution, ver: Verification | None, kkt: KKTR
         lines += _verification_lines(ver, sol.station_keeping)
     if note:
         lines.append(f"  {note}")
+    passes = sol.mesh_history or []
+    if len(passes) > 1 and "verified" in passes[0]:
+        steps = ", ".join(f"{p['intervals']} ({'verified' if p['verified'] else p['status']})"
+                          for p in passes)
+        lines.append(f"  meshes solved: {steps}")
     lines.append(f"  results: {out}")
     return lines
 
@@ -148,14 +143,14 @@ def run(args: argparse.Namespace) -> int:
     progress = IterationProgress(sys.stderr, enabled=False if args.quiet else None, label=problem.name)
     progress.show(f"{problem.name}: building the transcription and the solver ...")
     try:
-        sol = solve(problem, intervals=args.intervals, degree=args.degree, warm_start=warm, callback=progress,
-                    time_limit_s=args.time_limit_s, backend=args.backend)
+        checked = solve_verified(problem, intervals=args.intervals, degree=args.degree, warm_start=warm,
+                                 callback=progress, time_limit_s=args.time_limit_s, backend=args.backend,
+                                 max_refinements=args.max_refinements, on_refine=progress.show)
     finally:
         progress.finish()
+    sol, verification, kkt, note = checked.solution, checked.verification, checked.kkt, checked.note
     signals.raise_if_interrupted(f"during the solve of {problem.name} at IPOPT iteration "
                                  f"{max(sol.iterations, progress.calls - 1)}; nothing written to {out}")
-    verification, kkt, note = _checks(sol, problem)
-    signals.raise_if_interrupted(f"while verifying the solution of {problem.name}; nothing written to {out}")
     with signals.deferred(f"after writing the results of {problem.name} to {out}"):
         write_results(out, problem, sol, verification, kkt, wall_time_s=time.perf_counter() - start,
                       warm_start=args.warm_start)
@@ -176,6 +171,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress display")
     p.add_argument("--time-limit-s", type=float, metavar="S",
                    help="wall-clock limit of the IPOPT run, s (default: none); a stopped run is failed")
+    p.add_argument("--max-refinements", type=int, default=MAX_REFINEMENTS, metavar="K",
+                   help="when the simulator replay disagrees with a converged solve, solve again on twice "
+                        f"the intervals, up to K times (default {MAX_REFINEMENTS}; 0 never)")
     p.add_argument("--backend", choices=BACKENDS, default=None,
                    help="NLP solver (default: the problem's [solver] backend, ipopt unless set); fatrop "
                         "exploits the stage structure, needs a fixed final time and shows no progress")

@@ -31,10 +31,11 @@ from planner.planning.kkt import KKTReport
 from planner.planning.simulator import Trajectory, tension_on_grid
 from planner.planning.solution import Solution
 from planner.planning.spec import Problem
+from planner.planning.verified_solve import is_verified
 from planner.planning.verify import Verification, control_ppoly
 from planner.surfaces import plots
 from planner.surfaces.atomic import write_text_atomic
-from planner.surfaces.export_json import is_verified, summary, to_json
+from planner.surfaces.export_json import summary, to_json
 from planner.surfaces.trajectory_csv import write_trajectory_csv
 
 ROWS_PER_INTERVAL = 10

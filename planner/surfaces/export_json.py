@@ -25,6 +25,7 @@ from planner import __version__
 from planner.planning.kkt import KKTReport
 from planner.planning.solution import Solution
 from planner.planning.spec import Problem
+from planner.planning.verified_solve import is_verified
 from planner.planning.verify import Verification
 
 
@@ -76,12 +77,6 @@ def parameters(problem: Problem) -> dict[str, Any]:
     out["description"] = problem.description
     out["source"] = _shown_source(problem.source)
     return out
-
-
-def is_verified(solution: Solution, verification: Verification | None, kkt: KKTReport | None) -> bool:
-    """Optimal for IPOPT, independent KKT check within 1e-6 and every replay check passed."""
-    return bool(solution.status == "optimal" and verification is not None and verification.passed
-                and kkt is not None and kkt.passes(1e-6))
 
 
 def unverified_message(verification: Verification | None, kkt: KKTReport | None) -> str:
