@@ -16,13 +16,11 @@ terminal length/rate/acceleration conditions are simple bounds.
 
 Check points (issue 5): between the nodes of every interval the tension of the state and
 control polynomials can dip below the floor (3.7 % on bench-planar-deploy at 40 intervals).
-At the points of :meth:`Transcription.check_fractions` each interval therefore also carries the
-tensions there as variables, tied to the interval's state and control polynomials by
-``A(r) T = b`` (so ``T = A^-1 b`` of the polynomials), with the tension floor and ceiling as
-simple bounds and the reel-rate and reel-acceleration limits as rows; they come after the
-interval's collocation points (stage order kept). The interpolated state enters these rows as
-an expression of the interval's nodes, not as a copy (a copy with its interpolation rows
-doubled the NLP and made each iteration about four times dearer).
+At the points of :meth:`Transcription.check_fractions` each interval therefore also carries a
+copy of the interpolated state and the tensions there as variables, tied by the state
+interpolation and by ``A(r) T = b`` (so ``T = A^-1 b`` of the polynomials), with the tension
+floor and ceiling as simple bounds and the reel-rate and reel-acceleration limits as rows;
+they come after the interval's collocation points (stage order kept).
 
 Time: ``tau = t / t_ref``; interval ``i`` spans ``[s_i, s_{i+1}] tau_f`` with the mesh
 breaks ``s`` in ``[0, 1]``. All variables are scaled by :mod:`planner.planning.scaling`.
@@ -117,6 +115,7 @@ class Transcription:
         self.iu = np.zeros((N, d, lay.nu), dtype=int)
         self.iz = np.zeros((N, d, lay.nz), dtype=int)
         m = self.check_s.size
+        self.ixc = np.zeros((self.checked.size, m, lay.nx), dtype=int)
         self.izc = np.zeros((self.checked.size, m, lay.nz), dtype=int)
         row = {int(i): c for c, i in enumerate(self.checked)}
         pos = 0
@@ -136,8 +135,9 @@ class Transcription:
                     arr[:] = np.arange(pos, pos + size)
                     pos += size
             for k in range(m if i in row else 0):
-                self.izc[row[i], k] = np.arange(pos, pos + lay.nz)
-                pos += lay.nz
+                self.ixc[row[i], k] = np.arange(pos, pos + lay.nx)
+                self.izc[row[i], k] = np.arange(pos + lay.nx, pos + lay.nx + lay.nz)
+                pos += lay.nx + lay.nz
         self.nw = pos
         self.x_node = np.zeros((self.nw, 2), dtype=int)
         for i in range(N):
@@ -148,6 +148,7 @@ class Transcription:
                 self.x_node[self.iz[i, j]] = (i, j + 1)
         for c, i in enumerate(self.checked):
             for k, sk in enumerate(self.check_s):
+                self.x_node[self.ixc[c, k]] = (i, self._check_node(sk))
                 self.x_node[self.izc[c, k]] = (i, self._check_node(sk))
 
     def check_fractions(self) -> np.ndarray:
@@ -290,8 +291,7 @@ class Transcription:
 
         The tensions there are decision variables ``Tc`` (simply bounded by the floor and
         ceiling) tied to the interpolated state and control by the acceleration-level tether
-        constraint ``A(r) Tc = b`` (the residual of the collocation points) at the interpolated
-        state ``sum_m L_m(s) X[m]``, which defines
+        constraint ``A(r) Tc = b`` (the residual of the collocation points), which defines
         ``Tc = A^-1 b`` where ``A`` is regular; the reel rate and acceleration of the
         polynomials there are linear rows.
         """
@@ -304,9 +304,11 @@ class Transcription:
         ldot = lay.slices()["ldot"]
         U = [w[self.iu[i, j]] for j in range(d)]
         for k, s in enumerate(self.check_s):
-            xs = sum(Ls[k, m] * X[m] for m in range(d + 1))
+            xs = w[self.ixc[c, k]]
             us = sum(Lc[k, m] * U[m] for m in range(d))
             node = (i, self._check_node(s))
+            self._push(xs - sum(Ls[k, m] * X[m] for m in range(d + 1)), 0.0, 0.0,
+                       [f"state polynomial at a check point: {n}" for n in self._state_names()], node)
             self._push(self.model.check_residual(xs, us, w[self.izc[c, k]], rref[k]), 0.0, 0.0,
                        [f"tether constraint A T = b on tether {t + 1} between nodes" for t in range(K)], node)
             rows = {"rate": (xs[ldot], "reel rate bound"), "accel": (us[0:K], "reel acceleration bound")}
@@ -375,14 +377,15 @@ class Transcription:
         if self.free_time:
             w[self.itf] = (tau_f if tau_f is not None else self.tau_nominal) / self.tau_nominal
         if self.checked.size:
+            w[self.ixc] = np.einsum("km,imn->ikn", co.state_interpolation_matrix(self.degree, self.check_s),
+                                    w[self.ix[self.checked]])
             w[self.izc] = self._check_tensions(w, tau_f if tau_f is not None else self.tau_nominal)
         return w
 
     def _check_tensions(self, w: np.ndarray, tau_f: float) -> np.ndarray:
         """Scaled tensions ``A^-1 b`` at the check points of the state and control polynomials in ``w``."""
         Lc = co.control_interpolation_matrix(self.degree, self.check_s)
-        xs = np.einsum("km,imn->ikn", co.state_interpolation_matrix(self.degree, self.check_s),
-                       w[self.ix[self.checked]])
+        xs = w[self.ixc]
         us = np.einsum("km,imn->ikn", Lc, w[self.iu[self.checked]])
         t = self.check_fractions() * tau_f * self.scales.t_ref_hill
         rr = self._r_ref(t.ravel()).reshape(*t.shape, 3)

@@ -35,13 +35,13 @@ def test_dimensions(n: int, d: int) -> None:
     explicit = _build(n, d, explicit_starts=True, check_points=0)
     assert explicit.nw == n * nx + n * d * (nx + nu + nz)
     assert explicit.ng == tr.ng + (n - 1) * nx
-    # Check points (default: the interval start and one point in each of the d gaps): the
-    # tensions as variables; rows: A T = b at the interpolated state, reel-rate bound.
+    # Check points (default: the interval start and one point in each of the d gaps): a state
+    # copy and the tensions as variables; rows: state interpolation, A T = b, reel-rate bound.
     checked = _build(n, d)
     m = 1 + d
     assert checked.check_s.size == m
-    assert checked.nw == tr.nw + n * m * nz
-    assert checked.ng == tr.ng + n * m * (3 + 3)
+    assert checked.nw == tr.nw + n * m * (nx + nz)
+    assert checked.ng == tr.ng + n * m * (nx + 3 + 3)
 
 
 def test_stage_by_stage_ordering() -> None:
@@ -161,8 +161,8 @@ def test_taut_after_stop_matches_rigid_triangle_law(spin_n: float) -> None:
 
 
 def test_check_points_hold_the_tensions_of_the_polynomials() -> None:
-    """pack() fills the check-point tensions so that their rows vanish: they are A^-1 b of the
-    interpolated state and control (planner.physics.formation)."""
+    """pack() fills the check-point states and tensions so that their rows vanish, and the
+    check tensions are A^-1 b of the interpolated state and control (planner.physics.formation)."""
     n, d = 3, 3
     tr = _build(n, d)
     rng = np.random.default_rng(2)
@@ -172,15 +172,13 @@ def test_check_points_hold_the_tensions_of_the_polynomials() -> None:
     w = tr.pack(X, U, np.ones((n, d, tr.layout.nz)))
     g = np.asarray(_residual_function(tr)(w)).ravel()
     rows = [k for k, fam in enumerate(tr.g_family)
-            if fam.endswith("between nodes") and fam.startswith("tether constraint")]
-    assert len(rows) == n * (1 + d) * 3
+            if fam.startswith("state polynomial at a check point") or fam.endswith("between nodes")
+            and fam.startswith("tether constraint")]
+    assert len(rows) == n * (1 + d) * (tr.layout.nx + 3)
     # Residuals of O(1) scaled quantities: round-off only.
     np.testing.assert_allclose(g[rows], 0.0, atol=1e-9)
-    # The first check point of an interval is its start (the state there is X[i, 0] itself).
-    assert tr.check_s[0] == 0.0
-    # No state copies: the decision vector holds the nodes, controls, tensions and check tensions only.
-    lay = tr.layout
-    assert tr.nw == lay.nx + n * d * (lay.nx + lay.nu + lay.nz) + tr.izc.size
+    # The first check point of an interval is its start: the state there is X[i, 0] itself.
+    np.testing.assert_allclose(w[tr.ixc[1, 0]], w[tr.ix[1, 0]], rtol=1e-13)
     assert set(tr.x_family[k] for k in tr.izc.ravel()) == {
         f"tension floor on tether {k} between nodes" for k in (1, 2, 3)}
     np.testing.assert_array_equal(tr.lbx[tr.izc], tr.lbx[tr.iz[:, :1]].repeat(1 + d, axis=1))
