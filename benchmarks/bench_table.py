@@ -6,11 +6,13 @@ Usage::
                                      [--problems NAME ...] [--markdown results/benchmarks.md]
                                      [--plot results/benchmarks-solve-time.png]
 
-For each case (backend IPOPT + MUMPS): variables, constraints, build time (transcription and
-solver with its derivatives), solve time (median, min, max over the repeats from the same
-simulated guess), iterations, objective and the replay's fine-grid minimum tension over the
-floor (one verification). The machine (cores, CPU model, RAM) and the load average at the
-start and end of every case are printed with the table: the figures are wall times.
+For each case and backend (IPOPT + MUMPS, and fatrop on the stage form of
+:mod:`planner.planning.stage_form`, fixed final time only, up to ``--fatrop-max-intervals``):
+variables, constraints, build time (transcription and solver with its derivatives), solve time
+(median, min, max over the repeats from the same simulated guess), iterations, objective and
+the replay's fine-grid minimum tension over the floor (one verification). The machine (cores,
+CPU model, RAM) and the load average at the start and end of every case are printed with the
+table: the figures are wall times.
 """
 
 from __future__ import annotations
@@ -27,8 +29,8 @@ from planner.planning.solve import prepare, run
 from planner.planning.verify import verify
 
 BENCH = "bench-planar-deploy"
-COLUMNS = ("problem", "N", "vars", "cons", "build_s", "median_s", "min_s", "max_s", "iter", "objective",
-           "Tmin/floor", "status", "load")
+COLUMNS = ("problem", "backend", "N", "vars", "cons", "build_s", "median_s", "min_s", "max_s", "iter",
+           "objective", "Tmin/floor", "status", "load")
 
 
 def machine() -> str:
@@ -51,11 +53,11 @@ def _load() -> str:
     return f"{os.getloadavg()[0]:.1f}"
 
 
-def bench_case(name: str, intervals: int | None, repeats: int) -> dict[str, object]:
+def bench_case(name: str, intervals: int | None, repeats: int, backend: str = "ipopt") -> dict[str, object]:
     """Build once, solve ``repeats`` times from the simulated guess, verify the last solution."""
     load0 = _load()
     problem = load_problem(name)
-    prep = prepare(problem, intervals=intervals)
+    prep = prepare(problem, intervals=intervals, backend=backend)
     tr = prep.transcription
     try:
         guess = simulated_guess(tr, prep.initial)
@@ -69,7 +71,8 @@ def bench_case(name: str, intervals: int | None, repeats: int) -> dict[str, obje
     ratio = float("nan")
     if sol.ok:
         ratio = verify(problem, sol).tension_min.tension_N / problem.bounds.tension_min_N
-    return {"problem": name, "N": tr.N, "vars": tr.nw, "cons": tr.ng, "build_s": prep.build_time_s,
+    return {"problem": name, "backend": backend, "N": tr.N, "vars": tr.nw, "cons": tr.ng,
+            "build_s": prep.build_time_s,
             "median_s": statistics.median(times), "min_s": min(times), "max_s": max(times),
             "iter": sol.iterations, "objective": sol.objective, "Tmin/floor": ratio, "status": sol.status,
             "load": f"{load0}-{_load()}"}
@@ -95,14 +98,20 @@ def plot(rows: list[dict[str, object]], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    pts = sorted((r["N"], r["median_s"], r["min_s"], r["max_s"]) for r in rows if r["problem"] == BENCH)
-    n = [p[0] for p in pts]
-    med = [p[1] for p in pts]
     fig, ax = plt.subplots(figsize=(5, 4))
-    lo = [m - p[2] for m, p in zip(med, pts, strict=True)]
-    hi = [p[3] - m for m, p in zip(med, pts, strict=True)]
-    ax.errorbar(n, med, yerr=[lo, hi], fmt="o-", label="IPOPT + MUMPS")
-    ax.plot(n, [med[0] * x / n[0] for x in n], "k--", lw=0.8, label="linear in N")
+    labels = {"ipopt": "IPOPT + MUMPS", "fatrop": "fatrop (stage form)"}
+    for backend, label in labels.items():
+        pts = sorted((r["N"], r["median_s"], r["min_s"], r["max_s"]) for r in rows
+                     if r["problem"] == BENCH and r.get("backend", "ipopt") == backend)
+        if not pts:
+            continue
+        n = [p[0] for p in pts]
+        med = [p[1] for p in pts]
+        lo = [m - p[2] for m, p in zip(med, pts, strict=True)]
+        hi = [p[3] - m for m, p in zip(med, pts, strict=True)]
+        ax.errorbar(n, med, yerr=[lo, hi], fmt="o-", label=label)
+        if backend == "ipopt":
+            ax.plot(n, [med[0] * x / n[0] for x in n], "k--", lw=0.8, label="linear in N")
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("intervals N (Radau degree 3)")
@@ -136,6 +145,9 @@ def main() -> None:
     parser.add_argument("--problems", nargs="*", default=None, help="named problems (default: all)")
     parser.add_argument("--markdown", type=Path, default=None, help="write the table to this file")
     parser.add_argument("--plot", type=Path, default=None, help="write the solve-time plot here")
+    parser.add_argument("--backends", nargs="+", default=["ipopt", "fatrop"], choices=["ipopt", "fatrop"])
+    parser.add_argument("--fatrop-max-intervals", type=int, default=320,
+                        help="largest benchmark mesh solved with fatrop (it is the slower backend here)")
     parser.add_argument("--plot-from", type=Path, default=None, metavar="MD",
                         help="only draw --plot from the table in MD (e.g. of an interrupted run)")
     args = parser.parse_args()
@@ -146,8 +158,11 @@ def main() -> None:
     print(f"machine: {machine()}", flush=True)
     rows: list[dict[str, object]] = []
     cases = [(name, None) for name in names] + [(BENCH, n) for n in args.intervals]
-    for name, n in cases:
-        rows.append(bench_case(name, n, args.repeats))
+    for (name, n), backend in [(c, b) for c in cases for b in args.backends]:
+        fixed_time = not load_problem(name).horizon.free_final_time
+        if backend == "fatrop" and (not fixed_time or (n or 0) > args.fatrop_max_intervals):
+            continue
+        rows.append(bench_case(name, n, args.repeats, backend))
         print(markdown(rows[-1:]).splitlines()[-1], flush=True)
         if args.markdown:  # rewritten after every case, so a long run leaves its table so far
             args.markdown.write_text(f"machine: {machine()}\n\n{markdown(rows)}\n")

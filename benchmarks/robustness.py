@@ -10,13 +10,19 @@ tether lengths (initial, final, the length bounds and the length scale together,
 problem stays valid), the duration (and its bounds for a free final time) and each mass
 independently. The perturbed :class:`Problem` is built with ``dataclasses.replace`` on the
 loaded one and re-validated with the loader's own consistency check. Each case is solved
-(:func:`planner.planning.solve.solve`, the problem's own mesh) in a separate process with a
-hard wall-clock limit (IPOPT's ``max_wall_time`` a little below it), and classified:
+the way ``tetherplan solve`` solves it (:func:`planner.planning.verified_solve.solve_verified`:
+the problem's own mesh, doubled up to twice while a converged solve fails the simulator
+replay), exported with :func:`planner.surfaces.export.write_results` in a separate process
+with a hard wall-clock limit (IPOPT's ``max_wall_time`` a little below it per solve), and
+classified by what the product claims, the ``status`` of the exported ``summary.json``:
 
-- ``verified``: status ``optimal``, the package's verification passes (simulator replay,
-  fine-grid tension floor, no slack), the independent KKT check passes (<= 1e-6), and the
-  exported ``profile.csv`` passes the independent re-simulation below;
-- ``WRONG-CLAIM``: status ``optimal`` but any of those checks fails (the goal is zero);
+- ``verified``: exported ``optimal`` (so the package's KKT check and simulator replay passed),
+  and the exported ``profile.csv`` passes the independent re-simulation below;
+- ``WRONG-CLAIM``: exported ``optimal`` but the independent re-simulation fails (the goal is
+  zero);
+- ``unverified``: the solver converged but the package's own checks rejected the point, so it
+  was exported as ``failed`` with the failed checks named (not a wrong claim, but not a plan:
+  counted against the solver);
 - ``infeasible-shown``: status ``infeasible`` and a physical argument computed from the
   perturbed parameters shows it: the reel kinematics (the length change needs more than the
   rate and acceleration limits allow in the duration) or the final spin (the final rigid
@@ -320,29 +326,35 @@ def spin_argument(problem: Any) -> str:
 def run_case(case: Case, time_limit_s: float) -> dict[str, Any]:
     """Solve, verify, export and re-simulate one case; a JSON-ready record."""
     from planner.planning.problem_file import load_problem
-    from planner.planning.solve import solve
-    from planner.planning.verify import kkt_report, verify
+    from planner.planning.verified_solve import solve_verified
     from planner.surfaces.export import write_results
 
     start = time.perf_counter()
     rec: dict[str, Any] = {"case": dataclasses.asdict(case)}
     problem = perturb(load_problem(case.problem), case)
-    sol = solve(problem, options={"ipopt.max_wall_time": max(time_limit_s - 60.0, 30.0)})
+    # Three solves at most (two refinements): each gets a third of the budget.
+    limit = max((time_limit_s - 60.0) / 3.0, 30.0)
+    checked = solve_verified(problem, options={"ipopt.max_wall_time": limit})
+    sol, ver, kkt = checked.solution, checked.verification, checked.kkt
     rec.update(status=sol.status, solver_status=sol.solver_status, iterations=sol.iterations,
-               objective=sol.objective, message=sol.message)
-    if sol.status == "optimal":
-        try:
-            ver = verify(problem, sol)
-            kkt = kkt_report(problem, sol)
-            rec.update(verified=ver.passed, checks=dict(ver.checks), kkt_worst=kkt.worst(),
-                       kkt_ok=kkt.passes(KKT_TOL), tension_min_N=ver.tension_min.tension_N,
-                       scaled_error=ver.agreement.scaled_error)
-            with tempfile.TemporaryDirectory() as tmp:
-                write_results(tmp, problem, sol, ver, kkt, wall_time_s=0.0, figures=False)
-                rec["independent"] = resimulate(Path(tmp)) if (Path(tmp) / "profile.csv").exists() else None
-        except Exception as exc:  # a check that cannot run is a failed check
-            rec.update(verified=False, check_error=f"{type(exc).__name__}: {exc}")
-    else:
+               objective=sol.objective, message=sol.message, intervals=sol.intervals,
+               meshes=[h["intervals"] for h in (sol.mesh_history or [])])
+    with tempfile.TemporaryDirectory() as tmp:
+        write_results(tmp, problem, sol, ver, kkt, wall_time_s=0.0, figures=False)
+        rec["exported_status"] = json.loads((Path(tmp) / "summary.json").read_text())["status"]
+        if ver is not None:
+            rec.update(verified=checked.verified, checks=dict(ver.checks),
+                       tension_min_N=ver.tension_min.tension_N, scaled_error=ver.agreement.scaled_error)
+        if kkt is not None:
+            rec.update(kkt_worst=kkt.worst(), kkt_ok=kkt.passes(KKT_TOL))
+        if checked.note:
+            rec["check_error"] = checked.note
+        if (Path(tmp) / "profile.csv").exists():
+            try:
+                rec["independent"] = resimulate(Path(tmp))
+            except Exception as exc:  # a re-simulation that cannot run is a failed one
+                rec["independent"] = {"passed": False, "error": f"{type(exc).__name__}: {exc}"}
+    if sol.status != "optimal":
         rec["argument"] = kinematic_argument(problem) or spin_argument(problem)
     rec["wall_s"] = time.perf_counter() - start
     return rec
@@ -397,10 +409,12 @@ def run_all(cases: list[Case], workers: int, time_limit_s: float, partial: str =
 def classify(rec: dict[str, Any]) -> str:
     """The category of a record (see the module docstring)."""
     status = rec.get("status")
-    if status == "optimal":
+    exported = rec.get("exported_status", status)
+    if exported == "optimal":
         ind = rec.get("independent")
-        good = (rec.get("verified") and rec.get("kkt_ok") and ind is not None and ind["passed"])
-        return "verified" if good else "WRONG-CLAIM"
+        return "verified" if ind is not None and ind["passed"] else "WRONG-CLAIM"
+    if status == "optimal":
+        return "unverified"
     if rec.get("argument") is None:
         rec["argument"] = infeasibility_argument(rec["case"])
     if status == "infeasible":
@@ -432,6 +446,7 @@ def row(rec: dict[str, Any]) -> str:
     notes = ""
     if rec.get("status") == "optimal":
         ind = rec.get("independent") or {}
+        meshes = rec.get("meshes") or []
         fails = [k for k, ok in (rec.get("checks") or {}).items() if not ok]
         if not rec.get("kkt_ok", False):
             fails.append(f"kkt {rec.get('kkt_worst', float('nan')):.1e}")
@@ -442,6 +457,8 @@ def row(rec: dict[str, Any]) -> str:
                  f"floor {ind.get('floor_N', float('nan')):.4g}),"
                  f" row dT {ind.get('row_tension_err_floor', float('nan')):.1e} floor, "
                  f"pos {ind.get('resim_position_err', float('nan')):.1e}")
+        if len(meshes) > 1:
+            notes = "meshes " + "->".join(str(m) for m in meshes) + "; " + notes
         if fails or rec.get("check_error"):
             notes = "FAILED: " + ", ".join(fails) + (f" {rec.get('check_error', '')}") + "; " + notes
     elif rec.get("argument"):
@@ -493,8 +510,9 @@ def report(records: list[dict[str, Any]], args: argparse.Namespace, wall_s: floa
         "- Classes: " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())) + ".",
         f"- Verified optima among the cases not shown infeasible: {ok}/{feasible} = "
         f"{ok / max(feasible, 1):.1%} (goal >= 95 %).",
-        f"- Wrong 'optimal' claims (status optimal, a check failed): {counts.get('WRONG-CLAIM', 0)} "
-        "(goal 0).",
+        f"- Wrong 'optimal' claims (exported optimal, the independent re-simulation failed): "
+        f"{counts.get('WRONG-CLAIM', 0)} (goal 0). Converged but rejected by the package's own checks and "
+        f"exported as failed: {counts.get('unverified', 0)}.",
         "", "Factors multiply the problem's spin rate, lengths (with their bounds), duration and masses.", "",
         HEADER, *[row(r) for r in records], ""]
     by_problem: dict[str, dict[str, int]] = {}
