@@ -160,7 +160,8 @@ def stability_map(records: Sequence[Record], path: Path, optimized: Sequence[Rec
         if optimized:
             _optimized_points(ax, optimized)
         ax.set(xlabel="initial spin rate (n)", ylabel="mean reel rate (1e-4 m/s)", title=title)
-        ax.legend(fontsize=8, loc="lower right", framealpha=0.8)
+        # Below the axes: inside, it hid the markers of the lowest reel rate.
+        ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2, frameon=False)
     fig.tight_layout()
     return _save(fig, path)
 
