@@ -4,8 +4,8 @@ A converged collocation is only a plan once the independent checks accept it: th
 residuals (:mod:`planner.planning.kkt`) and the simulator replay (:mod:`planner.planning.verify`:
 state agreement at every node, fine-grid tension floor and ceiling, no slack). When the KKT
 check passes but a replay check fails, the mesh is too coarse for the dynamics or for the
-tension between the nodes; :func:`solve_verified` then solves again on a mesh with twice the
-intervals, warm-started from the last solution through its polynomials (or from the simulated
+tension between the nodes; :func:`solve_verified` then solves again on the mesh with every
+interval split in two, warm-started from the last solution through its polynomials (or from the simulated
 guess when the warm start lands in a worse local optimum), up to ``max_refinements`` times.
 Every pass is recorded in ``Solution.mesh_history`` (and so in ``summary.json``).
 """
@@ -16,10 +16,12 @@ import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from planner.errors import SolveError
+import numpy as np
+
+from planner.errors import InputError, SolveError
 from planner.physics.formation import DegenerateFormationError
 from planner.planning.kkt import KKTReport
-from planner.planning.refine import OBJECTIVE_JUMP
+from planner.planning.refine import OBJECTIVE_JUMP, solve_adaptive
 from planner.planning.solution import Solution
 from planner.planning.spec import Problem
 from planner.planning.verify import Verification, solution_kkt, verify
@@ -74,19 +76,48 @@ def _refinable(c: Checked) -> bool:
     return any(not c.verification.checks.get(name, True) for name in MESH_CHECKS)
 
 
+def _failed(c: Checked) -> list[str]:
+    return [] if c.verification is None else [k for k, ok in c.verification.checks.items() if not ok]
+
+
 def _entry(c: Checked, start: str) -> dict[str, object]:
     sol = c.solution
-    failed = [] if c.verification is None else [k for k, ok in c.verification.checks.items() if not ok]
     return {"intervals": sol.intervals, "degree": sol.degree, "objective": sol.objective,
             "iterations": sol.iterations, "solve_time_s": sol.solve_time_s, "status": sol.status,
-            "verified": c.verified, "failed_checks": failed, "start": start}
+            "verified": c.verified, "failed_checks": _failed(c), "start": start}
 
 
-def solve_verified(problem: Problem, *, intervals: int | None = None, max_refinements: int = MAX_REFINEMENTS,
-                   max_intervals: int = 2000, on_refine: Callable[[str], None] | None = None,
-                   **kwargs: object) -> Checked:
+def doubled(breaks: np.ndarray) -> np.ndarray:
+    """The mesh with every interval split at its midpoint."""
+    breaks = np.asarray(breaks, float)
+    return np.sort(np.concatenate([breaks, 0.5 * (breaks[:-1] + breaks[1:])]))
+
+
+def _first_pass(problem: Problem, n: int, refine_tol: float | None, warm: object,
+                max_intervals: int, kwargs: dict) -> tuple[Checked, list[dict[str, object]]]:
+    """The first solve: on ``n`` uniform intervals, or adaptive to ``refine_tol`` (refine.py)."""
+    from planner.planning.solve import solve
+
+    if refine_tol is None:
+        current = check(problem, solve(problem, intervals=n, warm_start=warm, **kwargs))
+        return current, [_entry(current, "warm start" if warm is not None else "simulated guess")]
+    if warm is not None:
+        raise InputError("adaptive refinement starts from the simulated guess: drop the warm start or the "
+                         "refinement tolerance")
+    first = solve_adaptive(problem, tol=refine_tol, intervals=n, max_intervals=max_intervals, **kwargs)
+    current = check(problem, first)
+    history = [dict(h) for h in (first.mesh_history or [])]
+    history[-1].update(verified=current.verified, failed_checks=_failed(current))
+    return current, history
+
+
+def solve_verified(problem: Problem, *, intervals: int | None = None, refine_tol: float | None = None,
+                   max_refinements: int = MAX_REFINEMENTS, max_intervals: int = 2000,
+                   on_refine: Callable[[str], None] | None = None, **kwargs: object) -> Checked:
     """Solve ``problem`` and refine while the replay disagrees; see the module docstring.
 
+    With ``refine_tol`` the first solve is the residual-driven adaptive refinement of
+    :func:`planner.planning.refine.solve_adaptive` to that tolerance, started on ``intervals``.
     ``on_refine`` receives a one-line reason before each re-solve; other keyword arguments go
     to :func:`planner.planning.solve.solve` (``warm_start`` only to the first pass).
     """
@@ -94,28 +125,26 @@ def solve_verified(problem: Problem, *, intervals: int | None = None, max_refine
 
     n = int(intervals or problem.mesh.intervals)
     warm = kwargs.pop("warm_start", None)
-    start = "warm start" if warm is not None else "simulated guess"
-    history: list[dict[str, object]] = []
-    current = check(problem, solve(problem, intervals=n, warm_start=warm, **kwargs))
-    history.append(_entry(current, start))
+    current, history = _first_pass(problem, n, refine_tol, warm, max_intervals, kwargs)
+    breaks = current.solution.breaks_hill / current.solution.breaks_hill[-1]
     for _ in range(max_refinements):
-        if not _refinable(current) or 2 * n > max_intervals:
+        new = doubled(breaks)
+        if not _refinable(current) or new.size - 1 > max_intervals:
             break
-        assert current.verification is not None
-        failed = ", ".join(k.replace("_", " ") for k, ok in current.verification.checks.items() if not ok)
+        failed = ", ".join(k.replace("_", " ") for k in _failed(current))
         if on_refine is not None:
-            on_refine(f"{problem.name}: the simulator replay disagrees at {n} intervals ({failed}): "
-                      f"solving again at {2 * n}")
-        prev, n = current.solution, 2 * n
-        nxt = check(problem, solve(problem, intervals=n, warm_start=prev, **kwargs))
+            on_refine(f"{problem.name}: the simulator replay disagrees at {breaks.size - 1} intervals "
+                      f"({failed}): solving again at {new.size - 1}")
+        prev, breaks = current.solution, new
+        nxt = check(problem, solve(problem, breaks=breaks, warm_start=prev, **kwargs))
         start = "previous mesh"
         if not nxt.solution.ok or nxt.solution.objective > prev.objective * (1.0 + OBJECTIVE_JUMP):
-            cold = check(problem, solve(problem, intervals=n, **kwargs))
+            cold = check(problem, solve(problem, breaks=breaks, **kwargs))
             if cold.solution.ok and (not nxt.solution.ok or cold.solution.objective < nxt.solution.objective):
                 nxt, start = cold, "simulated guess (the warm start reached a worse optimum)"
         current = nxt
         history.append(_entry(current, start))
-    if len(history) > 1:
+    if len(history) > 1 or refine_tol is not None:
         current = dataclasses.replace(current, solution=dataclasses.replace(current.solution,
                                                                               mesh_history=history))
     return current

@@ -1,5 +1,5 @@
 """``tetherplan solve NAME|FILE [--intervals N] [--degree D] [--out DIR] [--warm-start DIR] [--quiet]
-[--time-limit-s S] [--max-refinements K] [--backend ipopt|fatrop]``.
+[--time-limit-s S] [--max-refinements K] [--refine-tol TOL] [--backend ipopt|fatrop]``.
 
 Solves a named maneuver or a problem file, verifies the optimum (independent KKT check and
 simulator replay, :mod:`planner.planning.verify`), solves again on a doubled mesh while a
@@ -63,6 +63,10 @@ def _check_mesh(args: argparse.Namespace) -> None:
         raise InputError(f"--intervals must be a positive integer, not {args.intervals}")
     if args.degree is not None and not 1 <= args.degree <= MAX_DEGREE:
         raise InputError(f"--degree must lie in 1..{MAX_DEGREE}, not {args.degree}")
+    if args.refine_tol is not None and not 0.0 < args.refine_tol < 1.0:
+        raise InputError(f"--refine-tol must lie between 0 and 1 (e.g. 1e-6), not {args.refine_tol}")
+    if args.refine_tol is not None and args.warm_start:
+        raise InputError("--refine-tol starts from the simulated guess: drop --warm-start or --refine-tol")
     if args.max_refinements < 0:
         raise InputError(f"--max-refinements must be 0 or more, not {args.max_refinements}")
     if args.time_limit_s is not None and not args.time_limit_s > 0:
@@ -123,8 +127,8 @@ def _report(problem: Problem, sol: Solution, ver: Verification | None, kkt: KKTR
     if note:
         lines.append(f"  {note}")
     passes = sol.mesh_history or []
-    if len(passes) > 1 and "verified" in passes[0]:
-        steps = ", ".join(f"{p['intervals']} ({'verified' if p['verified'] else p['status']})"
+    if len(passes) > 1 or (passes and "max_error" in passes[0]):
+        steps = ", ".join(f"{p['intervals']} ({'verified' if p.get('verified') else p['status']})"
                           for p in passes)
         lines.append(f"  meshes solved: {steps}")
     lines.append(f"  results: {out}")
@@ -145,7 +149,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         checked = solve_verified(problem, intervals=args.intervals, degree=args.degree, warm_start=warm,
                                  callback=progress, time_limit_s=args.time_limit_s, backend=args.backend,
-                                 max_refinements=args.max_refinements, on_refine=progress.show)
+                                 max_refinements=args.max_refinements, on_refine=progress.show,
+                                 refine_tol=args.refine_tol)
     finally:
         progress.finish()
     sol, verification, kkt, note = checked.solution, checked.verification, checked.kkt, checked.note
@@ -174,6 +179,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--max-refinements", type=int, default=MAX_REFINEMENTS, metavar="K",
                    help="when the simulator replay disagrees with a converged solve, solve again on twice "
                         f"the intervals, up to K times (default {MAX_REFINEMENTS}; 0 never)")
+    p.add_argument("--refine-tol", type=float, default=None, metavar="TOL",
+                   help="adaptive mesh refinement first: split intervals until the dynamics residual between "
+                        "collocation points is below TOL in the state scales (e.g. 1e-6; default: off)")
     p.add_argument("--backend", choices=BACKENDS, default=None,
                    help="NLP solver (default: the problem's [solver] backend, ipopt unless set); fatrop "
                         "exploits the stage structure, needs a fixed final time and shows no progress")

@@ -34,3 +34,15 @@ def test_no_refinement_when_disabled_or_not_converged() -> None:
     # An iteration limit is not a mesh problem: no second pass.
     c = solve_verified(problem, intervals=20, options={"ipopt.max_iter": 2})
     assert c.solution.status == "failed" and c.solution.mesh_history is None
+
+
+@pytest.mark.slow
+def test_adaptive_first_pass_records_its_error_history() -> None:
+    """With refine_tol the first pass is planner.planning.refine.solve_adaptive; its passes (with
+    their error estimates) open the mesh history, the last one carries the verification."""
+    problem = load_problem("reshape")
+    c = solve_verified(problem, intervals=10, refine_tol=1e-4)
+    hist = c.solution.mesh_history
+    assert hist[0]["intervals"] == 10 and "max_error" in hist[0]
+    assert hist[-1]["max_error"] <= 1e-4 and hist[-1]["verified"] and c.verified
+    assert [h["intervals"] for h in hist] == sorted(h["intervals"] for h in hist)

@@ -50,6 +50,8 @@ def test_no_progress_when_not_a_terminal_or_quiet(stream: io.StringIO, enabled: 
     (["solve", "bench-planar-deploy", "--warm-start", "{tmp}"], "--warm-start"),
     (["solve", "bench-planar-deploy", "--time-limit-s", "-1"], "--time-limit-s"),
     (["solve", "bench-planar-deploy", "--max-refinements", "-1"], "--max-refinements"),
+    (["solve", "bench-planar-deploy", "--refine-tol", "0"], "--refine-tol"),
+    (["solve", "bench-planar-deploy", "--refine-tol", "1e-6", "--warm-start", "{tmp}"], "--refine-tol"),
     (["solve", "deploy-min-time", "--backend", "fatrop", "--time-limit-s", "5"], "wall-clock"),
 ])
 def test_bad_input_exits_2(argv: list[str], fragment: str, tmp_path: Path,
