@@ -263,6 +263,12 @@ def resolved_parameters(problem: Problem, duration_s: float, l0: np.ndarray,
     }
 
 
+def _total_iterations(solution: Any) -> int:
+    """IPOPT iterations of a solve, summed over its meshes when it was refined."""
+    passes = solution.mesh_history or [{"iterations": solution.iterations}]
+    return sum(int(h["iterations"]) for h in passes)
+
+
 def optimize_run(spec: SweepSpec, run: RunSpec,
                  warm_start: Any = None) -> tuple[dict[str, Any], Any, Trajectory]:
     """Solve one run (warm-started from ``warm_start`` if given), verify it and measure its replay.
@@ -273,7 +279,8 @@ def optimize_run(spec: SweepSpec, run: RunSpec,
     verified optimum still reports its metrics; its ``solver_status`` says what happened.
     """
     from planner.planning.solve import solve
-    from planner.planning.verify import kkt_report, verify
+    from planner.planning.verified_solve import is_verified, solve_verified
+    from planner.planning.verify import solution_kkt, verify
 
     problem = apply_parameters(spec.problem, run)
     duration_s = maneuver_duration_s(problem, run, spec)
@@ -281,8 +288,13 @@ def optimize_run(spec: SweepSpec, run: RunSpec,
         problem = dataclasses.replace(problem, horizon=dataclasses.replace(
             problem.horizon, duration_s=duration_s, duration_periods=None))
     settings = spec.optimize
-    solution = solve(problem, intervals=settings.intervals, degree=settings.degree, warm_start=warm_start)
+    if settings.max_refinements:
+        solution = solve_verified(problem, intervals=settings.intervals, degree=settings.degree,
+                                  warm_start=warm_start, max_refinements=settings.max_refinements).solution
+    else:
+        solution = solve(problem, intervals=settings.intervals, degree=settings.degree, warm_start=warm_start)
     check = verify(problem, solution)
+    kkt = solution_kkt(problem, solution)
     reference = reference_orbit(problem.orbit, problem.units)
     cm_dt = problem.units.days_to_hill(spec.simulate.cm_sample_days)
     l0, l1 = end_lengths_m(problem)
@@ -296,10 +308,10 @@ def optimize_run(spec: SweepSpec, run: RunSpec,
         metrics = trajectory_metrics(traj, reference, cm_dt)
     metrics.update(
         sk_delta_v_mps=check.delta_v_mps, objective=solution.objective, solver_status=solution.solver_status,
-        solution_status=solution.status, iterations=solution.iterations,
-        kkt_worst=kkt_report(problem, solution).worst(), sim_state_error_max=check.agreement.scaled_error,
-        sim_drift_max=check.max_drift,
-        verified=bool(check.passed and solution.status == "optimal"))
+        solution_status=solution.status,
+        iterations=_total_iterations(solution),
+        kkt_worst=kkt.worst(), sim_state_error_max=check.agreement.scaled_error,
+        sim_drift_max=check.max_drift, verified=is_verified(solution, check, kkt))
     return {**resolved_parameters(problem, duration_s, l0, l1), **metrics}, solution, traj
 
 

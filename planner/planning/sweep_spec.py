@@ -37,6 +37,8 @@ Schema (``*`` = required)::
                                        reels and the station keeping stop and the formation spins
                                        freely, as in a simulate-mode run with horizon_days)
                    samples_per_spin = 100
+                   max_refinements = 0 (re-solve on a doubled mesh while the replay disagrees, as
+                                       tetherplan solve does; planner.planning.verified_solve)
 """
 
 from __future__ import annotations
@@ -116,6 +118,7 @@ class OptimizeSettings:
     horizon_days: float | None = None
     samples_per_spin: int = 100
     continuation_along: str | None = None
+    max_refinements: int = 0
 
 
 @dataclass(frozen=True)
@@ -269,7 +272,8 @@ def _optimize(table: Table | None) -> OptimizeSettings:
     out = OptimizeSettings(intervals, degree, table.boolean("continuation", True),
                            table.positive("horizon_days", "days"),
                            table.integer("samples_per_spin", 8, 10_000, 100),
-                           table.choice("continuation_along", PARAMETERS))
+                           table.choice("continuation_along", PARAMETERS),
+                           table.integer("max_refinements", 0, 5, 0))
     table.finish()
     return out
 

@@ -69,6 +69,12 @@ def test_zip_and_optimize_chains(folder: Path) -> None:
     with pytest.raises(ProblemFileError) as err:
         _parse(folder, text + '[optimize]\ncontinuation_along = "duration_days"\n')
     assert err.value.key == "optimize.continuation_along"
+    assert spec.optimize.max_refinements == 0
+    refined = _parse(folder, text + '[optimize]\nmax_refinements = 2\n')
+    assert refined.optimize.max_refinements == 2
+    with pytest.raises(ProblemFileError) as err:
+        _parse(folder, text + '[optimize]\nmax_refinements = 9\n')
+    assert err.value.key == "optimize.max_refinements"
     text = SWEEP.replace("num = 3", "num = 2").replace('name = "s"', 'name = "s"\ncombine = "zip"')
     zipped = _parse(folder, text)
     assert zipped.runs()[1].values == (("spin_rate_n", 16.0), ("reel_rate_mps", pytest.approx(4e-4)))
