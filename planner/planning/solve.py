@@ -96,8 +96,7 @@ WARM_START_OPTIONS: dict[str, object] = {
 }
 """Used when the warm start carries multipliers on the same mesh."""
 
-_CASADI_LEVEL = {"print_time", "expand", "record_time", "error_on_fail", "verbose", "calc_lam_p", "jit",
-                 "compiler", "jit_options", "jit_temp_suffix", "jit_cleanup", "jit_name"}
+_CASADI_LEVEL = {"print_time", "expand", "record_time", "error_on_fail", "verbose", "calc_lam_p"}
 
 
 FATROP_OPTIONS: dict[str, object] = {
@@ -125,7 +124,7 @@ def solver_options(problem: Problem, extra: dict[str, object] | None = None,
     """Solver/CasADi options: the backend's defaults, then the problem's data, then ``extra``.
 
     Option names without a dot go to the backend (``ipopt.`` or ``fatrop.`` prefix); CasADi's
-    own options (``print_time``, ``jit``, ...) pass as they are. The problem's options are
+    own options (``print_time``, ``expand``, ...) pass as they are. The problem's options are
     written for its own ``[solver] backend`` and are left out when another backend is asked for.
     """
     opts = dict(DEFAULT_OPTIONS if backend == "ipopt" else FATROP_OPTIONS)
