@@ -116,6 +116,10 @@ FATROP_STATUS = {"SOLVER_RET_SUCCESS": "Solve_Succeeded", "SOLVER_RET_LIMITED": 
                  "SOLVER_RET_INFEASIBLE": "Infeasible_Problem_Detected"}
 """Fatrop's unified return statuses in IPOPT's names (which :func:`classify` reads)."""
 
+FATROP_FLAGS = {1: "Maximum_Iterations_Exceeded"}
+"""Fatrop return flags that CasADi reports as ``SOLVER_RET_UNKNOWN``: flag 1 is the iteration
+limit (measured with ``fatrop.max_iter = 1``, tests/planning/test_stage_form.py)."""
+
 BACKENDS = ("ipopt", "fatrop")
 
 
@@ -253,7 +257,7 @@ def run(prep: Prepared, guess: Guess) -> Solution:
     x = np.asarray(res["x"]).ravel()
     solver_status = str(stats["return_status"])
     status = classify(solver_status, tr, x, report)
-    message = failure_message(status, solver_status, tr, x)
+    message = failure_message(status, solver_status, tr, x, solver="IPOPT" if sf is None else "fatrop")
     sol = package(tr, x, res, stats, status, message, prep.build_time_s, solve_time)
     return dataclasses.replace(sol, kkt=report.as_dict())
 
@@ -262,7 +266,8 @@ def _fatrop_stats(stats: dict) -> dict:
     """Fatrop's statistics with its status in IPOPT's names (:data:`FATROP_STATUS`)."""
     unified = str(stats.get("unified_return_status", ""))
     flag = stats.get("return_status")
-    status = FATROP_STATUS.get(unified, f"Fatrop_Failed (return flag {flag}, {unified})")
+    status = FATROP_STATUS.get(unified) or FATROP_FLAGS.get(flag if isinstance(flag, int) else -999)
+    status = status or f"Fatrop_Failed (return flag {flag}, {unified})"
     if str(flag).startswith("Solver_Error"):
         status = str(flag)
     return {**stats, "return_status": status}
@@ -408,8 +413,12 @@ def classify(solver_status: str, tr: Transcription, x: np.ndarray, kkt: KKTRepor
     return "failed"
 
 
-def failure_message(status: str, solver_status: str, tr: Transcription, x: np.ndarray) -> str:
-    """One line naming the most violated constraint family, where, and the binding bounds."""
+def failure_message(status: str, solver_status: str, tr: Transcription, x: np.ndarray,
+                    solver: str = "IPOPT") -> str:
+    """One line naming the most violated constraint family, where, and the binding bounds.
+
+    ``solver`` names the backend that ran (IPOPT or fatrop) in the message.
+    """
     if status == "optimal":
         return ""
     fams = violations_by_family(_g_values(tr, x), tr.lbg, tr.ubg, tr.g_family, x, tr.lbx, tr.ubx, tr.x_family)
@@ -431,7 +440,7 @@ def failure_message(status: str, solver_status: str, tr: Transcription, x: np.nd
         parts.append(f"bounds active at most nodes: {listed}")
     verb = "reports an infeasible problem" if status == "infeasible" else "did not converge"
     hint = STATUS_HINTS.get(solver_status, "relax the named constraint or the horizon")
-    return "; ".join(parts) + f"; IPOPT {verb} ({solver_status}): {hint}"
+    return "; ".join(parts) + f"; {solver} {verb} ({solver_status}): {hint}"
 
 
 def _active_bounds(tr: Transcription, x: np.ndarray, count: int = 2) -> list[tuple[str, int]]:

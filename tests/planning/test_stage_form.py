@@ -106,3 +106,11 @@ def test_both_backends_reach_the_same_optimum(name: str) -> None:
     assert KKTReport(**b.kkt).passes(1e-6), b.kkt
     # Same point: the states agree to the solver tolerance in the NLP scales.
     np.testing.assert_allclose(b.X / a.x_scale, a.X / a.x_scale, atol=1e-4)
+
+
+def test_a_fatrop_failure_names_fatrop() -> None:
+    """An iteration limit under fatrop is a failed solve whose message names the backend that ran."""
+    sol = solve(load_problem("bench-planar-deploy"), intervals=4, backend="fatrop",
+                options={"fatrop.max_iter": 1})
+    assert sol.status == "failed" and sol.solver_status == "Maximum_Iterations_Exceeded"
+    assert "fatrop did not converge" in sol.message and "IPOPT did not" not in sol.message
