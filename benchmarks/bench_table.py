@@ -23,6 +23,8 @@ import platform
 import statistics
 from pathlib import Path
 
+from machine_info import cpu_and_ram
+
 from planner.planning.guess import naive_guess, simulated_guess
 from planner.planning.problem_file import list_problems, load_problem
 from planner.planning.solve import prepare, run
@@ -35,17 +37,7 @@ COLUMNS = ("problem", "backend", "N", "vars", "cons", "build_s", "median_s", "mi
 
 def machine() -> str:
     """Cores, CPU model and RAM of this machine."""
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-        mem_kb = next(int(line.split()[1]) for line in Path("/proc/meminfo").read_text().splitlines()
-                      if line.startswith("MemTotal"))
-        ram = f"{mem_kb / 2**20:.1f} GiB RAM"
-    except (OSError, StopIteration, ValueError):
-        ram = "RAM unknown"
+    cpu, ram = cpu_and_ram()
     return f"nproc {os.cpu_count()}, {cpu}, {ram}, Python {platform.python_version()}"
 
 

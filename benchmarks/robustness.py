@@ -60,6 +60,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from machine_info import cpu_and_ram
 from scipy.integrate import solve_ivp
 from scipy.interpolate import BPoly, CubicHermiteSpline
 
@@ -477,17 +478,7 @@ def machine() -> str:
     import casadi
     import scipy
 
-    model = "unknown CPU"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-        mem_kb = next(int(x.split()[1]) for x in Path("/proc/meminfo").read_text().splitlines()
-                      if x.startswith("MemTotal"))
-        ram = f"{mem_kb / 2**20:.1f} GiB RAM"
-    except (OSError, StopIteration, ValueError):
-        ram = "RAM unknown"
+    model, ram = cpu_and_ram("unknown CPU")
     return (f"{os.cpu_count()} CPUs ({model}), {ram}, Python {platform.python_version()}, "
             f"casadi {casadi.__version__}, numpy {np.__version__}, scipy {scipy.__version__}")
 
