@@ -102,13 +102,10 @@ def solve_adaptive(problem: Problem, *, tol: float = DEFAULT_TOL, max_passes: in
     history: list[dict[str, object]] = []
     sol: Solution | None = None
     for _ in range(max_passes):
-        prev = sol
-        sol = solve(problem, degree=deg, breaks=breaks, warm_start=prev, **kwargs)
-        start = "simulated guess" if prev is None else "previous mesh"
-        if prev is not None and (not sol.ok or sol.objective > prev.objective * (1 + OBJECTIVE_JUMP)):
-            cold = solve(problem, degree=deg, breaks=breaks, **kwargs)
-            if cold.ok and (not sol.ok or cold.objective < sol.objective):
-                sol, start = cold, "simulated guess (warm start reached a worse optimum)"
+        if sol is None:
+            sol, start = solve(problem, degree=deg, breaks=breaks, **kwargs), "simulated guess"
+        else:
+            sol, start = solve_from_previous(problem, sol, breaks, degree=deg, **kwargs)
         tr = mesh_transcription(problem, sol)
         errors = interval_errors(tr, sol) if sol.ok else np.full(breaks.size - 1, np.inf)
         history.append({"intervals": int(breaks.size - 1), "degree": deg, "max_error": float(errors.max()),
@@ -122,6 +119,22 @@ def solve_adaptive(problem: Problem, *, tol: float = DEFAULT_TOL, max_passes: in
         breaks = new
     assert sol is not None
     return dataclasses.replace(sol, mesh_history=history)
+
+
+def solve_from_previous(problem: Problem, prev: Solution, breaks: np.ndarray,
+                        **kwargs: object) -> tuple[Solution, str]:
+    """Solve on the new mesh ``breaks`` warm-started from ``prev``; and where the warm start fails
+    or lands in a worse optimum (:data:`OBJECTIVE_JUMP`), also from the simulated guess, keeping
+    the better. Returns the solution and where it started. Keyword arguments go to ``solve``."""
+    from planner.planning.solve import solve
+
+    sol = solve(problem, breaks=breaks, warm_start=prev, **kwargs)
+    if sol.ok and sol.objective <= prev.objective * (1 + OBJECTIVE_JUMP):
+        return sol, "previous mesh"
+    cold = solve(problem, breaks=breaks, **kwargs)
+    if cold.ok and (not sol.ok or cold.objective < sol.objective):
+        return cold, "simulated guess (warm start reached a worse optimum)"
+    return sol, "previous mesh"
 
 
 def mesh_transcription(problem: Problem, sol: Solution) -> Transcription:

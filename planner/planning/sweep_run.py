@@ -288,12 +288,15 @@ def optimize_run(spec: SweepSpec, run: RunSpec,
         problem = dataclasses.replace(problem, horizon=dataclasses.replace(
             problem.horizon, duration_s=duration_s, duration_periods=None))
     settings = spec.optimize
+    check = None
     if settings.max_refinements:
-        solution = solve_verified(problem, intervals=settings.intervals, degree=settings.degree,
-                                  warm_start=warm_start, max_refinements=settings.max_refinements).solution
+        checked = solve_verified(problem, intervals=settings.intervals, degree=settings.degree,
+                                 warm_start=warm_start, max_refinements=settings.max_refinements)
+        solution, check = checked.solution, checked.verification
     else:
         solution = solve(problem, intervals=settings.intervals, degree=settings.degree, warm_start=warm_start)
-    check = verify(problem, solution)
+    if check is None:  # not yet replayed (solve_verified replays optimal solutions only)
+        check = verify(problem, solution)
     kkt = solution_kkt(problem, solution)
     reference = reference_orbit(problem.orbit, problem.units)
     cm_dt = problem.units.days_to_hill(spec.simulate.cm_sample_days)

@@ -21,7 +21,7 @@ import numpy as np
 from planner.errors import InputError, SolveError
 from planner.physics.formation import DegenerateFormationError
 from planner.planning.kkt import KKTReport
-from planner.planning.refine import OBJECTIVE_JUMP, solve_adaptive
+from planner.planning.refine import solve_adaptive, solve_from_previous
 from planner.planning.solution import Solution
 from planner.planning.spec import Problem
 from planner.planning.verify import Verification, solution_kkt, verify
@@ -121,8 +121,6 @@ def solve_verified(problem: Problem, *, intervals: int | None = None, refine_tol
     ``on_refine`` receives a one-line reason before each re-solve; other keyword arguments go
     to :func:`planner.planning.solve.solve` (``warm_start`` only to the first pass).
     """
-    from planner.planning.solve import solve
-
     n = int(intervals or problem.mesh.intervals)
     warm = kwargs.pop("warm_start", None)
     current, history = _first_pass(problem, n, refine_tol, warm, max_intervals, kwargs)
@@ -135,14 +133,9 @@ def solve_verified(problem: Problem, *, intervals: int | None = None, refine_tol
         if on_refine is not None:
             on_refine(f"{problem.name}: the simulator replay disagrees at {breaks.size - 1} intervals "
                       f"({failed}): solving again at {new.size - 1}")
-        prev, breaks = current.solution, new
-        nxt = check(problem, solve(problem, breaks=breaks, warm_start=prev, **kwargs))
-        start = "previous mesh"
-        if not nxt.solution.ok or nxt.solution.objective > prev.objective * (1.0 + OBJECTIVE_JUMP):
-            cold = check(problem, solve(problem, breaks=breaks, **kwargs))
-            if cold.solution.ok and (not nxt.solution.ok or cold.solution.objective < nxt.solution.objective):
-                nxt, start = cold, "simulated guess (the warm start reached a worse optimum)"
-        current = nxt
+        breaks = new
+        sol, start = solve_from_previous(problem, current.solution, breaks, **kwargs)
+        current = check(problem, sol)
         history.append(_entry(current, start))
     if len(history) > 1 or refine_tol is not None:
         current = dataclasses.replace(current, solution=dataclasses.replace(current.solution,
