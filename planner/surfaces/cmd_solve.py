@@ -175,10 +175,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--warm-start", metavar="DIR", help="start from the solution.npz in DIR")
     p.add_argument("--quiet", action="store_true", help="no progress display")
     p.add_argument("--time-limit-s", type=float, metavar="S",
-                   help="wall-clock limit of the IPOPT run, s (default: none); a stopped run is failed")
+                   help="wall-clock limit of the IPOPT runs, s, shared by the re-solves (default: none); "
+                        "a stopped run is failed")
     p.add_argument("--max-refinements", type=int, default=MAX_REFINEMENTS, metavar="K",
-                   help="when the simulator replay disagrees with a converged solve, solve again on twice "
-                        f"the intervals, up to K times (default {MAX_REFINEMENTS}; 0 never)")
+                   help="when the simulator replay disagrees with a converged solve, or the solver does not "
+                        "converge, solve again on twice the intervals, up to K times "
+                        f"(default {MAX_REFINEMENTS}; 0 never)")
     p.add_argument("--refine-tol", type=float, default=None, metavar="TOL",
                    help="adaptive mesh refinement first: split intervals until the dynamics residual between "
                         "collocation points is below TOL in the state scales (e.g. 1e-6; default: off)")

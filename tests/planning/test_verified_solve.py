@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 
 from planner.planning.problem_file import load_problem
-from planner.planning.verified_solve import solve_verified
+from planner.planning.verified_solve import FALLBACK_IPOPT_OPTIONS, MIN_PASS_S, _fallback, solve_verified
 
 
 @pytest.mark.slow
@@ -27,13 +29,60 @@ def test_a_coarse_benchmark_is_refined_until_the_replay_agrees() -> None:
 
 
 @pytest.mark.slow
-def test_no_refinement_when_disabled_or_not_converged() -> None:
+def test_no_refinement_when_disabled_or_stopped_by_the_clock() -> None:
     problem = load_problem("bench-planar-deploy")
     c = solve_verified(problem, intervals=20, max_refinements=0)
     assert not c.verified and c.solution.mesh_history is None
-    # An iteration limit is not a mesh problem: no second pass.
-    c = solve_verified(problem, intervals=20, options={"ipopt.max_iter": 2})
-    assert c.solution.status == "failed" and c.solution.mesh_history is None
+    # A wall-clock limit is the user's budget, not a mesh or strategy problem: no second pass.
+    c = solve_verified(problem, intervals=20, options={"ipopt.max_wall_time": 1e-3})
+    assert c.solution.solver_status == "Maximum_WallTime_Exceeded" and c.solution.mesh_history is None
+    # The time limit covers every pass: with only MIN_PASS_S in all, the first pass (build and
+    # solve) leaves less than that, so a run that does not converge is not retried.
+    c = solve_verified(problem, intervals=20, options={"ipopt.max_iter": 2}, time_limit_s=MIN_PASS_S)
+    assert c.solution.solver_status == "Maximum_Iterations_Exceeded" and c.solution.mesh_history is None
+
+
+@pytest.mark.slow
+def test_a_run_that_does_not_converge_is_retried_with_probing_then_on_a_finer_mesh() -> None:
+    """Two iterations converge nowhere: the ladder is the same mesh with the probing oracle, then
+    the doubled mesh from the simulated guess, each pass recorded."""
+    problem = load_problem("bench-planar-deploy")
+    notes: list[str] = []
+    c = solve_verified(problem, intervals=20, max_refinements=1, options={"ipopt.max_iter": 2},
+                       on_refine=notes.append)
+    hist = c.solution.mesh_history
+    assert [h["intervals"] for h in hist] == [20, 20, 40]
+    assert [h["status"] for h in hist] == ["failed"] * 3 and not c.verified
+    assert hist[1]["start"] == "simulated guess, mu_oracle = probing"
+    assert hist[2]["start"] == "simulated guess (no convergence before)"
+    assert len(notes) == 2 and "Maximum_Iterations_Exceeded" in notes[0] and "probing" in notes[0]
+    assert "at 20 intervals: solving again at 40" in notes[1]
+
+
+@pytest.mark.slow
+def test_the_probing_retry_rescues_a_stalled_halo_hold() -> None:
+    """halo-hold (with its check points) without the probing oracle its file sets: IPOPT's default
+    adaptive barrier leaves the nearly feasible guess (infeasibility 1e-3 -> ~1) and is still
+    infeasible after 150 (and 1000) iterations; the automatic retry with the probing oracle
+    converges in about 10 (measured: 9) to a verified optimum."""
+    p = load_problem("halo-hold")
+    own = tuple((k, v) for k, v in p.solver.options if k != "mu_oracle")
+    assert len(own) == len(p.solver.options) - 1
+    problem = dataclasses.replace(p, solver=dataclasses.replace(p.solver, options=own))
+    c = solve_verified(problem, options={"ipopt.max_iter": 150})
+    hist = c.solution.mesh_history
+    assert hist[0]["status"] == "failed" and hist[0]["iterations"] == 150
+    assert hist[1]["intervals"] == hist[0]["intervals"] and hist[1]["start"].endswith("probing")
+    assert c.verified and hist[1]["iterations"] < 40, c.solution.message
+
+
+def test_the_fallback_applies_to_ipopt_with_its_default_barrier_only() -> None:
+    problem = load_problem("reshape")
+    alt = _fallback(problem, {"options": {"ipopt.tol": 1e-9}})
+    assert alt is not None and alt["options"] == {"ipopt.tol": 1e-9, **FALLBACK_IPOPT_OPTIONS}
+    assert _fallback(problem, {"backend": "fatrop"}) is None
+    assert _fallback(problem, {"options": {"mu_oracle": "loqo"}}) is None
+    assert _fallback(problem, {"options": {"ipopt.mu_strategy": "monotone"}}) is None
 
 
 @pytest.mark.slow
