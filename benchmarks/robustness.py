@@ -28,7 +28,9 @@ classified by what the product claims, the ``status`` of the exported ``summary.
   rate and acceleration limits allow in the duration) or the final spin (the final rigid
   state, spinning at the rate that angular-momentum conservation gives, I0 W0 = I1 W1, goes
   below the tension floor at its worst orientation; this neglects the gravity-gradient torque
-  over the maneuver, so it is a strong physical argument, not a proof);
+  over the maneuver, so it is a strong physical argument, not a proof) or the deployment time
+  (:mod:`deploy_time`: a similar-triangle deployment in free space, its outward acceleration
+  limited by the tension floor as the spin falls, needs more than the horizon; also not a proof);
 - ``infeasible-unshown``: status ``infeasible`` without such an argument (counted against the
   solver);
 - ``infeasible-shown-solver-failed``: the solver failed (or hit the limit) on a case that the
@@ -60,6 +62,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from deploy_time import deploy_time_argument
 from machine_info import cpu_and_ram
 from scipy.integrate import solve_ivp
 from scipy.interpolate import BPoly, CubicHermiteSpline
@@ -356,7 +359,8 @@ def run_case(case: Case, time_limit_s: float) -> dict[str, Any]:
             except Exception as exc:  # a re-simulation that cannot run is a failed one
                 rec["independent"] = {"passed": False, "error": f"{type(exc).__name__}: {exc}"}
     if sol.status != "optimal":
-        rec["argument"] = kinematic_argument(problem) or spin_argument(problem)
+        rec["argument"] = (kinematic_argument(problem) or spin_argument(problem)
+                           or deploy_time_argument(problem))
     rec["wall_s"] = time.perf_counter() - start
     return rec
 
@@ -429,7 +433,7 @@ def infeasibility_argument(case: dict[str, Any]) -> str:
 
     c = Case(**{**case, "masses": tuple(case["masses"])})
     problem = perturb(load_problem(c.problem), c)
-    return kinematic_argument(problem) or spin_argument(problem)
+    return kinematic_argument(problem) or spin_argument(problem) or deploy_time_argument(problem)
 
 
 NOT_FEASIBLE = ("infeasible-shown", "infeasible-shown-solver-failed")
