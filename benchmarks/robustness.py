@@ -11,10 +11,12 @@ problem stays valid), the duration (and its bounds for a free final time) and ea
 independently. The perturbed :class:`Problem` is built with ``dataclasses.replace`` on the
 loaded one and re-validated with the loader's own consistency check. Each case is solved
 the way ``tetherplan solve`` solves it (:func:`planner.planning.verified_solve.solve_verified`:
-the problem's own mesh, doubled up to twice while a converged solve fails the simulator
-replay), exported with :func:`planner.surfaces.export.write_results` in a separate process
-with a hard wall-clock limit (IPOPT's ``max_wall_time`` a little below it per solve), and
-classified by what the product claims, the ``status`` of the exported ``summary.json``:
+the problem's own mesh and its repairs: check points added where the replayed tension dips,
+the mesh doubled up to twice where the states disagree, the probing barrier oracle and finer
+meshes where IPOPT does not converge), exported with
+:func:`planner.surfaces.export.write_results` in a separate process with a hard wall-clock
+limit (the solves share a ``time_limit_s`` a minute below it), and classified by what the
+product claims, the ``status`` of the exported ``summary.json``:
 
 - ``verified``: exported ``optimal`` (so the package's KKT check and simulator replay passed),
   and the exported ``profile.csv`` passes the independent re-simulation below;
@@ -336,9 +338,8 @@ def run_case(case: Case, time_limit_s: float) -> dict[str, Any]:
     start = time.perf_counter()
     rec: dict[str, Any] = {"case": dataclasses.asdict(case)}
     problem = perturb(load_problem(case.problem), case)
-    # Three solves at most (two refinements): each gets a third of the budget.
-    limit = max((time_limit_s - 60.0) / 3.0, 30.0)
-    checked = solve_verified(problem, options={"ipopt.max_wall_time": limit})
+    # All passes of solve_verified share the budget, less a minute for exporting and re-simulating.
+    checked = solve_verified(problem, time_limit_s=max(time_limit_s - 60.0, 30.0))
     sol, ver, kkt = checked.solution, checked.verification, checked.kkt
     rec.update(status=sol.status, solver_status=sol.solver_status, iterations=sol.iterations,
                objective=sol.objective, message=sol.message, intervals=sol.intervals,

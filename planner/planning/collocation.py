@@ -11,6 +11,7 @@ an interval is the Lagrange interpolant through ``tau_0 = 0, tau_1, ..., tau_d``
 from __future__ import annotations
 
 import functools
+import math
 
 import numpy as np
 from numpy.polynomial import legendre
@@ -110,6 +111,28 @@ def state_interpolation_matrix(degree: int, points: np.ndarray) -> np.ndarray:
 def control_interpolation_matrix(degree: int, points: np.ndarray) -> np.ndarray:
     """Matrix mapping control values at ``tau_1..tau_d`` to the degree ``d-1`` control polynomial."""
     return lagrange_basis(radau_points(degree), points)
+
+
+def control_hull_matrix(degree: int) -> tuple[np.ndarray, np.ndarray]:
+    """Interior Bernstein coefficients of the control polynomial and their Greville abscissae.
+
+    The control polynomial of degree ``q = d - 1`` on the unit interval is
+    ``p(s) = sum_m b_m C(q, m) s^m (1 - s)^(q - m)``; its Bernstein coefficients ``b_m`` are
+    linear in the values ``u`` at ``tau_1..tau_d`` (``b = V^-1 u`` with
+    ``V[j, m] = C(q, m) tau_j^m (1 - tau_j)^(q - m)``), and ``p`` lies in the convex hull of
+    them on ``[0, 1]`` (every basis function is non-negative and they sum to one). The end
+    coefficients are the values ``p(0)`` and ``p(1)``; the interior ones (``m = 1..q-1``) are
+    returned as the rows of a ``(q - 1, d)`` matrix, with the abscissae ``m / q`` at which
+    each acts as a control point. Empty for ``d <= 2``.
+    """
+    q = degree - 1
+    if q < 2:
+        return np.zeros(0), np.zeros((0, degree))
+    tau = radau_points(degree)
+    m = np.arange(q + 1)
+    binom = np.array([math.comb(q, k) for k in m], float)
+    V = binom[None, :] * tau[:, None] ** m[None, :] * (1.0 - tau[:, None]) ** (q - m)[None, :]
+    return m[1:-1] / q, np.linalg.inv(V)[1:-1]
 
 
 def control_polynomial_coefficients(degree: int) -> np.ndarray:

@@ -276,7 +276,8 @@ def mesh_section(t: Table | None) -> MeshSpec:
         return MeshSpec()
     spec = MeshSpec(intervals=t.integer("intervals", 1, 5000, MeshSpec.intervals),
                     degree=t.integer("degree", 1, 9, MeshSpec.degree),
-                    check_points=t.integer("check_points", 0, 8, MeshSpec.check_points))
+                    check_points=t.integer("check_points", 0, 8, MeshSpec.check_points),
+                    hull_checks=t.boolean("hull_checks", MeshSpec.hull_checks))
     t.finish()
     return spec
 

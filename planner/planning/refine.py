@@ -44,6 +44,12 @@ optimum's objective by far less (bench-planar-deploy: 4e-5 relative from 40 to 1
 but the warm start of a split mesh can fall into another local optimum: the benchmark moved from
 its best optimum 0.04573 to the other one, 0.05287, at 110 intervals."""
 
+WARM_MAX_ITER = 250
+"""Iteration cap of a warm-started pass before it falls back to the simulated guess. Warm passes
+that converge need at most ~100 iterations (robustness suite, deploy-min-time refined to 60
+intervals), but one that goes astray runs to the problem's limit: reshape refined from 29 to 31
+intervals took 7 iterations or 1000, depending on round-off differences of 1e-9 in its start."""
+
 SAMPLES = 8
 """Residual samples per interval (midpoints of 8 equal parts, away from the collocation points)."""
 
@@ -128,7 +134,12 @@ def solve_from_previous(problem: Problem, prev: Solution, breaks: np.ndarray,
     the better. Returns the solution and where it started. Keyword arguments go to ``solve``."""
     from planner.planning.solve import solve
 
-    sol = solve(problem, breaks=breaks, warm_start=prev, **kwargs)
+    opts = dict(kwargs.pop("options", None) or {})  # type: ignore[call-overload]
+    key = f"{kwargs.get('backend') or problem.solver.backend}.max_iter"
+    limit = min(int(opts.get(key, opts.get("max_iter", WARM_MAX_ITER))), WARM_MAX_ITER)  # type: ignore[call-overload]
+    warm = {k: v for k, v in opts.items() if k != "max_iter"}
+    sol = solve(problem, breaks=breaks, warm_start=prev, options={**warm, key: limit}, **kwargs)
+    kwargs["options"] = opts
     if sol.ok and sol.objective <= prev.objective * (1 + OBJECTIVE_JUMP):
         return sol, "previous mesh"
     cold = solve(problem, breaks=breaks, **kwargs)

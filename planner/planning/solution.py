@@ -67,6 +67,10 @@ class Solution:
     history: np.ndarray
     kkt: dict[str, float] | None = None
     mesh_history: list[dict[str, object]] | None = None
+    check_points: np.ndarray | None = None
+    """Check points per gap between nodes in each interval (``None``: not recorded)."""
+    extra_checks: list[np.ndarray] | None = None
+    """Further check-point positions of each interval in its unit time (``None``: not recorded)."""
     """Adaptive refinement passes (:func:`planner.planning.refine.solve_adaptive`), else ``None``."""
 
     # ------------------------------------------------------------------ status
@@ -211,6 +215,10 @@ class Solution:
         """Write an ``.npz`` (atomically: temporary name, then rename) and return its path."""
         path = Path(path)
         meta = {f.name: getattr(self, f.name) for f in fields(self) if f.name not in _ARRAYS}
+        if self.check_points is not None:
+            meta["check_points"] = np.asarray(self.check_points).tolist()
+        if self.extra_checks is not None:
+            meta["extra_checks"] = [np.asarray(e).tolist() for e in self.extra_checks]
         tmp = path.with_name(path.name + ".tmp.npz")
         arrays = {name: np.asarray(getattr(self, name)) for name in _ARRAYS}
         np.savez(tmp, meta=np.array(json.dumps(meta)), **arrays)
@@ -223,4 +231,8 @@ class Solution:
         with np.load(Path(path), allow_pickle=False) as data:
             meta = json.loads(str(data["meta"]))
             arrays = {name: np.array(data[name]) for name in _ARRAYS}
+        if meta.get("check_points") is not None:
+            meta["check_points"] = np.asarray(meta["check_points"], int)
+        if meta.get("extra_checks") is not None:
+            meta["extra_checks"] = [np.asarray(e, float) for e in meta["extra_checks"]]
         return cls(**meta, **arrays)

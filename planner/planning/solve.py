@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import casadi as ca
@@ -197,7 +197,8 @@ class _ProgressCallback(ca.Callback):
 def prepare(problem: Problem, *, intervals: int | None = None, degree: int | None = None,
             breaks: np.ndarray | None = None, callback: IterationCallback | None = None,
             options: dict[str, object] | None = None, explicit_starts: bool = False,
-            graph: str = "sx", check_points: int | None = None, backend: str | None = None) -> Prepared:
+            graph: str = "sx", check_points: int | Sequence[int] | None = None,
+            backend: str | None = None, extra_checks: Sequence[Sequence[float]] | None = None) -> Prepared:
     """Build the transcription and the solver (timed as the build).
 
     ``explicit_starts`` and ``graph`` select the transcription variants of
@@ -215,7 +216,7 @@ def prepare(problem: Problem, *, intervals: int | None = None, degree: int | Non
     initial = initial_state(problem, reference)
     tr = Transcription(problem, initial, reference, intervals=intervals, degree=degree, breaks=breaks,
                        explicit_starts=explicit_starts or backend == "fatrop", graph=graph,
-                       check_points=check_points)
+                       check_points=check_points, extra_checks=extra_checks)
     opts = solver_options(problem, options, backend)
     if backend == "fatrop":
         sf = stage_form(tr)
@@ -274,7 +275,7 @@ def _fatrop_stats(stats: dict) -> dict:
 
 
 def precheck_report(problem: Problem, violations: list[Violation], *, intervals: int, degree: int,
-                    check_points: int | None = None) -> Solution:
+                    check_points: int | Sequence[int] | None = None) -> Solution:
     """The ``infeasible`` :class:`Solution` of a request that fails a necessary condition.
 
     IPOPT is not run: the transcription is built (exports need its layout) and the report
@@ -317,14 +318,16 @@ def package(tr: Transcription, x: np.ndarray, res: dict, stats: dict, status: st
         lam_g=np.asarray(res["lam_g"]).ravel(), lam_x=np.asarray(res["lam_x"]).ravel(),
         lbx=tr.lbx.copy(), ubx=tr.ubx.copy(), lbg=tr.lbg.copy(), ubg=tr.ubg.copy(),
         x_scale=lay.x_scale.copy(), u_scale=lay.u_scale.copy(), z_scale=lay.z_scale.copy(), history=hist,
+        check_points=tr.check_counts.copy(), extra_checks=[e.copy() for e in tr.extra_checks],
     )
 
 
 def solve(problem: Problem, *, intervals: int | None = None, degree: int | None = None,
           warm_start: Solution | None = None, callback: IterationCallback | None = None,
           guess: Guess | None = None, options: dict[str, object] | None = None,
-          check_points: int | None = None, time_limit_s: float | None = None,
-          breaks: np.ndarray | None = None, backend: str | None = None) -> Solution:
+          check_points: int | Sequence[int] | None = None, time_limit_s: float | None = None,
+          breaks: np.ndarray | None = None, backend: str | None = None,
+          extra_checks: Sequence[Sequence[float]] | None = None) -> Solution:
     """Transcribe and solve ``problem``; see the module docstring.
 
     Parameters
@@ -342,8 +345,11 @@ def solve(problem: Problem, *, intervals: int | None = None, degree: int | None 
     options
         Extra solver options (after the problem's own).
     check_points
-        Check points per interval where the tension and reel limits are also enforced
-        (:meth:`Transcription.check_fractions`); 0 bounds the collocation points only.
+        Check points per gap between nodes where the tension and reel limits are also enforced
+        (:meth:`Transcription.check_fractions`), one count or one per interval; 0 bounds the
+        collocation points only.
+    extra_checks
+        Further check-point positions of each interval, in its unit time ``(0, 1)``.
     time_limit_s
         Wall-clock limit of the IPOPT run (its ``max_wall_time``), s; ``None`` for none.
     breaks
@@ -373,7 +379,7 @@ def solve(problem: Problem, *, intervals: int | None = None, degree: int | None 
     if guess is None and same_mesh and backend == "ipopt":
         opts = {**WARM_START_OPTIONS, **opts}
     prep = prepare(problem, intervals=n_int, degree=deg, breaks=breaks, callback=callback, options=opts,
-                   check_points=check_points, backend=backend)
+                   check_points=check_points, backend=backend, extra_checks=extra_checks)
     if guess is None:
         tr = prep.transcription
         if warm_start is not None:

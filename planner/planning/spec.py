@@ -153,12 +153,17 @@ class MeshSpec:
 
     ``check_points`` is the number of points in each gap between collocation nodes (plus the
     interval start) where the tension and reel limits are also enforced; 0 enforces them at
-    the collocation points only.
+    the collocation points only. ``hull_checks`` also bounds the tensions and reel
+    accelerations at the interior Bernstein coefficients of each interval's control
+    polynomial (:func:`planner.planning.collocation.control_hull_matrix`), which bounds the
+    reel acceleration everywhere in the interval and the tension to second order in the state
+    change across it.
     """
 
     intervals: int = 40
     degree: int = 3
     check_points: int = 1
+    hull_checks: bool = False
 
 
 @dataclass(frozen=True)

@@ -29,6 +29,7 @@ breaks ``s`` in ``[0, 1]``. All variables are scaled by :mod:`planner.planning.s
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from typing import Protocol
 
 import casadi as ca
@@ -65,7 +66,8 @@ class Transcription:
     def __init__(self, problem: Problem, initial: InitialLike, reference: ReferenceLike, *,
                  intervals: int | None = None, degree: int | None = None,
                  breaks: np.ndarray | None = None, explicit_starts: bool = False, graph: str = "sx",
-                 check_points: int | None = None, check_intervals: np.ndarray | None = None) -> None:
+                 check_points: int | Sequence[int] | None = None, hull_checks: bool | None = None,
+                 extra_checks: Sequence[Sequence[float]] | None = None) -> None:
         start = time.perf_counter()
         self.problem = problem
         self.reference = reference
@@ -90,33 +92,59 @@ class Transcription:
         self.tau_nominal = units.time_to_hill(problem.horizon.duration_s) / self.scales.t_ref_hill
         self.free_time = bool(problem.horizon.free_final_time)
         self.tau_points = co.radau_points(self.degree)
-        if check_points is None:
-            check_points = problem.mesh.check_points
-        if check_points < 0:
-            raise InputError(f"check_points must be >= 0, not {check_points}")
-        nodes = co.state_nodes(self.degree)
-        inner = np.arange(1, check_points + 1) / (check_points + 1)
-        gaps = (nodes[:-1, None] + np.diff(nodes)[:, None] * inner[None, :]).ravel()
-        self.check_s = np.concatenate([[0.0] if check_points else [], gaps])
-        mask = np.ones(self.N, bool) if check_intervals is None else np.asarray(check_intervals, bool)
-        if mask.shape != (self.N,):
-            raise InputError(f"check_intervals must hold one flag per interval ({self.N})")
-        self.checked = np.flatnonzero(mask) if self.check_s.size else np.zeros(0, int)
-        """Intervals with check points (all by default)."""
+        self._check_layout(problem.mesh.check_points if check_points is None else check_points,
+                           problem.mesh.hull_checks if hull_checks is None else hull_checks, extra_checks)
         self._allocate()
         self.x_initial = self._initial_scaled(initial)
         self._assemble()
         self.build_time_s = time.perf_counter() - start
 
     # ------------------------------------------------------------------ layout
+    def _check_layout(self, check_points: int | Sequence[int], hull: bool,
+                      extra: Sequence[Sequence[float]] | None) -> None:
+        """Per-interval check points: ``check_points`` per gap (one count, or one per interval),
+        the hull points (``hull``) and the ``extra`` positions of each interval (unit time)."""
+        counts = np.asarray(check_points, dtype=int)
+        if counts.ndim == 0:
+            counts = np.full(self.N, int(counts))
+        if counts.shape != (self.N,):
+            raise InputError(f"check_points must be one count or one per interval ({self.N})")
+        if np.any(counts < 0):
+            raise InputError(f"check_points must be >= 0, not {int(counts.min())}")
+        extra = [()] * self.N if extra is None else list(extra)
+        if len(extra) != self.N or any(not all(0.0 < x < 1.0 for x in e) for e in extra):
+            raise InputError(f"extra_checks must hold positions in (0, 1) for each of the {self.N} intervals")
+        self.check_counts = counts.copy()
+        """Check points per gap between nodes, per interval."""
+        self.extra_checks = [np.unique(np.asarray(e, float)) for e in extra]
+        """Further check-point positions of each interval in its unit time (the exchange step)."""
+        sets = [self._check_set(int(c), hull, e) for c, e in zip(counts, self.extra_checks, strict=True)]
+        self.checked = np.flatnonzero([s.size > 0 for s, _ in sets])
+        """Intervals with check points."""
+        self.check_sets = [sets[i][0] for i in self.checked]
+        """Check-point positions in each checked interval's unit time (see :meth:`check_fractions`)."""
+        self.check_controls = [sets[i][1] for i in self.checked]
+        """``(m, d)`` per checked interval: its control at each check point from the collocation values."""
+
+    def _check_set(self, count: int, hull: bool, extra: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Positions and control matrix of ``count`` points per gap, ``extra`` and the hull points."""
+        nodes = co.state_nodes(self.degree)
+        inner = np.arange(1, count + 1) / (count + 1)
+        gaps = (nodes[:-1, None] + np.diff(nodes)[:, None] * inner[None, :]).ravel()
+        s = np.concatenate([[0.0] if count else [], gaps, extra])
+        control = co.control_interpolation_matrix(self.degree, s)
+        if hull:
+            hull_s, hull_rows = co.control_hull_matrix(self.degree)
+            s, control = np.concatenate([s, hull_s]), np.vstack([control, hull_rows])
+        return s, control
+
     def _allocate(self) -> None:
         lay, N, d = self.layout, self.N, self.degree
         self.ix = np.zeros((N, d + 1, lay.nx), dtype=int)
         self.iu = np.zeros((N, d, lay.nu), dtype=int)
         self.iz = np.zeros((N, d, lay.nz), dtype=int)
-        m = self.check_s.size
-        self.ixc = np.zeros((self.checked.size, m, lay.nx), dtype=int)
-        self.izc = np.zeros((self.checked.size, m, lay.nz), dtype=int)
+        self.ixc = [np.zeros((s.size, lay.nx), dtype=int) for s in self.check_sets]
+        self.izc = [np.zeros((s.size, lay.nz), dtype=int) for s in self.check_sets]
         row = {int(i): c for c, i in enumerate(self.checked)}
         pos = 0
         self.itf = None
@@ -134,9 +162,9 @@ class Transcription:
                 for arr, size in blocks:
                     arr[:] = np.arange(pos, pos + size)
                     pos += size
-            for k in range(m if i in row else 0):
-                self.ixc[row[i], k] = np.arange(pos, pos + lay.nx)
-                self.izc[row[i], k] = np.arange(pos + lay.nx, pos + lay.nx + lay.nz)
+            for k in range(self.ixc[row[i]].shape[0] if i in row else 0):
+                self.ixc[row[i]][k] = np.arange(pos, pos + lay.nx)
+                self.izc[row[i]][k] = np.arange(pos + lay.nx, pos + lay.nx + lay.nz)
                 pos += lay.nx + lay.nz
         self.nw = pos
         self.x_node = np.zeros((self.nw, 2), dtype=int)
@@ -147,23 +175,24 @@ class Transcription:
                 self.x_node[self.iu[i, j]] = (i, j + 1)
                 self.x_node[self.iz[i, j]] = (i, j + 1)
         for c, i in enumerate(self.checked):
-            for k, sk in enumerate(self.check_s):
-                self.x_node[self.ixc[c, k]] = (i, self._check_node(sk))
-                self.x_node[self.izc[c, k]] = (i, self._check_node(sk))
+            for k, sk in enumerate(self.check_sets[c]):
+                self.x_node[self.ixc[c][k]] = (i, self._check_node(sk))
+                self.x_node[self.izc[c][k]] = (i, self._check_node(sk))
 
-    def check_fractions(self) -> np.ndarray:
-        """``(Nc, m)`` check-point positions (intervals :attr:`checked`) as fractions of the horizon.
+    def check_fractions(self) -> list[np.ndarray]:
+        """Check-point positions of each interval in :attr:`checked`, as fractions of the horizon.
 
         In each interval's unit time: its start seen from the right (where the control
         polynomial of the interval takes over) and ``check_points`` evenly spaced points
         inside each gap between consecutive nodes ``0, tau_1, ..., tau_d``, so
-        ``m = 1 + d check_points`` per interval (none when ``check_points = 0``). At each the
+        ``m = 1 + d check_points`` per interval (none when ``check_points = 0``), and with
+        ``hull_checks`` the abscissae of the control's interior Bernstein coefficients. At each the
         tensions of the state and control polynomials, their length rates and reel
         accelerations are bounded like the collocation values, so that the limits hold between
         the nodes too.
         """
-        h = np.diff(self.breaks)[self.checked]
-        return self.breaks[self.checked, None] + h[:, None] * self.check_s[None, :]
+        h = np.diff(self.breaks)
+        return [self.breaks[i] + h[i] * s for i, s in zip(self.checked, self.check_sets, strict=True)]
 
     def node_fractions(self) -> np.ndarray:
         """``(N, d+1)`` node positions as fractions of the horizon."""
@@ -271,15 +300,15 @@ class Transcription:
     def _check_reference(self, tau_f: float | ca.SX | ca.MX) -> dict[int, tuple[int, list]]:
         """Interval -> (row in :attr:`checked`, reference CM positions at its check points)."""
         frac = self.check_fractions()
-        Nc, m = frac.shape
-        if frac.size == 0:
+        if not frac:
             return {}
+        t_ref = self.scales.t_ref_hill
         if self.free_time:
-            rr = [[self._r_ref(frac[c, k] * tau_f * self.scales.t_ref_hill) for k in range(m)]
-                  for c in range(Nc)]
+            rr = [[self._r_ref(f * tau_f * t_ref) for f in row] for row in frac]
         else:
-            num = self._r_ref((frac * tau_f * self.scales.t_ref_hill).ravel()).reshape(Nc, m, 3)
-            rr = [[ca.DM(num[c, k]) for k in range(m)] for c in range(Nc)]
+            num = self._r_ref(np.concatenate(frac) * tau_f * t_ref)
+            cut = np.cumsum([row.size for row in frac])[:-1]
+            rr = [[ca.DM(v) for v in part] for part in np.split(num, cut)]
         return {int(i): (c, rr[c]) for c, i in enumerate(self.checked)}
 
     def _check_node(self, s: float) -> int:
@@ -298,18 +327,18 @@ class Transcription:
         c, rref = rref
         d, lay = self.degree, self.layout
         K = lay.n_teth
-        Ls = co.state_interpolation_matrix(d, self.check_s)
-        Lc = co.control_interpolation_matrix(d, self.check_s)
+        Ls = co.state_interpolation_matrix(d, self.check_sets[c])
+        Lc = self.check_controls[c]
         limits = check_limits(self)
         ldot = lay.slices()["ldot"]
         U = [w[self.iu[i, j]] for j in range(d)]
-        for k, s in enumerate(self.check_s):
-            xs = w[self.ixc[c, k]]
+        for k, s in enumerate(self.check_sets[c]):
+            xs = w[self.ixc[c][k]]
             us = sum(Lc[k, m] * U[m] for m in range(d))
             node = (i, self._check_node(s))
             self._push(xs - sum(Ls[k, m] * X[m] for m in range(d + 1)), 0.0, 0.0,
                        [f"state polynomial at a check point: {n}" for n in self._state_names()], node)
-            self._push(self.model.check_residual(xs, us, w[self.izc[c, k]], rref[k]), 0.0, 0.0,
+            self._push(self.model.check_residual(xs, us, w[self.izc[c][k]], rref[k]), 0.0, 0.0,
                        [f"tether constraint A T = b on tether {t + 1} between nodes" for t in range(K)], node)
             rows = {"rate": (xs[ldot], "reel rate bound"), "accel": (us[0:K], "reel acceleration bound")}
             for key, (expr, label) in rows.items():
@@ -376,23 +405,26 @@ class Transcription:
         w[self.iz] = np.asarray(Z) / lay.z_scale
         if self.free_time:
             w[self.itf] = (tau_f if tau_f is not None else self.tau_nominal) / self.tau_nominal
+        tau = tau_f if tau_f is not None else self.tau_nominal
+        for c, i in enumerate(self.checked):
+            w[self.ixc[c]] = co.state_interpolation_matrix(self.degree, self.check_sets[c]) @ w[self.ix[i]]
         if self.checked.size:
-            w[self.ixc] = np.einsum("km,imn->ikn", co.state_interpolation_matrix(self.degree, self.check_s),
-                                    w[self.ix[self.checked]])
-            w[self.izc] = self._check_tensions(w, tau_f if tau_f is not None else self.tau_nominal)
+            tensions = self._check_tensions(w, tau)
+            for c in range(self.checked.size):
+                w[self.izc[c]] = tensions[c]
         return w
 
-    def _check_tensions(self, w: np.ndarray, tau_f: float) -> np.ndarray:
-        """Scaled tensions ``A^-1 b`` at the check points of the state and control polynomials in ``w``."""
-        Lc = co.control_interpolation_matrix(self.degree, self.check_s)
-        xs = w[self.ixc]
-        us = np.einsum("km,imn->ikn", Lc, w[self.iu[self.checked]])
-        t = self.check_fractions() * tau_f * self.scales.t_ref_hill
-        rr = self._r_ref(t.ravel()).reshape(*t.shape, 3)
-        n = xs.shape[0] * xs.shape[1]
-        fn = self.model.check.map(n)
-        out = fn(xs.reshape(n, -1).T, us.reshape(n, -1).T, rr.reshape(n, 3).T)
-        return np.asarray(out).T.reshape(self.izc.shape)
+    def _check_tensions(self, w: np.ndarray, tau_f: float) -> list[np.ndarray]:
+        """Scaled tensions ``A^-1 b`` at the check points of the state and control polynomials in
+        ``w``: one ``(m, nz)`` array per interval in :attr:`checked`."""
+        xs = np.concatenate([w[idx] for idx in self.ixc])
+        us = np.concatenate([Lc @ w[self.iu[i]]
+                             for i, Lc in zip(self.checked, self.check_controls, strict=True)])
+        t = np.concatenate(self.check_fractions()) * tau_f * self.scales.t_ref_hill
+        rr = self._r_ref(t)
+        n = xs.shape[0]
+        out = np.asarray(self.model.check.map(n)(xs.T, us.T, rr.T)).T
+        return np.split(out, np.cumsum([idx.shape[0] for idx in self.izc])[:-1])
 
     def unpack(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Internal-unit ``X (N, d+1, nx)``, ``U (N, d, nu)``, ``Z (N, d, nz)`` of a decision vector."""

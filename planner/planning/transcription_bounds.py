@@ -107,8 +107,9 @@ def node_bounds(tr: Transcription) -> tuple[np.ndarray, np.ndarray, list[str]]:
             put(tr.iu[i, j], *_control_box(tr, last), lay.u_scale)
             put(tr.iz[i, j], tlo, thi, tnames, lay.z_scale)
     checks = [f"tension floor on tether {k + 1} between nodes" for k in range(lay.n_teth)]
-    for idx in tr.izc.reshape(-1, lay.nz):
-        put(idx, tlo, thi, checks, lay.z_scale)
+    for rows in tr.izc:
+        for idx in rows:
+            put(idx, tlo, thi, checks, lay.z_scale)
     lbx[tr.ix[0, 0]] = ubx[tr.ix[0, 0]] = tr.x_initial
     for k in tr.ix[0, 0]:
         fam[k] = "initial state"

@@ -1,15 +1,32 @@
-"""Solve, verify, and refine the mesh while the simulator replay disagrees (issues 3, 5 and 6).
+"""Solve, verify, and repair while the independent checks reject the plan (issues 3, 5 and 6).
 
 A converged collocation is only a plan once the independent checks accept it: the KKT
 residuals (:mod:`planner.planning.kkt`) and the simulator replay (:mod:`planner.planning.verify`:
-state agreement at every node, fine-grid tension floor and ceiling, no slack). When the KKT
-check passes but a replay check fails, the mesh is too coarse for the dynamics or for the
-tension between the nodes; :func:`solve_verified` then solves again on the mesh with every
-interval split in two, warm-started from the last solution through its polynomials (or from the simulated
-guess when the warm start lands in a worse local optimum), up to ``max_refinements`` times.
-A ``time_limit_s`` bounds the whole sequence: each solve gets what is left of it, and no
-further pass starts once less than :data:`MIN_PASS_S` remains.
-Every pass is recorded in ``Solution.mesh_history`` (and so in ``summary.json``).
+state agreement at every node, fine-grid tension floor and ceiling, no slack).
+:func:`solve_verified` repairs what it can, each repair a new solve recorded in
+``Solution.mesh_history`` (and so in ``summary.json``):
+
+- the states agree but the replay's tension leaves its bounds between the check points: the
+  same mesh again with a check point added where each tether's tension is worst in every
+  interval that leaves them (:func:`exchanged_checks`, up to :data:`MAX_EXCHANGES` times),
+  warm-started;
+- the states disagree (or the exchange cannot add points): the mesh with every interval split
+  in two, warm-started from the last solution through its polynomials (or from the simulated
+  guess when the warm start lands in a worse local optimum), up to ``max_refinements`` times;
+- the solver stopped without converging (:data:`NOT_CONVERGED`): once on the same mesh from the
+  simulated guess with IPOPT's probing barrier oracle (:data:`FALLBACK_IPOPT_OPTIONS`), then
+  on doubled meshes from the simulated guess. Measured on the robustness suite: with the
+  default adaptive barrier (quality-function oracle) IPOPT drives mu to 1e-5 in its first
+  iteration from the nearly feasible simulated guess of halo-hold, and when the horizon
+  exceeds one halo period the primal infeasibility grows from 1e-3 to 0.1-1 and never
+  recovers (perturbed cases 12 and 54: 1000 iterations); with the probing oracle they
+  converge in 11 and 13 iterations, and halo-hold with check points in 9 instead of failing.
+  The probing oracle is not the default: it needs 23 instead of 11 iterations on deploy and
+  456 instead of 64 on deploy-min-time.
+
+``max_refinements = 0`` disables every repair. A ``time_limit_s`` bounds the whole sequence:
+each solve gets what is left of it, and no further pass starts once less than
+:data:`MIN_PASS_S` remains.
 """
 
 from __future__ import annotations
@@ -23,11 +40,13 @@ import numpy as np
 
 from planner.errors import InputError, SolveError
 from planner.physics.formation import DegenerateFormationError
+from planner.planning import collocation as co
 from planner.planning.kkt import KKTReport
-from planner.planning.refine import solve_adaptive, solve_from_previous
+from planner.planning.refine import mesh_transcription, solve_adaptive, solve_from_previous
+from planner.planning.simulator import tension_on_grid
 from planner.planning.solution import Solution
 from planner.planning.spec import Problem
-from planner.planning.verify import Verification, solution_kkt, verify
+from planner.planning.verify import Verification, solution_kkt, tension_dips, verify
 
 KKT_TOL = 1e-6
 """Largest scaled KKT residual of a verified optimum (issue 3)."""
@@ -45,6 +64,15 @@ FALLBACK_IPOPT_OPTIONS: dict[str, object] = {"ipopt.mu_oracle": "probing"}
 
 MIN_PASS_S = 1.0
 """A pass is not started with less than this much of the time limit left, s."""
+
+MAX_EXCHANGES = 4
+"""Most tension-driven passes on one mesh (:func:`exchanged_checks`), besides the doublings."""
+
+MAX_EXTRA_CHECKS = 12
+"""Most check points the tension-driven step adds to one interval."""
+
+TENSION_CHECKS = ("tension_floor", "tension_ceiling")
+"""Replay checks repaired by more check points on the same mesh when the states agree."""
 
 MESH_CHECKS = ("state_agreement", "tension_floor", "no_slack", "tension_ceiling")
 """Replay checks that a finer mesh can repair."""
@@ -101,9 +129,78 @@ def _failed(c: Checked) -> list[str]:
 
 def _entry(c: Checked, start: str) -> dict[str, object]:
     sol = c.solution
-    return {"intervals": sol.intervals, "degree": sol.degree, "objective": sol.objective,
-            "iterations": sol.iterations, "solve_time_s": sol.solve_time_s, "status": sol.status,
+    extra = None if sol.extra_checks is None else sum(int(e.size) for e in sol.extra_checks)
+    return {"intervals": sol.intervals, "degree": sol.degree, "extra_check_points": extra,
+            "objective": sol.objective, "iterations": sol.iterations, "solve_time_s": sol.solve_time_s,
+            "status": sol.status,
             "verified": c.verified, "failed_checks": _failed(c), "start": start}
+
+
+def exchanged_checks(problem: Problem, c: Checked) -> list[np.ndarray] | None:
+    """The extra check points with the replay's worst tension excursions added, or ``None``
+    when that is not the repair: the states disagree (the mesh is too coarse), the solution
+    does not record its check points, or the dipping intervals are full (:data:`MAX_EXTRA_CHECKS`).
+
+    A converged plan that meets the floor at its nodes and check points can still dip between
+    them when the tension is a near-cancellation of large terms (perturbed deploy-min-time: one
+    reel-acceleration limit changes a tension by 17 times the floor, and the optimal tension
+    touches the floor at the vertex of a parabola with a curvature of ~180 floors per unit
+    interval time squared, so 7 evenly spaced points per gap still allow an 8 % dip). A finer
+    uniform mesh does not help either: the optimizer places the dip between the new points.
+    This step adds a check point where each tether's tension is worst in each interval where it
+    leaves its bounds: the exchange method of semi-infinite programming.
+    """
+    sol, ver = c.solution, c.verification
+    if ver is None or sol.extra_checks is None or not ver.checks.get("state_agreement", False):
+        return None
+    if not any(not ver.checks.get(k, True) for k in TENSION_CHECKS):
+        return None
+    dips = _binding(problem, sol, ver, tension_dips(problem, sol, ver))
+    extra = [np.unique(np.concatenate([old, new])) if old.size + new.size <= MAX_EXTRA_CHECKS else old
+             for old, new in zip(sol.extra_checks, dips, strict=True)]
+    if all(e.size == old.size for e, old in zip(extra, sol.extra_checks, strict=True)):
+        return None
+    return extra
+
+
+def _binding(problem: Problem, sol: Solution, ver: Verification, dips: list[np.ndarray]) -> list[np.ndarray]:
+    """The dip positions where the collocation's own tension ``A^-1 b`` of its state and control
+    polynomials accounts for at least half of the replay's excursion, so that a check point
+    there binds. Where the polynomials stay (nearly) within the bounds and only the replay
+    leaves them, the replay departs from the polynomials and the mesh is too coarse: on
+    bench-planar-deploy at 20 intervals the polynomials touch the floor (0.9990 of it) where the
+    replay is at 0.883, and added check points there change nothing."""
+    rows = [i for i, s in enumerate(dips) if s.size]
+    if not rows:
+        return dips
+    tr = mesh_transcription(problem, sol)
+    lay, b, d = tr.layout, sol.breaks_hill, sol.degree
+    s_all = np.concatenate([dips[i] for i in rows])
+    owner = np.concatenate([[i] * dips[i].size for i in rows])
+    X, U = sol.X / lay.x_scale, sol.U / lay.u_scale
+    xs = np.stack([co.state_interpolation_matrix(d, s_all[k:k + 1])[0] @ X[i] for k, i in enumerate(owner)])
+    us = np.stack([co.control_interpolation_matrix(d, s_all[k:k + 1])[0] @ U[i] for k, i in enumerate(owner)])
+    t = b[owner] + np.diff(b)[owner] * s_all
+    z = np.asarray(tr.model.check.map(t.size)(xs.T, us.T, tr.reference_states(t)[:, 0:3].T)).T
+    T = problem.units.force_rel_to_n(z * lay.z_scale)
+    T_rep = tension_on_grid(ver.trajectory, t)
+    lo, hi = problem.bounds.tension_min_N, problem.bounds.tension_max_N
+    bad = (lo - T > 0.5 * (lo - T_rep)) & (T_rep < lo)
+    if hi is not None:
+        bad |= (T - hi > 0.5 * (T_rep - hi)) & (T_rep > hi)
+    bad = bad.any(axis=1)
+    out = [np.zeros(0) for _ in dips]
+    for i in rows:
+        out[i] = s_all[(owner == i) & bad]
+    return out
+
+
+def _split_extra(extra: list[np.ndarray]) -> list[np.ndarray]:
+    """Extra check points of each interval carried to its two halves (:func:`doubled`)."""
+    out = []
+    for e in extra:
+        out += [2.0 * e[e < 0.5], 2.0 * e[e > 0.5] - 1.0]
+    return out
 
 
 def doubled(breaks: np.ndarray) -> np.ndarray:
@@ -126,12 +223,16 @@ def _fallback(problem: Problem, kwargs: dict) -> dict | None:
     return {**kwargs, "options": {**(kwargs.get("options") or {}), **FALLBACK_IPOPT_OPTIONS}}
 
 
-def _reason(name: str, c: Checked, n_old: int, n_new: int) -> str:
-    """One line saying why the mesh is doubled."""
+def _reason(name: str, c: Checked, n_old: int, n_new: int, denser: list[np.ndarray] | None = None) -> str:
+    """One line saying why the mesh is refined."""
     if _not_converged(c):
         why = f"the solver did not converge ({c.solution.solver_status})"
     else:
         why = f"the simulator replay disagrees ({', '.join(k.replace('_', ' ') for k in _failed(c))})"
+    if denser is not None:
+        added = [e.size - o.size for e, o in zip(denser, c.solution.extra_checks or [], strict=True)]
+        return (f"{name}: {why} at {n_old} intervals: solving again with {sum(added)} check points where "
+                f"the tension is worst in the {sum(a > 0 for a in added)} intervals that leave its bounds")
     return f"{name}: {why} at {n_old} intervals: solving again at {n_new}"
 
 
@@ -182,7 +283,7 @@ def solve_verified(problem: Problem, *, intervals: int | None = None, refine_tol
     deadline = None if limit is None else time.monotonic() + float(limit)  # type: ignore[arg-type]
     current, history = _first_pass(problem, n, refine_tol, warm, max_intervals, kwargs)
     breaks = current.solution.breaks_hill / current.solution.breaks_hill[-1]
-    alt = _fallback(problem, kwargs) if _not_converged(current) else None
+    alt = _fallback(problem, kwargs) if _not_converged(current) and max_refinements > 0 else None
     if alt is not None and (timed := _left(alt, deadline)) is not None:
         if on_refine is not None:
             on_refine(f"{problem.name}: the solver did not converge ({current.solution.solver_status}) at "
@@ -190,14 +291,26 @@ def solve_verified(problem: Problem, *, intervals: int | None = None, refine_tol
         kwargs = alt
         current = check(problem, solve(problem, breaks=breaks, **timed))
         history.append(_entry(current, "simulated guess, mu_oracle = probing"))
-    for _ in range(max_refinements):
-        new = doubled(breaks)
+    extra = current.solution.extra_checks
+    doublings = exchanges = 0
+    while max_refinements > 0:
         retry = _not_converged(current)
+        denser = None
+        if not retry and _refinable(current) and exchanges < MAX_EXCHANGES:
+            denser = exchanged_checks(problem, current)
+        new = breaks if denser is not None else doubled(breaks)
         timed = _left(kwargs, deadline)
-        if not (retry or _refinable(current)) or new.size - 1 > max_intervals or timed is None:
+        if (not (retry or _refinable(current)) or new.size - 1 > max_intervals or timed is None
+                or (denser is None and doublings >= max_refinements)):
             break
+        doublings, exchanges = doublings + (denser is None), exchanges + (denser is not None)
         if on_refine is not None:
-            on_refine(_reason(problem.name, current, breaks.size - 1, new.size - 1))
+            on_refine(_reason(problem.name, current, breaks.size - 1, new.size - 1, denser))
+        if extra is not None:
+            extra = denser if denser is not None else _split_extra(extra)
+            timed = {**timed, "extra_checks": extra}
+            if denser is None and current.solution.check_points is not None:
+                timed["check_points"] = np.repeat(current.solution.check_points, 2)
         breaks = new
         if retry:
             sol, start = solve(problem, breaks=breaks, **timed), "simulated guess (no convergence before)"

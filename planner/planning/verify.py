@@ -323,6 +323,38 @@ def verify(problem: Problem, solution: Solution, *, state_rtol: float = STATE_RT
         rhs_calls=traj.rhs_calls, trajectory=traj)
 
 
+DIP_SAMPLES = 400
+"""Points per dipping interval at which :func:`tension_dips` locates the worst tension."""
+
+
+def tension_dips(problem: Problem, solution: Solution, verification: Verification,
+                 per_interval: int = FINE_PER_INTERVAL, samples: int = DIP_SAMPLES) -> list[np.ndarray]:
+    """Where the replay's tension leaves ``[floor, ceiling]``: per interval, the unit-time
+    positions of each tether's worst excursion (empty where there is none).
+
+    Intervals are flagged on the grid of :func:`verify` (any excursion, no margin), then each
+    flagged interval is sampled at ``samples`` interior points and, per tether that leaves its
+    bounds there, the position of its lowest (or highest) tension is returned.
+    """
+    floor, ceiling = problem.bounds.tension_min_N, problem.bounds.tension_max_N
+    traj, b = verification.trajectory, solution.breaks_hill
+
+    def excess(T: np.ndarray) -> np.ndarray:
+        over = floor - T
+        return over if ceiling is None else np.maximum(over, T - ceiling)
+
+    t_eval, _ = fine_grid(b, per_interval)
+    flagged = (excess(tension_on_grid(traj, t_eval)) > 0).any(axis=1)
+    flagged = flagged.reshape(solution.intervals, per_interval + 1).any(axis=1)
+    s = (np.arange(samples) + 0.5) / samples
+    out = [np.zeros(0) for _ in range(solution.intervals)]
+    for i in np.flatnonzero(flagged):
+        e = excess(tension_on_grid(traj, b[i] + (b[i + 1] - b[i]) * s))
+        worst = e.argmax(axis=0)
+        out[i] = np.unique(s[worst[e.max(axis=0) > 0]])
+    return out
+
+
 def solution_kkt(problem: Problem, solution: Solution) -> KKTReport:
     """The KKT residuals the solve recorded with the solution, else :func:`kkt_report`."""
     if solution.kkt:

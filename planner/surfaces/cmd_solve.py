@@ -2,9 +2,10 @@
 [--time-limit-s S] [--max-refinements K] [--refine-tol TOL] [--backend ipopt|fatrop]``.
 
 Solves a named maneuver or a problem file, verifies the optimum (independent KKT check and
-simulator replay, :mod:`planner.planning.verify`), solves again on a doubled mesh while a
-converged solve fails the replay (:mod:`planner.planning.verified_solve`, at most
-``--max-refinements`` times) and writes the exports of DESIGN section 8
+simulator replay, :mod:`planner.planning.verify`), repairs what the checks reject
+(:mod:`planner.planning.verified_solve`: check points where the replay's tension dips, a doubled
+mesh where the states disagree, at most ``--max-refinements`` doublings; a second barrier
+strategy where IPOPT does not converge) and writes the exports of DESIGN section 8
 into ``--out`` (default ``results/NAME/`` under the current directory). On a terminal a
 one-line progress display follows IPOPT's iterations. Exit code 0 for a verified optimum, 1
 for an infeasible, failed or unverified solve (the summary is still written and says so),
@@ -179,8 +180,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         "a stopped run is failed")
     p.add_argument("--max-refinements", type=int, default=MAX_REFINEMENTS, metavar="K",
                    help="when the simulator replay disagrees with a converged solve, or the solver does not "
-                        "converge, solve again on twice the intervals, up to K times "
-                        f"(default {MAX_REFINEMENTS}; 0 never)")
+                        "converge, solve again on twice the intervals, up to K times (default "
+                        f"{MAX_REFINEMENTS}; 0 disables every re-solve, also the tension check points "
+                        "and the second barrier strategy)")
     p.add_argument("--refine-tol", type=float, default=None, metavar="TOL",
                    help="adaptive mesh refinement first: split intervals until the dynamics residual between "
                         "collocation points is below TOL in the state scales (e.g. 1e-6; default: off)")

@@ -82,3 +82,28 @@ def test_interpolation_matrices_reproduce_polynomials(degree: int) -> None:
 def test_rejects_degree_zero() -> None:
     with pytest.raises(ValueError):
         co.radau_points(0)
+
+
+@pytest.mark.parametrize("d", [3, 4, 6])
+def test_control_hull_coefficients_are_the_bernstein_form(d: int) -> None:
+    """The interior Bernstein coefficients of the control polynomial (with p(0), p(1) as the end
+    ones) rebuild it exactly, and the polynomial stays in their convex hull on [0, 1]."""
+    rng = np.random.default_rng(d)
+    u = rng.normal(size=d)
+    s_hull, B = co.control_hull_matrix(d)
+    q = d - 1
+    assert B.shape == (q - 1, d)
+    np.testing.assert_allclose(s_hull, np.arange(1, q) / q)
+    ends = co.control_interpolation_matrix(d, np.array([0.0, 1.0])) @ u
+    b = np.concatenate([[ends[0]], B @ u, [ends[1]]])
+    s = np.linspace(0.0, 1.0, 401)
+    p = co.control_interpolation_matrix(d, s) @ u
+    basis = np.array([math.comb(q, m) * s**m * (1 - s) ** (q - m) for m in range(q + 1)])
+    # Round-off of a d x d inverse of O(1) entries.
+    np.testing.assert_allclose(basis.T @ b, p, atol=1e-12)
+    assert p.min() >= b.min() - 1e-12 and p.max() <= b.max() + 1e-12
+
+
+def test_no_hull_coefficients_for_linear_controls() -> None:
+    s, B = co.control_hull_matrix(2)
+    assert s.size == 0 and B.shape == (0, 2)

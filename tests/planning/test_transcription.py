@@ -8,6 +8,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from planner.errors import InputError
 from planner.planning import collocation as co
 from planner.planning.initial import initial_state
 from planner.planning.problem_file import load_problem
@@ -39,7 +40,7 @@ def test_dimensions(n: int, d: int) -> None:
     # copy and the tensions as variables; rows: state interpolation, A T = b, reel-rate bound.
     checked = _build(n, d)
     m = 1 + d
-    assert checked.check_s.size == m
+    assert [s.size for s in checked.check_sets] == [m] * n
     assert checked.nw == tr.nw + n * m * (nx + nz)
     assert checked.ng == tr.ng + n * m * (nx + 3 + 3)
 
@@ -178,10 +179,10 @@ def test_check_points_hold_the_tensions_of_the_polynomials() -> None:
     # Residuals of O(1) scaled quantities: round-off only.
     np.testing.assert_allclose(g[rows], 0.0, atol=1e-9)
     # The first check point of an interval is its start: the state there is X[i, 0] itself.
-    np.testing.assert_allclose(w[tr.ixc[1, 0]], w[tr.ix[1, 0]], rtol=1e-13)
-    assert set(tr.x_family[k] for k in tr.izc.ravel()) == {
+    np.testing.assert_allclose(w[tr.ixc[1][0]], w[tr.ix[1, 0]], rtol=1e-13)
+    assert set(tr.x_family[k] for k in np.concatenate(tr.izc).ravel()) == {
         f"tension floor on tether {k} between nodes" for k in (1, 2, 3)}
-    np.testing.assert_array_equal(tr.lbx[tr.izc], tr.lbx[tr.iz[:, :1]].repeat(1 + d, axis=1))
+    np.testing.assert_array_equal(tr.lbx[np.asarray(tr.izc)], tr.lbx[tr.iz[:, :1]].repeat(1 + d, axis=1))
 
 
 def test_no_check_points_with_a_tracked_cm() -> None:
@@ -189,5 +190,43 @@ def test_no_check_points_with_a_tracked_cm() -> None:
     p = load_problem("deploy")
     ref = reference_orbit(p.orbit, p.units)
     tr = Transcription(p, initial_state(p, ref), ref, intervals=2, degree=3, check_points=0)
-    assert tr.checked.size == 0 and tr.izc.size == 0
+    assert tr.checked.size == 0 and tr.izc == []
     assert not any(f.endswith("between nodes") for f in tr.g_family)
+
+
+def test_per_interval_extra_and_hull_check_points() -> None:
+    """Check-point counts per interval, extra positions and the hull points: each adds its state
+    copy and tensions, pack() satisfies their rows, and the hull point bounds the control's
+    middle Bernstein coefficient, not its value."""
+    n, d = 3, 3
+    base = _build(n, d, check_points=0)
+    nx, nz = base.layout.nx, base.layout.nz
+    tr = _build(n, d, check_points=[0, 1, 2], extra_checks=[[0.3], [], [0.5, 0.9]], hull_checks=True)
+    sizes = [s.size for s in tr.check_sets]
+    # Interval 0: the extra point and the hull point; 1: 1 + d and the hull; 2: 1 + 2 d, 2 extra, hull.
+    assert sizes == [2, 1 + d + 1, 1 + 2 * d + 2 + 1]
+    assert tr.nw == base.nw + sum(sizes) * (nx + nz)
+    np.testing.assert_array_equal(tr.check_counts, [0, 1, 2])
+    rng = np.random.default_rng(3)
+    X = np.tile(tr.x_initial * tr.layout.x_scale, (n, d + 1, 1))
+    X = X * (1.0 + 1e-3 * rng.normal(size=X.shape))
+    U = rng.normal(size=(n, d, tr.layout.nu)) * tr.layout.u_scale
+    w = tr.pack(X, U, np.ones((n, d, nz)))
+    g = np.asarray(_residual_function(tr)(w)).ravel()
+    rows = [k for k, fam in enumerate(tr.g_family)
+            if fam.startswith("state polynomial at a check point") or fam.startswith("tether constraint")
+            and fam.endswith("between nodes")]
+    np.testing.assert_allclose(g[rows], 0.0, atol=1e-9)
+    # The last check point of each interval is the hull point at s = 1/2, whose control is the
+    # Bernstein coefficient 2 p(1/2) - (p(0) + p(1)) / 2 of the quadratic control polynomial.
+    assert all(s[-1] == 0.5 for s in tr.check_sets)
+    ui = w[tr.iu[2]]
+    p0, ph, p1 = co.control_interpolation_matrix(d, np.array([0.0, 0.5, 1.0])) @ ui
+    np.testing.assert_allclose(tr.check_controls[-1][-1] @ ui, 2 * ph - 0.5 * (p0 + p1), rtol=1e-12)
+
+
+@pytest.mark.parametrize("bad", [{"check_points": [1, 1]}, {"check_points": -1},
+                                 {"extra_checks": [[0.5], [], []]}, {"extra_checks": [[], [1.0], [], []]}])
+def test_bad_check_point_layouts_are_input_errors(bad: dict) -> None:
+    with pytest.raises(InputError, match="check_points|extra_checks"):
+        _build(4, 3, **bad)

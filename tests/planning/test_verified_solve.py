@@ -3,11 +3,20 @@
 from __future__ import annotations
 
 import dataclasses
+import sys
+from pathlib import Path
 
+import numpy as np
 import pytest
 
 from planner.planning.problem_file import load_problem
-from planner.planning.verified_solve import FALLBACK_IPOPT_OPTIONS, MIN_PASS_S, _fallback, solve_verified
+from planner.planning.verified_solve import (
+    FALLBACK_IPOPT_OPTIONS,
+    MIN_PASS_S,
+    _fallback,
+    _split_extra,
+    solve_verified,
+)
 
 
 @pytest.mark.slow
@@ -95,3 +104,31 @@ def test_adaptive_first_pass_records_its_error_history() -> None:
     assert hist[0]["intervals"] == 10 and "max_error" in hist[0]
     assert hist[-1]["max_error"] <= 1e-4 and hist[-1]["verified"] and c.verified
     assert [h["intervals"] for h in hist] == sorted(h["intervals"] for h in hist)
+
+
+def test_split_extra_carries_the_points_to_the_halves() -> None:
+    out = _split_extra([np.array([0.25, 0.75]), np.zeros(0), np.array([0.1])])
+    np.testing.assert_allclose(np.concatenate(out), [0.5, 0.5, 0.2])
+    assert [o.size for o in out] == [1, 1, 0, 0, 1, 0]
+
+
+@pytest.mark.slow
+def test_a_tension_dip_between_check_points_is_repaired_by_the_exchange() -> None:
+    """Perturbed deploy-min-time (robustness case 30, benchmarks/robustness.py): converged at 30
+    intervals, states agree, but the replay dips to 0.91 of the floor inside an interval (and
+    stayed below it after doubling to 60 and 120 intervals). One exchange pass adds a check point
+    at each dip and verifies on the same mesh (measured: 3 points, 13 iterations)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+    import robustness
+
+    case = robustness.make_cases(8, 20261213)[30]
+    assert case.problem == "deploy-min-time"
+    problem = robustness.perturb(load_problem(case.problem), case)
+    notes: list[str] = []
+    c = solve_verified(problem, on_refine=notes.append)
+    hist = c.solution.mesh_history
+    assert c.verified, c.solution.message
+    assert hist[0]["failed_checks"] == ["tension_floor"] and hist[0]["extra_check_points"] == 0
+    assert all(h["intervals"] == 30 for h in hist) and hist[-1]["extra_check_points"] > 0
+    assert "check points where the tension is worst" in notes[0]
+    assert c.verification.tension_min.tension_N >= 0.99 * problem.bounds.tension_min_N

@@ -157,6 +157,8 @@ def test_solution_round_trip_and_warm_start(out: Path, solved: Solved) -> None:
         a, b = getattr(sol, f.name), getattr(back, f.name)
         if isinstance(a, np.ndarray):
             assert np.array_equal(a, b), f.name
+        elif isinstance(a, list):
+            assert len(a) == len(b) and all(np.array_equal(x, y) for x, y in zip(a, b, strict=True)), f.name
         else:
             assert a == b, f.name
     again = solve(problem, intervals=INTERVALS, degree=DEGREE, warm_start=back)
