@@ -44,7 +44,7 @@ written here from DESIGN section 3 (plain NumPy/SciPy): reels rebuilt by quintic
 interpolation of (l, ldot, lddot) through the rows, the CM taken from the CM columns (cubic
 Hermite), the relative equations of every satellite integrated from the first row with the
 tensions of ``A T = b``. It checks the file's tensions at its rows (within 1e-3 of the floor,
-DESIGN section 8), the re-simulated minimum tension against the floor (1 % margin, issue 3)
+DESIGN section 8), the re-simulated minimum tension against the floor (0.1 % margin, issue 5)
 and the satellite positions against the file.
 """
 
@@ -77,7 +77,7 @@ SPREAD = 0.2
 KKT_TOL = 1e-6
 TENSION_ROW_TOL = 1e-3
 """The file's tensions must match the re-computed ones to 1e-3 of the floor (DESIGN section 8)."""
-FLOOR_MARGIN = 0.01
+FLOOR_MARGIN = 1e-3
 """The re-simulated minimum tension may be 1 % below the floor (issue 3)."""
 POSITION_TOL = 1e-4
 """Satellite positions must agree to 1e-4 of the largest length: both integrations start from

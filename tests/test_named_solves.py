@@ -1,10 +1,11 @@
-"""Every named maneuver solves on a coarse mesh to a verified optimum (issue 3, item 7).
+"""Every named maneuver solves from a coarse mesh to a verified optimum (issue 3, item 7), the
+way ``tetherplan solve`` does (planner.planning.verified_solve: repairs included).
 
 Verified means: IPOPT status optimal, the independent KKT residuals <= 1e-6 (scaled NLP), and
 the simulator replay of the collocated controls agreeing with the collocation (scaled state
 error <= 1 at rtol = atol / x_ref = 1e-2, see planner.planning.verify.STATE_RTOL), its
-fine-grid minimum tension at least 99 % of the floor, no slack and, where set, the ceiling
-kept within 1 %.
+fine-grid minimum tension at least 99.9 % of the floor, no slack and, where set, the ceiling
+kept within 0.1 %.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from __future__ import annotations
 import pytest
 
 from planner.planning.problem_file import list_problems, load_problem
-from planner.planning.solve import solve
+from planner.planning.verified_solve import solve_verified
 from planner.planning.verify import solution_kkt, verify
 
 COARSE = {
@@ -27,8 +28,9 @@ COARSE = {
 """Coarse meshes (intervals, Radau degree 3). Spin phase dominates the node error, which falls as
 h^5: deploy (5 revolutions), retrieve and halo-hold (one 179-day halo period at 10 n: scaled error
 1.67 at 20 intervals, 0.04 at 40) need 30 intervals for the 1 % claim, reshape and
-deploy-min-time pass at 20. bench-planar-deploy keeps its own 40 intervals: at 20 the replay dips
-to 0.86 of the floor near the end (check points at 40 intervals give 0.9955).
+deploy-min-time pass at 20. bench-planar-deploy starts from its own 40 intervals: at 20 the replay
+dips to 0.86 of the floor near the end; check points at 40 intervals give 0.9955, so the verified
+solve goes on to 80.
 deploy-fast-spin spins fastest while it is short (W L^2 conserved) and keeps its default 40
 (scaled error 0.11)."""
 
@@ -47,7 +49,8 @@ def test_every_named_problem_has_a_coarse_mesh() -> None:
 @pytest.mark.parametrize("name", sorted(COARSE))
 def test_named_problem_solves_to_a_verified_optimum(name: str) -> None:
     problem = load_problem(name)
-    sol = solve(problem, intervals=COARSE[name], options={"ipopt.max_iter": MAX_ITER})
+    checked = solve_verified(problem, intervals=COARSE[name], options={"ipopt.max_iter": MAX_ITER})
+    sol = checked.solution
     assert sol.status == "optimal", f"{name}: {sol.status} ({sol.solver_status}): {sol.message}"
     kkt = solution_kkt(problem, sol)
     assert kkt.passes(KKT_TOL), f"{name}: {kkt}"

@@ -61,8 +61,9 @@ shifted by one node, a missing input) exceeds it by orders of magnitude."""
 SIM_RTOL = 1e-10
 """Integrator tolerance of the replay (DESIGN section 6)."""
 
-TENSION_MARGIN = 0.01
-"""The replay's fine-grid minimum tension may fall this fraction below the floor."""
+TENSION_MARGIN = 1e-3
+"""The replay's fine-grid minimum tension may fall this fraction below the floor (issue 5: at or
+above the floor within 0.1 %; issue 3 asked for 1 %)."""
 
 FINE_PER_INTERVAL = 30
 """Fine-grid points per mesh interval (at least ten times the mesh)."""

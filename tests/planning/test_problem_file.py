@@ -126,6 +126,7 @@ CASES = [
      "formation.masses_kg[2]", "string"),
     ("float is not an integer", "deploy", edit("mesh.intervals", 30.5), "mesh.intervals", "integer"),
     ("number is not a boolean", "deploy", edit("final.taut_after_stop", 1), "final.taut_after_stop", "true"),
+    ("string is not a boolean", "deploy", edit("mesh.hull_checks", "yes"), "mesh.hull_checks", "true"),
     ("table is not a number", "deploy", edit("formation.spin_rate_n", {"value": 1}), "formation.spin_rate_n",
      "table"),
     ("wrong array length", "deploy", edit("formation.initial_lengths_m", [1000.0, 1000.0]),
@@ -234,6 +235,14 @@ def test_malformed_input_names_its_key(case: str, problem: str, change, key: str
     assert message.startswith(f"bad.toml: {key}: ")
     assert "\n" not in message
     assert words in message, message
+
+
+def test_mesh_check_point_options() -> None:
+    data = copy.deepcopy(base("deploy"))
+    assert not parse(data).mesh.hull_checks and parse(data).mesh.check_points == 1
+    data["mesh"].update(hull_checks=True, check_points=3)
+    mesh = parse(data).mesh
+    assert mesh.hull_checks and mesh.check_points == 3
 
 
 def test_toml_syntax_error_has_line_number() -> None:

@@ -220,10 +220,11 @@ def test_check_points_keep_the_replayed_tension_above_the_floor(bench: Problem,
 
     With the default check points the replay's fine-grid minimum is 0.9955 of the floor (measured);
     what remains is the collocation's state error at this mesh (the polynomials themselves stay
-    above the floor at every check point), hence the 1 % claim of the verification.
+    above the floor at every check point). That is short of the 0.1 % the verification claims,
+    so a verified solve refines this mesh (tests/planning/test_verified_solve.py).
     """
     from planner.planning.verify import verify
 
     check = verify(bench, bench_solution)
     assert check.tension_min.tension_N >= 0.99 * bench.bounds.tension_min_N
-    assert check.checks["tension_floor"]
+    assert check.checks["state_agreement"] and not check.checks["tension_floor"]

@@ -22,19 +22,23 @@ from planner.planning.verified_solve import (
 @pytest.mark.slow
 def test_a_coarse_benchmark_is_refined_until_the_replay_agrees() -> None:
     """bench-planar-deploy at 20 intervals converges, but its replay dips to about 0.86 of the
-    floor between the nodes (tests/test_named_solves.py); one doubling to 40 intervals verifies."""
+    floor near the end; at 40 to 0.9955 (the replay departs from the polynomials: doubling), at
+    80 to just below the floor where the polynomials dip too (an exchange pass), then verified.
+    Measured: 20 -> 40 -> 80 -> 80 with one extra check point, replay minimum 0.99953 floor."""
     problem = load_problem("bench-planar-deploy")
     notes: list[str] = []
     c = solve_verified(problem, intervals=20, on_refine=notes.append)
     assert c.verified, c.solution.message
     hist = c.solution.mesh_history
-    assert [h["intervals"] for h in hist] == [20, 40]
-    assert hist[0]["status"] == "optimal" and not hist[0]["verified"]
-    assert "tension_floor" in hist[0]["failed_checks"]
-    assert hist[1]["verified"] and hist[1]["failed_checks"] == []
-    assert len(notes) == 1 and "at 20 intervals" in notes[0] and "tension floor" in notes[0]
-    # The refined optimum is the benchmark's best one (tests/test_named_solves.py, results/).
-    assert c.solution.objective == pytest.approx(0.0457335, rel=1e-5)
+    assert [h["intervals"] for h in hist][:3] == [20, 40, 80]
+    assert all(h["status"] == "optimal" and not h["verified"] for h in hist[:-1])
+    assert all(h["failed_checks"] == ["tension_floor"] for h in hist[:-1])
+    assert hist[-1]["verified"] and hist[-1]["failed_checks"] == []
+    assert "at 20 intervals: solving again at 40" in notes[0] and "tension floor" in notes[0]
+    assert c.verification.tension_min.tension_N >= 0.999 * problem.bounds.tension_min_N
+    # The refined optimum is the benchmark's best one (0.0457275 on 160 uniform intervals,
+    # tests/planning/test_refine.py), not the other local optimum 0.05288.
+    assert c.solution.objective == pytest.approx(0.0457275, rel=1e-3)
 
 
 @pytest.mark.slow
@@ -131,4 +135,4 @@ def test_a_tension_dip_between_check_points_is_repaired_by_the_exchange() -> Non
     assert hist[0]["failed_checks"] == ["tension_floor"] and hist[0]["extra_check_points"] == 0
     assert all(h["intervals"] == 30 for h in hist) and hist[-1]["extra_check_points"] > 0
     assert "check points where the tension is worst" in notes[0]
-    assert c.verification.tension_min.tension_N >= 0.99 * problem.bounds.tension_min_N
+    assert c.verification.tension_min.tension_N >= 0.999 * problem.bounds.tension_min_N

@@ -26,8 +26,8 @@ COMMITTED = sorted(p.parent for p in (ROOT / "results").glob("*/profile.csv"))
 TENSION_TOL = 1e-3
 """Tensions must match to 1e-3 of the floor (DESIGN section 8)."""
 
-FLOOR_MARGIN = 0.01
-"""The fine-grid minimum tension may be 1 % below the floor (issue 3)."""
+FLOOR_MARGIN = 1e-3
+"""The fine-grid minimum tension may be 0.1 % below the floor (issue 5)."""
 
 POSITION_TOL = 1e-6
 """Satellite positions must agree to 1e-6 of the formation size: both integrations start from
