@@ -209,6 +209,34 @@ def _minimum(T_N: np.ndarray, label_hill: np.ndarray, units: Units, largest: boo
     return TensionMinimum(float(T_N[i, k]), float(units.time_to_s(label_hill[i])), int(k) + 1)
 
 
+NEAR_CELLS = 4
+"""Grid points per tether (lowest and highest tensions) around which :func:`near_extremes` samples."""
+
+NEAR_SAMPLES = 33
+"""Samples across the two grid cells around each of them."""
+
+
+def near_extremes(traj: Trajectory, breaks_hill: np.ndarray, t: np.ndarray, T: np.ndarray,
+                  per_interval: int = FINE_PER_INTERVAL) -> tuple[np.ndarray, np.ndarray]:
+    """Times and tensions ``(M,), (M, K)`` sampled densely around the grid's extremes.
+
+    The minimum of a smooth tension between grid points can lie below every grid value (by
+    about the curvature times the squared spacing / 8); an independent check on another grid
+    would then find what this one missed. Around the :data:`NEAR_CELLS` lowest and highest grid
+    values of each tether, the two neighbouring cells (within the same mesh interval) are
+    sampled at :data:`NEAR_SAMPLES` points.
+    """
+    order = np.argsort(T, axis=0)
+    picks = np.unique(t[np.concatenate([order[:NEAR_CELLS], order[-NEAR_CELLS:]]).ravel()])
+    n = breaks_hill.size - 1
+    i = np.clip(np.searchsorted(breaks_hill, picks, side="right") - 1, 0, n - 1)
+    a, b = breaks_hill[i], np.nextafter(breaks_hill[i + 1], -np.inf)
+    h = (b - a) / per_interval
+    lo, hi = np.maximum(a, picks - h), np.minimum(b, picks + h)
+    times = (lo[:, None] + (hi - lo)[:, None] * np.linspace(0.0, 1.0, NEAR_SAMPLES)[None, :]).ravel()
+    return times, tension_on_grid(traj, times)
+
+
 def station_keeping_delta_v_mps(solution: Solution, usk: PPoly | None, units: Units,
                                 points: int = 10) -> float:
     """``int |u_sk| dt`` of the collocated station-keeping control (m/s), Gauss-Legendre per interval."""
@@ -299,6 +327,9 @@ def verify(problem: Problem, solution: Solution, *, state_rtol: float = STATE_RT
     nodes = node_times(solution)
     t_eval, label = np.concatenate([t_eval, nodes]), np.concatenate([label, nodes])
     T_sim = tension_on_grid(traj, t_eval)
+    t_near, T_near = near_extremes(traj, solution.breaks_hill, t_eval, T_sim, per_interval)
+    t_eval, label, T_sim = (np.concatenate([t_eval, t_near]), np.concatenate([label, t_near]),
+                            np.vstack([T_sim, T_near]))
     T_col = units.force_rel_to_n(solution.tension_at(t_eval))
     sample = traj.sample(t_eval)
     length, ldot, lddot = traj.reel.profile(t_eval)
@@ -347,6 +378,13 @@ def tension_dips(problem: Problem, solution: Solution, verification: Verificatio
     t_eval, _ = fine_grid(b, per_interval)
     flagged = (excess(tension_on_grid(traj, t_eval)) > 0).any(axis=1)
     flagged = flagged.reshape(solution.intervals, per_interval + 1).any(axis=1)
+    worst = [(verification.tension_min, verification.tension_min.tension_N < floor)]
+    if ceiling is not None:
+        worst.append((verification.tension_max, verification.tension_max.tension_N > ceiling))
+    for extreme, out_of_bounds in worst:  # found between the grid points by near_extremes
+        if out_of_bounds:
+            t_hill = problem.units.time_to_hill(extreme.time_s)
+            flagged[min(int(np.searchsorted(b, t_hill, side="right")) - 1, solution.intervals - 1)] = True
     s = (np.arange(samples) + 0.5) / samples
     out = [np.zeros(0) for _ in range(solution.intervals)]
     for i in np.flatnonzero(flagged):
