@@ -89,6 +89,17 @@ def test_tension_minimum_is_the_replay_minimum(bench: Problem, bench_solution: S
     assert 1 <= bench_check.tension_min.tether <= 3
 
 
+def test_the_reported_minimum_is_at_or_below_any_finer_grid(bench: Problem, bench_solution: Solution,
+                                                             bench_check: vf.Verification) -> None:
+    """near_extremes samples around the grid's lowest points, so a grid 8 times finer (and offset)
+    finds no lower tension than the verification reports, beyond round-off of the dense output."""
+    traj, b = bench_check.trajectory, bench_solution.breaks_hill
+    s = (np.arange(8 * vf.FINE_PER_INTERVAL) + 0.37) / (8 * vf.FINE_PER_INTERVAL)
+    t = (b[:-1, None] + np.diff(b)[:, None] * s[None, :]).ravel()
+    floor = bench.bounds.tension_min_N
+    assert tension_on_grid(traj, t).min() >= bench_check.tension_min.tension_N - 1e-9 * floor
+
+
 def test_floor_check_fails_when_the_plan_is_below(bench: Problem, bench_solution: Solution,
                                                   bench_check: vf.Verification) -> None:
     achieved = bench_check.tension_min.tension_N
