@@ -78,7 +78,7 @@ KKT_TOL = 1e-6
 TENSION_ROW_TOL = 1e-3
 """The file's tensions must match the re-computed ones to 1e-3 of the floor (DESIGN section 8)."""
 FLOOR_MARGIN = 1e-3
-"""The re-simulated minimum tension may be 1 % below the floor (issue 3)."""
+"""The re-simulated minimum tension may be 0.1 % below the floor (issue 5; issue 3 asked for 1 %)."""
 POSITION_TOL = 1e-4
 """Satellite positions must agree to 1e-4 of the largest length: both integrations start from
 the same state with the same reel polynomials at rtol 1e-10; a wrong plan or model moves the
