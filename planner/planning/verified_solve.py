@@ -57,7 +57,8 @@ MAX_REFINEMENTS = 2
 NOT_CONVERGED = ("Maximum_Iterations_Exceeded", "Restoration_Failed", "Error_In_Step_Computation",
                  "Search_Direction_Becomes_Too_Small")
 """Solver statuses of a run that stopped without converging (and was not classified infeasible):
-re-solved on the doubled mesh from the simulated guess. Wall-clock and CPU limits are not retried."""
+retried with :data:`FALLBACK_IPOPT_OPTIONS`, then on doubled meshes from the simulated guess.
+Wall-clock and CPU limits are not retried."""
 
 FALLBACK_IPOPT_OPTIONS: dict[str, object] = {"ipopt.mu_oracle": "probing"}
 """IPOPT options of the one retry on the same mesh after a run that did not converge."""
@@ -196,7 +197,8 @@ def _binding(problem: Problem, sol: Solution, ver: Verification, dips: list[np.n
 
 
 def _split_extra(extra: list[np.ndarray]) -> list[np.ndarray]:
-    """Extra check points of each interval carried to its two halves (:func:`doubled`)."""
+    """Extra check points of each interval carried to its two halves (:func:`doubled`); one at the
+    midpoint becomes the new break, where the nodes are checked already."""
     out = []
     for e in extra:
         out += [2.0 * e[e < 0.5], 2.0 * e[e > 0.5] - 1.0]

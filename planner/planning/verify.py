@@ -378,10 +378,10 @@ def tension_dips(problem: Problem, solution: Solution, verification: Verificatio
     t_eval, _ = fine_grid(b, per_interval)
     flagged = (excess(tension_on_grid(traj, t_eval)) > 0).any(axis=1)
     flagged = flagged.reshape(solution.intervals, per_interval + 1).any(axis=1)
-    worst = [(verification.tension_min, verification.tension_min.tension_N < floor)]
+    extremes = [(verification.tension_min, verification.tension_min.tension_N < floor)]
     if ceiling is not None:
-        worst.append((verification.tension_max, verification.tension_max.tension_N > ceiling))
-    for extreme, out_of_bounds in worst:  # found between the grid points by near_extremes
+        extremes.append((verification.tension_max, verification.tension_max.tension_N > ceiling))
+    for extreme, out_of_bounds in extremes:  # found between the grid points by near_extremes
         if out_of_bounds:
             t_hill = problem.units.time_to_hill(extreme.time_s)
             flagged[min(int(np.searchsorted(b, t_hill, side="right")) - 1, solution.intervals - 1)] = True
@@ -389,8 +389,8 @@ def tension_dips(problem: Problem, solution: Solution, verification: Verificatio
     out = [np.zeros(0) for _ in range(solution.intervals)]
     for i in np.flatnonzero(flagged):
         e = excess(tension_on_grid(traj, b[i] + (b[i + 1] - b[i]) * s))
-        worst = e.argmax(axis=0)
-        out[i] = np.unique(s[worst[e.max(axis=0) > 0]])
+        at = e.argmax(axis=0)
+        out[i] = np.unique(s[at[e.max(axis=0) > 0]])
     return out
 
 
