@@ -405,13 +405,15 @@ def kkt_report(problem: Problem, solution: Solution) -> KKTReport:
     """The independent KKT check of ``solution`` on its own mesh (the transcription is rebuilt).
 
     The NLP is transcribed again on the solution's mesh (breaks normalised by the final
-    time) and :func:`planner.planning.kkt.kkt_check` evaluates its residuals at the saved
+    time, and its check points where it records them) and
+    :func:`planner.planning.kkt.kkt_check` evaluates its residuals at the saved
     primal point and multipliers; nothing is taken from the solver's own figures.
     """
     reference = reference_orbit(problem.orbit, problem.units)
     initial = initial_state(problem, reference)
     breaks = solution.breaks_hill / solution.breaks_hill[-1]
-    tr = Transcription(problem, initial, reference, degree=solution.degree, breaks=breaks)
+    tr = Transcription(problem, initial, reference, degree=solution.degree, breaks=breaks,
+                       check_points=solution.check_points, extra_checks=solution.extra_checks)
     if tr.nw != solution.x.size or tr.ng != solution.lam_g.size:
         raise ValueError(f"the solution does not belong to problem {problem.name!r} on this mesh")
     return kkt_check(tr.nlp, solution.x, solution.lam_g, solution.lam_x, tr.lbx, tr.ubx, tr.lbg, tr.ubg)

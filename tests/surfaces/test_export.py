@@ -15,11 +15,14 @@ from planner.planning.simulator import tension_on_grid
 from planner.planning.solution import Solution
 from planner.planning.solve import solve
 from planner.planning.spec import Problem
-from planner.planning.verify import Verification, kkt_report, verify
+from planner.planning.verified_solve import solve_verified
+from planner.planning.verify import Verification, kkt_report
 from planner.surfaces.cli import main
 from planner.surfaces.export import ROWS_PER_INTERVAL, write_results
 
-INTERVALS = 40  # the benchmark's own mesh: at 20 the replay dips below the floor (not a verified plan)
+INTERVALS = 80
+"""bench-planar-deploy as the verified solve leaves it from its own 40 intervals, where the replay
+dips 0.45 % below the floor (more than the 0.1 % claimed): doubled to 80 and one exchange pass."""
 DEGREE = 3
 Solved = tuple[Problem, Solution, Verification]
 
@@ -36,9 +39,9 @@ HEADER = (["t_s", "node"]
 @pytest.fixture(scope="module")
 def solved() -> Solved:
     problem = load_problem("bench-planar-deploy")
-    sol = solve(problem, intervals=INTERVALS, degree=DEGREE)
-    assert sol.status == "optimal", sol.message
-    return problem, sol, verify(problem, sol)
+    checked = solve_verified(problem, intervals=40, degree=DEGREE)
+    assert checked.verified and checked.solution.intervals == INTERVALS, checked.solution.message
+    return problem, checked.solution, checked.verification
 
 
 @pytest.fixture(scope="module")
@@ -161,7 +164,9 @@ def test_solution_round_trip_and_warm_start(out: Path, solved: Solved) -> None:
             assert len(a) == len(b) and all(np.array_equal(x, y) for x, y in zip(a, b, strict=True)), f.name
         else:
             assert a == b, f.name
-    again = solve(problem, intervals=INTERVALS, degree=DEGREE, warm_start=back)
+    # On its own mesh and check points (the repair added one) the saved point is reused as it is.
+    again = solve(problem, intervals=INTERVALS, degree=DEGREE, warm_start=back,
+                  check_points=back.check_points, extra_checks=back.extra_checks)
     assert again.status == "optimal"
     # Same optimum to the IPOPT tolerance on a normalised O(0.05) objective, in a few iterations.
     assert again.objective == pytest.approx(sol.objective, rel=1e-7)

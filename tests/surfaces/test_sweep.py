@@ -177,18 +177,20 @@ def test_optimized_sweep_continuation_and_resume(tmp_path: Path) -> None:
 @pytest.mark.slow
 def test_optimized_run_is_refined_until_verified(tmp_path: Path) -> None:
     """[optimize] max_refinements: the benchmark at 20 intervals replays below the floor between
-    the nodes (tests/test_named_solves.py), is re-solved at 40 and recorded as verified; its
-    iterations are summed over both meshes and the stored solution is the refined one."""
+    the nodes (tests/planning/test_verified_solve.py: 20 -> 40 -> 80 and one exchange pass), is
+    repaired and recorded as verified; its iterations are summed over the passes and the stored
+    solution is the repaired one."""
     from planner.planning.solution import Solution
 
     path = tmp_path / "opt.toml"
     path.write_text(OPT_SWEEP.replace("[11.0, 12.0, 13.0]", "[11.0]").replace(
-        "horizon_days = 130.0", "max_refinements = 1"))
+        "horizon_days = 130.0", "max_refinements = 2"))
     spec = load_sweep(path)
-    assert spec.optimize.max_refinements == 1
+    assert spec.optimize.max_refinements == 2
     rows = _rows(run_sweep(spec, tmp_path / "out", executor="serial").table_path)
     assert rows[0]["solution_status"] == "optimal" and rows[0]["verified"] == "1"
     sol = Solution.load(tmp_path / "out" / "runs" / "run-0000.npz")
-    assert sol.intervals == 40
-    assert [h["intervals"] for h in sol.mesh_history] == [20, 40]
+    hist = sol.mesh_history
+    assert hist[0]["intervals"] == 20 and not hist[0]["verified"] and hist[-1]["verified"]
+    assert sol.intervals == hist[-1]["intervals"] > 20 and len(hist) >= 2
     assert int(rows[0]["iterations"]) == sum(int(h["iterations"]) for h in sol.mesh_history)
