@@ -118,16 +118,25 @@ class Transcription:
         """Check points per gap between nodes, per interval."""
         self.extra_checks = [np.unique(np.asarray(e, float)) for e in extra]
         """Further check-point positions of each interval in its unit time (the exchange step)."""
-        sets = [self._check_set(int(c), hull, e) for c, e in zip(counts, self.extra_checks, strict=True)]
-        self.checked = np.flatnonzero([s.size > 0 for s, _ in sets])
+        cache: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        sets = []
+        for c, e in zip(counts, self.extra_checks, strict=True):
+            key = (int(c), tuple(e))
+            if key not in cache:
+                cache[key] = self._check_set(int(c), hull, e)
+            sets.append(cache[key])
+        self.checked = np.flatnonzero([s.size > 0 for s, _, _ in sets])
         """Intervals with check points."""
         self.check_sets = [sets[i][0] for i in self.checked]
         """Check-point positions in each checked interval's unit time (see :meth:`check_fractions`)."""
-        self.check_controls = [sets[i][1] for i in self.checked]
+        self.check_states = [sets[i][1] for i in self.checked]
+        """``(m, d+1)`` per checked interval: its state at each check point from the node values."""
+        self.check_controls = [sets[i][2] for i in self.checked]
         """``(m, d)`` per checked interval: its control at each check point from the collocation values."""
 
-    def _check_set(self, count: int, hull: bool, extra: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Positions and control matrix of ``count`` points per gap, ``extra`` and the hull points."""
+    def _check_set(self, count: int, hull: bool,
+                   extra: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Positions, state and control matrices of ``count`` points per gap, ``extra`` and hull points."""
         nodes = co.state_nodes(self.degree)
         inner = np.arange(1, count + 1) / (count + 1)
         gaps = (nodes[:-1, None] + np.diff(nodes)[:, None] * inner[None, :]).ravel()
@@ -136,7 +145,7 @@ class Transcription:
         if hull:
             hull_s, hull_rows = co.control_hull_matrix(self.degree)
             s, control = np.concatenate([s, hull_s]), np.vstack([control, hull_rows])
-        return s, control
+        return s, co.state_interpolation_matrix(self.degree, s), control
 
     def _allocate(self) -> None:
         lay, N, d = self.layout, self.N, self.degree
@@ -327,8 +336,7 @@ class Transcription:
         c, rref = rref
         d, lay = self.degree, self.layout
         K = lay.n_teth
-        Ls = co.state_interpolation_matrix(d, self.check_sets[c])
-        Lc = self.check_controls[c]
+        Ls, Lc = self.check_states[c], self.check_controls[c]
         limits = check_limits(self)
         ldot = lay.slices()["ldot"]
         U = [w[self.iu[i, j]] for j in range(d)]
@@ -407,7 +415,7 @@ class Transcription:
             w[self.itf] = (tau_f if tau_f is not None else self.tau_nominal) / self.tau_nominal
         tau = tau_f if tau_f is not None else self.tau_nominal
         for c, i in enumerate(self.checked):
-            w[self.ixc[c]] = co.state_interpolation_matrix(self.degree, self.check_sets[c]) @ w[self.ix[i]]
+            w[self.ixc[c]] = self.check_states[c] @ w[self.ix[i]]
         if self.checked.size:
             tensions = self._check_tensions(w, tau)
             for c in range(self.checked.size):
@@ -421,10 +429,14 @@ class Transcription:
         us = np.concatenate([Lc @ w[self.iu[i]]
                              for i, Lc in zip(self.checked, self.check_controls, strict=True)])
         t = np.concatenate(self.check_fractions()) * tau_f * self.scales.t_ref_hill
-        rr = self._r_ref(t)
-        n = xs.shape[0]
-        out = np.asarray(self.model.check.map(n)(xs.T, us.T, rr.T)).T
+        out = self.polynomial_tensions(xs, us, t)
         return np.split(out, np.cumsum([idx.shape[0] for idx in self.izc])[:-1])
+
+    def polynomial_tensions(self, xs: np.ndarray, us: np.ndarray, t_hill: np.ndarray) -> np.ndarray:
+        """Scaled tensions ``A^-1 b`` ``(n, nz)`` of scaled states ``(n, nx)`` and controls ``(n, nu)``
+        at Hill times ``t_hill`` (the residual of :meth:`PointModel.check_residual` solved)."""
+        rr = self._r_ref(np.asarray(t_hill, float))
+        return np.asarray(self.model.check.map(xs.shape[0])(xs.T, us.T, rr.T)).T
 
     def unpack(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Internal-unit ``X (N, d+1, nx)``, ``U (N, d, nu)``, ``Z (N, d, nz)`` of a decision vector."""

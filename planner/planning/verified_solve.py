@@ -182,7 +182,7 @@ def _binding(problem: Problem, sol: Solution, ver: Verification, dips: list[np.n
     xs = np.stack([co.state_interpolation_matrix(d, s_all[k:k + 1])[0] @ X[i] for k, i in enumerate(owner)])
     us = np.stack([co.control_interpolation_matrix(d, s_all[k:k + 1])[0] @ U[i] for k, i in enumerate(owner)])
     t = b[owner] + np.diff(b)[owner] * s_all
-    z = np.asarray(tr.model.check.map(t.size)(xs.T, us.T, tr.reference_states(t)[:, 0:3].T)).T
+    z = tr.polynomial_tensions(xs, us, t)
     T = problem.units.force_rel_to_n(z * lay.z_scale)
     T_rep = tension_on_grid(ver.trajectory, t)
     lo, hi = problem.bounds.tension_min_N, problem.bounds.tension_max_N
