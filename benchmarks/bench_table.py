@@ -6,8 +6,10 @@ Usage::
                                      [--problems NAME ...] [--markdown results/benchmarks.md]
                                      [--plot results/benchmarks-solve-time.png]
 
-For each case and backend (IPOPT + MUMPS, and fatrop on the stage form of
-:mod:`planner.planning.stage_form`, fixed final time only, up to ``--fatrop-max-intervals``):
+For each case and backend (IPOPT + MUMPS; ``ipopt-codegen``, the same with the per-interval
+derivative functions compiled to C, the compile done once before the timed build, which then
+loads the cached library; and fatrop on the stage form of :mod:`planner.planning.stage_form`,
+fixed final time only, up to ``--fatrop-max-intervals``):
 variables, constraints, build time (transcription and solver with its derivatives), solve time
 (median, min, max over the repeats from the same simulated guess), iterations, objective and
 the replay's fine-grid minimum tension over the floor (one verification). The machine (cores,
@@ -49,7 +51,11 @@ def bench_case(name: str, intervals: int | None, repeats: int, backend: str = "i
     """Build once, solve ``repeats`` times from the simulated guess, verify the last solution."""
     load0 = _load()
     problem = load_problem(name)
-    prep = prepare(problem, intervals=intervals, backend=backend)
+    codegen = backend == "ipopt-codegen"
+    solver = "ipopt" if codegen else backend
+    if codegen:  # compile (or load) the layout's library outside the timed build
+        prepare(problem, intervals=2, backend=solver, codegen=True)
+    prep = prepare(problem, intervals=intervals, backend=solver, codegen=codegen)
     tr = prep.transcription
     try:
         guess = simulated_guess(tr, prep.initial)
@@ -91,7 +97,8 @@ def plot(rows: list[dict[str, object]], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(5, 4))
-    labels = {"ipopt": "IPOPT + MUMPS", "fatrop": "fatrop (stage form)"}
+    labels = {"ipopt": "IPOPT + MUMPS", "ipopt-codegen": "IPOPT + MUMPS, compiled derivatives",
+              "fatrop": "fatrop (stage form)"}
     for backend, label in labels.items():
         pts = sorted((r["N"], r["median_s"], r["min_s"], r["max_s"]) for r in rows
                      if r["problem"] == BENCH and r.get("backend", "ipopt") == backend)
@@ -137,7 +144,8 @@ def main() -> None:
     parser.add_argument("--problems", nargs="*", default=None, help="named problems (default: all)")
     parser.add_argument("--markdown", type=Path, default=None, help="write the table to this file")
     parser.add_argument("--plot", type=Path, default=None, help="write the solve-time plot here")
-    parser.add_argument("--backends", nargs="+", default=["ipopt", "fatrop"], choices=["ipopt", "fatrop"])
+    parser.add_argument("--backends", nargs="+", default=["ipopt", "ipopt-codegen", "fatrop"],
+                        choices=["ipopt", "ipopt-codegen", "fatrop"])
     parser.add_argument("--fatrop-max-intervals", type=int, default=320,
                         help="largest benchmark mesh solved with fatrop (it is the slower backend here)")
     parser.add_argument("--plot-from", type=Path, default=None, metavar="MD",

@@ -70,8 +70,10 @@ def kkt_functions(nlp: dict) -> ca.Function:
 def solver_kkt_functions(solver: ca.Function) -> ca.Function:
     """``(x) -> (f, g, grad f, J)`` from the CasADi derivative functions of a built ``nlpsol``.
 
-    These are CasADi's own symbolic derivatives (the ones the solver is fed), evaluated
-    afresh at ``x``; none of the solver's reported residuals enter the check.
+    These are the derivatives the solver is fed (CasADi's symbolic ones, or the Jacobian
+    assembled from per-interval derivatives, :mod:`planner.planning.blocks`, which equals
+    CasADi's of the whole graph to round-off: tests/planning/test_blocks.py), evaluated afresh
+    at ``x``; none of the solver's reported residuals enter the check.
     """
     grad_f = solver.get_function("nlp_grad_f")
     jac_g = solver.get_function("nlp_jac_g")

@@ -41,7 +41,7 @@ Schema (every quantity carries its unit in its key; ``*`` = required)::
                   usk_ref_mps2 (default 1e-12)
     [mesh]        intervals = 40 (1..5000), degree = 3 (1..9)
     [guess]       law = "cosine" | "constant" | "exponential"
-    [solver]      backend = "ipopt" | "fatrop"
+    [solver]      backend = "ipopt" | "fatrop", codegen = true | false
     [solver.options]   NAME = string | integer | float    (passed to the solver as data)
     [units]       mu_E_m3ps2* (> 0; e.g. 4.0350e14 for Earth + Moon)
 

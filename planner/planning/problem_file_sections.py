@@ -296,6 +296,7 @@ def solver_section(t: Table | None) -> SolverSpec:
     if t is None:
         return SolverSpec()
     backend = t.choice("backend", ("ipopt", "fatrop"), default="ipopt")
+    codegen = t.boolean("codegen", False)
     opts = t.table("options")
     options: list[tuple[str, str | int | float]] = []
     if opts is not None:
@@ -310,7 +311,7 @@ def solver_section(t: Table | None) -> SolverSpec:
             opts.used.add(name)
             options.append((name, value))
     t.finish()
-    return SolverSpec(backend=backend, options=tuple(options))  # type: ignore[arg-type]
+    return SolverSpec(backend=backend, options=tuple(options), codegen=codegen)  # type: ignore[arg-type]
 
 
 def _check_known_option(opts: Table, name: str, value: str | int | float) -> None:

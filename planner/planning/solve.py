@@ -19,6 +19,7 @@ import casadi as ca
 import numpy as np
 
 from planner.errors import InputError, SolveError
+from planner.planning.blocks import block_derivatives
 from planner.planning.guess import Guess, naive_guess, simulated_guess, warm_start_guess
 from planner.planning.initial import InitialState, initial_state
 from planner.planning.kkt import KKTReport, kkt_check, solver_kkt_functions, violations_by_family
@@ -198,7 +199,8 @@ def prepare(problem: Problem, *, intervals: int | None = None, degree: int | Non
             breaks: np.ndarray | None = None, callback: IterationCallback | None = None,
             options: dict[str, object] | None = None, explicit_starts: bool = False,
             graph: str = "sx", check_points: int | Sequence[int] | None = None,
-            backend: str | None = None, extra_checks: Sequence[Sequence[float]] | None = None) -> Prepared:
+            backend: str | None = None, extra_checks: Sequence[Sequence[float]] | None = None,
+            derivatives: str = "blocks", codegen: bool | None = None) -> Prepared:
     """Build the transcription and the solver (timed as the build).
 
     ``explicit_starts`` and ``graph`` select the transcription variants of
@@ -206,7 +208,12 @@ def prepare(problem: Problem, *, intervals: int | None = None, degree: int | Non
     structure-exploiting solver needs, and the mapped MX graph). ``backend`` is ``ipopt``
     or ``fatrop`` (default: the problem's ``[solver] backend``); fatrop is built on the
     :mod:`~planner.planning.stage_form` of an ``explicit_starts`` transcription and reports
-    no iterations to ``callback``.
+    no iterations to ``callback``. ``derivatives="blocks"`` hands IPOPT the Jacobian and
+    Hessian assembled from per-interval derivatives (:mod:`planner.planning.blocks`; the
+    same values, a fraction of the build time) where the transcription allows it; ``"flat"``
+    lets CasADi differentiate the whole graph. ``codegen`` compiles the per-interval
+    derivative functions to C (:mod:`planner.planning.codegen`; blocks only; default: the
+    problem's ``[solver] codegen``).
     """
     start = time.perf_counter()
     backend = backend or problem.solver.backend
@@ -226,6 +233,12 @@ def prepare(problem: Problem, *, intervals: int | None = None, degree: int | Non
     if callback is not None:
         tr.progress_callback = _ProgressCallback(tr, callback)  # kept alive with the transcription
         opts["iteration_callback"] = tr.progress_callback
+    if derivatives not in ("blocks", "flat"):
+        raise InputError(f"derivatives must be 'blocks' or 'flat', not {derivatives!r}")
+    codegen = problem.solver.codegen if codegen is None else codegen
+    blocks = block_derivatives(tr, codegen=codegen) if derivatives == "blocks" else None
+    if blocks is not None:
+        opts.update(blocks.options())
     solver = ca.nlpsol("tetherplan", "ipopt", tr.nlp, opts)
     return Prepared(tr, initial, solver, time.perf_counter() - start)
 

@@ -179,6 +179,10 @@ class SolverSpec:
 
     backend: Literal["ipopt", "fatrop"] = "ipopt"
     options: tuple[tuple[str, SolverOption], ...] = ()
+    codegen: bool = False
+    """Compile the per-interval derivative functions to C (:mod:`planner.planning.codegen`):
+    bench-planar-deploy at 40 intervals solves in 0.45-0.5 s instead of 0.65 s, after a
+    one-off compile of ~10 s per interval layout, cached on disk."""
 
     def options_dict(self) -> dict[str, SolverOption]:
         """The options as a dictionary, for the solver call."""

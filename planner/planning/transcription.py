@@ -16,11 +16,14 @@ terminal length/rate/acceleration conditions are simple bounds.
 
 Check points (issue 5): between the nodes of every interval the tension of the state and
 control polynomials can dip below the floor (3.7 % on bench-planar-deploy at 40 intervals).
-At the points of :meth:`Transcription.check_fractions` each interval therefore also carries a
-copy of the interpolated state and the tensions there as variables, tied by the state
-interpolation and by ``A(r) T = b`` (so ``T = A^-1 b`` of the polynomials), with the tension
-floor and ceiling as simple bounds and the reel-rate and reel-acceleration limits as rows;
-they come after the interval's collocation points (stage order kept).
+At the points of :meth:`Transcription.check_fractions` each interval therefore also carries
+the tensions there as variables, tied to the interpolated state and control (linear
+combinations of the interval's node values, not variables of their own) by ``A(r) T = b``
+(so ``T = A^-1 b`` of the polynomials), with the tension floor and ceiling as simple bounds
+and the reel-rate and reel-acceleration limits as rows; they come after the interval's
+collocation points (stage order kept). Substituting the interpolated state instead of
+carrying a copy with its interpolation rows halves the KKT system (bench-planar-deploy at 40
+intervals: 7944 -> 4104 variables) at the same optimum.
 
 Time: ``tau = t / t_ref``; interval ``i`` spans ``[s_i, s_{i+1}] tau_f`` with the mesh
 breaks ``s`` in ``[0, 1]``. All variables are scaled by :mod:`planner.planning.scaling`.
@@ -133,6 +136,8 @@ class Transcription:
         """``(m, d+1)`` per checked interval: its state at each check point from the node values."""
         self.check_controls = [sets[i][2] for i in self.checked]
         """``(m, d)`` per checked interval: its control at each check point from the collocation values."""
+        self.check_row = {int(i): c for c, i in enumerate(self.checked)}
+        """Interval -> its row in :attr:`checked`."""
 
     def _check_set(self, count: int, hull: bool,
                    extra: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -152,9 +157,8 @@ class Transcription:
         self.ix = np.zeros((N, d + 1, lay.nx), dtype=int)
         self.iu = np.zeros((N, d, lay.nu), dtype=int)
         self.iz = np.zeros((N, d, lay.nz), dtype=int)
-        self.ixc = [np.zeros((s.size, lay.nx), dtype=int) for s in self.check_sets]
         self.izc = [np.zeros((s.size, lay.nz), dtype=int) for s in self.check_sets]
-        row = {int(i): c for c, i in enumerate(self.checked)}
+        row = self.check_row
         pos = 0
         self.itf = None
         if self.free_time:
@@ -171,10 +175,9 @@ class Transcription:
                 for arr, size in blocks:
                     arr[:] = np.arange(pos, pos + size)
                     pos += size
-            for k in range(self.ixc[row[i]].shape[0] if i in row else 0):
-                self.ixc[row[i]][k] = np.arange(pos, pos + lay.nx)
-                self.izc[row[i]][k] = np.arange(pos + lay.nx, pos + lay.nx + lay.nz)
-                pos += lay.nx + lay.nz
+            for k in range(self.izc[row[i]].shape[0] if i in row else 0):
+                self.izc[row[i]][k] = np.arange(pos, pos + lay.nz)
+                pos += lay.nz
         self.nw = pos
         self.x_node = np.zeros((self.nw, 2), dtype=int)
         for i in range(N):
@@ -185,7 +188,6 @@ class Transcription:
                 self.x_node[self.iz[i, j]] = (i, j + 1)
         for c, i in enumerate(self.checked):
             for k, sk in enumerate(self.check_sets[c]):
-                self.x_node[self.ixc[c][k]] = (i, self._check_node(sk))
                 self.x_node[self.izc[c][k]] = (i, self._check_node(sk))
 
     def check_fractions(self) -> list[np.ndarray]:
@@ -275,35 +277,66 @@ class Transcription:
 
     def _collocation_rows(self, w: ca.SX | ca.MX, tau_f: float | ca.SX | ca.MX, t_nodes: list,
                           rref: list) -> ca.SX | ca.MX:
-        """Push the per-point rows (and continuity) stage by stage; return the quadrature cost."""
-        lay, N, d, pm = self.layout, self.N, self.degree, self.model
-        D = co.differentiation_matrix(d)
-        b = co.quadrature_weights(d)
+        """Push the rows of every interval (and continuity) stage by stage; return the quadrature cost."""
+        N, d = self.N, self.degree
         state_names = self._state_names()
-        tether_rows = [f"tether constraint A T = b on tether {k + 1}" for k in range(lay.n_teth)]
-        families = ([f"dynamics of {n}" for n in state_names], tether_rows, pm.path_names)
         mapped = self._mapped_points(w, tau_f, t_nodes, rref) if self.graph == "map" else None
         rcheck = self._check_reference(tau_f)
         J = 0.0
         for i in range(N):
             h = (self.breaks[i + 1] - self.breaks[i]) * tau_f
-            X = [w[self.ix[i, j]] for j in range(d + 1)]
-            for j in range(1, d + 1):
-                if mapped is None:
-                    dxs = sum(D[j, m] * X[m] for m in range(d + 1))
-                    dyn, ten, path, L = pm.point(X[j], dxs, w[self.iu[i, j - 1]], w[self.iz[i, j - 1]], h,
-                                                 t_nodes[i][j], rref[i][j])
-                else:
-                    dyn, ten, path, L = (out[:, i * d + j - 1] for out in mapped)
-                J = J + h * b[j - 1] * L
-                for expr, lo, hi, names in zip((dyn, ten, path), (0.0, 0.0, pm.path_lb),
-                                               (0.0, 0.0, pm.path_ub), families, strict=True):
-                    self._push(expr, lo, hi, names, (i, j))
-            if i in rcheck:
-                self._check_rows(w, i, X, rcheck[i])
+            c, rc = rcheck.get(i, (None, []))
+            points = (None if mapped is None
+                      else [[out[:, i * d + j - 1] for out in mapped] for j in range(1, d + 1)])
+
+            def push(expr: ca.SX, lo: object, hi: object, names: list[str], j: int, i: int = i) -> None:
+                self._push(expr, lo, hi, names, (i, j))
+
+            J = J + self.interval_rows(self.interval_variables(w, i), c, h, t_nodes[i], rref[i], rc, push,
+                                       points)
             if i < N - 1 and self.explicit_starts:
-                self._push(w[self.ix[i + 1, 0]] - X[d], 0.0, 0.0, [f"continuity of {n}" for n in state_names],
-                           (i + 1, 0))
+                self._push(w[self.ix[i + 1, 0]] - w[self.ix[i, d]], 0.0, 0.0,
+                           [f"continuity of {n}" for n in state_names], (i + 1, 0))
+        return J
+
+    def interval_variables(self, w: ca.SX | ca.MX, i: int) -> tuple[list, list, list, list]:
+        """Interval ``i``'s node states ``X[i, 0..d]``, controls, tensions and check tensions in ``w``."""
+        d = self.degree
+        c = self.check_row.get(i)
+        return ([w[self.ix[i, j]] for j in range(d + 1)], [w[self.iu[i, j]] for j in range(d)],
+                [w[self.iz[i, j]] for j in range(d)], [] if c is None else [w[k] for k in self.izc[c]])
+
+    def interval_rows(self, V: tuple[list, list, list, list], c: int | None, h: object, t_nodes: list,
+                      rref: list, rcheck: list, push: object, points: list | None = None) -> object:
+        """The rows of one interval through ``push(expr, lo, hi, names, j)`` (``j`` its node, for
+        messages); returns its quadrature cost.
+
+        The one definition of an interval's rows, used for the NLP and for its per-interval
+        derivatives (:mod:`planner.planning.blocks`): ``V`` holds the symbols from
+        :meth:`interval_variables`, ``c`` the interval's row in :attr:`checked` (``None``:
+        no check points), ``h`` its length in ``tau``, ``t_nodes``, ``rref`` and ``rcheck`` the
+        Hill times and reference CM positions of its nodes and check points. ``points`` are the
+        precomputed point outputs of the mapped graph.
+        """
+        lay, d, pm = self.layout, self.degree, self.model
+        X, U, Z, Zc = V
+        D = co.differentiation_matrix(d)
+        b = co.quadrature_weights(d)
+        tether_rows = [f"tether constraint A T = b on tether {k + 1}" for k in range(lay.n_teth)]
+        families = ([f"dynamics of {n}" for n in self._state_names()], tether_rows, pm.path_names)
+        J = 0.0
+        for j in range(1, d + 1):
+            if points is None:
+                dxs = sum(D[j, m] * X[m] for m in range(d + 1))
+                dyn, ten, path, L = pm.point(X[j], dxs, U[j - 1], Z[j - 1], h, t_nodes[j], rref[j])
+            else:
+                dyn, ten, path, L = points[j - 1]
+            J = J + h * b[j - 1] * L
+            for expr, lo, hi, names in zip((dyn, ten, path), (0.0, 0.0, pm.path_lb),
+                                           (0.0, 0.0, pm.path_ub), families, strict=True):
+                push(expr, lo, hi, names, j)
+        if c is not None:
+            self._check_rows(X, U, Zc, c, rcheck, push)
         return J
 
     def _check_reference(self, tau_f: float | ca.SX | ca.MX) -> dict[int, tuple[int, list]]:
@@ -324,35 +357,32 @@ class Transcription:
         """Node label of a check point: the next collocation point (messages, stage order)."""
         return int(np.searchsorted(self.tau_points, s, side="right")) + 1
 
-    def _check_rows(self, w: ca.SX | ca.MX, i: int, X: list, rref: tuple[int, list]) -> None:
-        """Limits at the check points of interval ``i`` (see :meth:`check_fractions`).
+    def _check_rows(self, X: list, U: list, Zc: list, c: int, rref: list, push: object) -> None:
+        """Limits at the check points of an interval (row ``c`` of :attr:`checked`; see
+        :meth:`check_fractions`).
 
         The tensions there are decision variables ``Tc`` (simply bounded by the floor and
-        ceiling) tied to the interpolated state and control by the acceleration-level tether
-        constraint ``A(r) Tc = b`` (the residual of the collocation points), which defines
-        ``Tc = A^-1 b`` where ``A`` is regular; the reel rate and acceleration of the
-        polynomials there are linear rows.
+        ceiling) tied to the interpolated state and control (expressions in the node values)
+        by the acceleration-level tether constraint ``A(r) Tc = b`` (the residual of the
+        collocation points), which defines ``Tc = A^-1 b`` where ``A`` is regular; the reel
+        rate and acceleration of the polynomials there are linear rows.
         """
-        c, rref = rref
         d, lay = self.degree, self.layout
         K = lay.n_teth
         Ls, Lc = self.check_states[c], self.check_controls[c]
         limits = check_limits(self)
         ldot = lay.slices()["ldot"]
-        U = [w[self.iu[i, j]] for j in range(d)]
         for k, s in enumerate(self.check_sets[c]):
-            xs = w[self.ixc[c][k]]
-            us = sum(Lc[k, m] * U[m] for m in range(d))
-            node = (i, self._check_node(s))
-            self._push(xs - sum(Ls[k, m] * X[m] for m in range(d + 1)), 0.0, 0.0,
-                       [f"state polynomial at a check point: {n}" for n in self._state_names()], node)
-            self._push(self.model.check_residual(xs, us, w[self.izc[c][k]], rref[k]), 0.0, 0.0,
-                       [f"tether constraint A T = b on tether {t + 1} between nodes" for t in range(K)], node)
+            xs = sum(Ls[k, m] * X[m] for m in range(d + 1) if Ls[k, m] != 0.0)
+            us = sum(Lc[k, m] * U[m] for m in range(d) if Lc[k, m] != 0.0)
+            node = self._check_node(s)
+            push(self.model.check_residual(xs, us, Zc[k], rref[k]), 0.0, 0.0,
+                 [f"tether constraint A T = b on tether {t + 1} between nodes" for t in range(K)], node)
             rows = {"rate": (xs[ldot], "reel rate bound"), "accel": (us[0:K], "reel acceleration bound")}
             for key, (expr, label) in rows.items():
                 if key in limits:
                     names = [f"{label} on tether {t + 1} between nodes" for t in range(K)]
-                    self._push(expr, *limits[key], names, node)
+                    push(expr, *limits[key], names, node)
 
     def _mapped_points(self, w: ca.MX, tau_f: float | ca.MX, t_nodes: list, rref: list) -> list[ca.MX]:
         """All collocation points in one ``map`` call of the SX point function (``graph='map'``).
@@ -414,8 +444,6 @@ class Transcription:
         if self.free_time:
             w[self.itf] = (tau_f if tau_f is not None else self.tau_nominal) / self.tau_nominal
         tau = tau_f if tau_f is not None else self.tau_nominal
-        for c, i in enumerate(self.checked):
-            w[self.ixc[c]] = self.check_states[c] @ w[self.ix[i]]
         if self.checked.size:
             tensions = self._check_tensions(w, tau)
             for c in range(self.checked.size):
@@ -425,7 +453,8 @@ class Transcription:
     def _check_tensions(self, w: np.ndarray, tau_f: float) -> list[np.ndarray]:
         """Scaled tensions ``A^-1 b`` at the check points of the state and control polynomials in
         ``w``: one ``(m, nz)`` array per interval in :attr:`checked`."""
-        xs = np.concatenate([w[idx] for idx in self.ixc])
+        xs = np.concatenate([Ls @ w[self.ix[i]]
+                             for i, Ls in zip(self.checked, self.check_states, strict=True)])
         us = np.concatenate([Lc @ w[self.iu[i]]
                              for i, Lc in zip(self.checked, self.check_controls, strict=True)])
         t = np.concatenate(self.check_fractions()) * tau_f * self.scales.t_ref_hill

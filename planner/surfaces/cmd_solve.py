@@ -1,5 +1,5 @@
 """``tetherplan solve NAME|FILE [--intervals N] [--degree D] [--out DIR] [--warm-start DIR] [--quiet]
-[--time-limit-s S] [--max-refinements K] [--refine-tol TOL] [--backend ipopt|fatrop]``.
+[--time-limit-s S] [--max-refinements K] [--refine-tol TOL] [--backend ipopt|fatrop] [--codegen]``.
 
 Solves a named maneuver or a problem file, verifies the optimum (independent KKT check and
 simulator replay, :mod:`planner.planning.verify`), repairs what the checks reject
@@ -15,6 +15,7 @@ for an infeasible, failed or unverified solve (the summary is still written and 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 from pathlib import Path
@@ -141,6 +142,8 @@ def run(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     _check_mesh(args)
     problem = load_problem(args.problem, check_orbit=True)
+    if args.codegen:
+        problem = dataclasses.replace(problem, solver=dataclasses.replace(problem.solver, codegen=True))
     out = Path(args.out) if args.out else Path("results") / safe_name(problem.name)
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out} exists and is not a directory")
@@ -189,4 +192,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--backend", choices=BACKENDS, default=None,
                    help="NLP solver (default: the problem's [solver] backend, ipopt unless set); fatrop "
                         "exploits the stage structure, needs a fixed final time and shows no progress")
+    p.add_argument("--codegen", action="store_true",
+                   help="compile the per-interval derivative functions to C with the system compiler ($CC or "
+                        "cc), cached in $TETHERPLAN_CACHE_DIR (default ~/.cache/tetherplan/codegen); the "
+                        "first build of a layout compiles for ~10 s (default: the problem's [solver] "
+                        "codegen)")
     p.set_defaults(handler=run)

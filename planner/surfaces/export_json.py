@@ -73,7 +73,8 @@ def parameters(problem: Problem) -> dict[str, Any]:
     parts = ("formation", "orbit", "horizon", "bounds", "final", "objective", "scales", "mesh", "guess")
     out = {name: dataclasses.asdict(getattr(problem, name)) for name in parts}
     out["formation"]["tethers"] = [[a + 1, b + 1] for a, b in problem.formation.tethers]
-    out["solver"] = {"backend": problem.solver.backend, "options": problem.solver.options_dict()}
+    out["solver"] = {"backend": problem.solver.backend, "options": problem.solver.options_dict(),
+                     "codegen": problem.solver.codegen}
     out["description"] = problem.description
     out["source"] = _shown_source(problem.source)
     return out

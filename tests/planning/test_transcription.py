@@ -36,13 +36,13 @@ def test_dimensions(n: int, d: int) -> None:
     explicit = _build(n, d, explicit_starts=True, check_points=0)
     assert explicit.nw == n * nx + n * d * (nx + nu + nz)
     assert explicit.ng == tr.ng + (n - 1) * nx
-    # Check points (default: the interval start and one point in each of the d gaps): a state
-    # copy and the tensions as variables; rows: state interpolation, A T = b, reel-rate bound.
+    # Check points (default: the interval start and one point in each of the d gaps): the
+    # tensions as variables (the state there is interpolated); rows: A T = b, reel-rate bound.
     checked = _build(n, d)
     m = 1 + d
     assert [s.size for s in checked.check_sets] == [m] * n
-    assert checked.nw == tr.nw + n * m * (nx + nz)
-    assert checked.ng == tr.ng + n * m * (nx + 3 + 3)
+    assert checked.nw == tr.nw + n * m * nz
+    assert checked.ng == tr.ng + n * m * (3 + 3)
 
 
 def test_stage_by_stage_ordering() -> None:
@@ -162,7 +162,7 @@ def test_taut_after_stop_matches_rigid_triangle_law(spin_n: float) -> None:
 
 
 def test_check_points_hold_the_tensions_of_the_polynomials() -> None:
-    """pack() fills the check-point states and tensions so that their rows vanish, and the
+    """pack() fills the check-point tensions so that their rows vanish, and the
     check tensions are A^-1 b of the interpolated state and control (planner.physics.formation)."""
     n, d = 3, 3
     tr = _build(n, d)
@@ -173,13 +173,13 @@ def test_check_points_hold_the_tensions_of_the_polynomials() -> None:
     w = tr.pack(X, U, np.ones((n, d, tr.layout.nz)))
     g = np.asarray(_residual_function(tr)(w)).ravel()
     rows = [k for k, fam in enumerate(tr.g_family)
-            if fam.startswith("state polynomial at a check point") or fam.endswith("between nodes")
-            and fam.startswith("tether constraint")]
-    assert len(rows) == n * (1 + d) * (tr.layout.nx + 3)
+            if fam.endswith("between nodes") and fam.startswith("tether constraint")]
+    assert len(rows) == n * (1 + d) * 3
+    assert not any(fam.startswith("state polynomial") for fam in tr.g_family)
     # Residuals of O(1) scaled quantities: round-off only.
     np.testing.assert_allclose(g[rows], 0.0, atol=1e-9)
     # The first check point of an interval is its start: the state there is X[i, 0] itself.
-    np.testing.assert_allclose(w[tr.ixc[1][0]], w[tr.ix[1, 0]], rtol=1e-13)
+    np.testing.assert_allclose(tr.check_states[1][0], np.eye(d + 1)[0], atol=1e-13)
     assert set(tr.x_family[k] for k in np.concatenate(tr.izc).ravel()) == {
         f"tension floor on tether {k} between nodes" for k in (1, 2, 3)}
     np.testing.assert_array_equal(tr.lbx[np.asarray(tr.izc)], tr.lbx[tr.iz[:, :1]].repeat(1 + d, axis=1))
@@ -200,12 +200,12 @@ def test_per_interval_extra_and_hull_check_points() -> None:
     middle Bernstein coefficient, not its value."""
     n, d = 3, 3
     base = _build(n, d, check_points=0)
-    nx, nz = base.layout.nx, base.layout.nz
+    nz = base.layout.nz
     tr = _build(n, d, check_points=[0, 1, 2], extra_checks=[[0.3], [], [0.5, 0.9]], hull_checks=True)
     sizes = [s.size for s in tr.check_sets]
     # Interval 0: the extra point and the hull point; 1: 1 + d and the hull; 2: 1 + 2 d, 2 extra, hull.
     assert sizes == [2, 1 + d + 1, 1 + 2 * d + 2 + 1]
-    assert tr.nw == base.nw + sum(sizes) * (nx + nz)
+    assert tr.nw == base.nw + sum(sizes) * nz
     np.testing.assert_array_equal(tr.check_counts, [0, 1, 2])
     rng = np.random.default_rng(3)
     X = np.tile(tr.x_initial * tr.layout.x_scale, (n, d + 1, 1))
@@ -214,8 +214,7 @@ def test_per_interval_extra_and_hull_check_points() -> None:
     w = tr.pack(X, U, np.ones((n, d, nz)))
     g = np.asarray(_residual_function(tr)(w)).ravel()
     rows = [k for k, fam in enumerate(tr.g_family)
-            if fam.startswith("state polynomial at a check point") or fam.startswith("tether constraint")
-            and fam.endswith("between nodes")]
+            if fam.startswith("tether constraint") and fam.endswith("between nodes")]
     np.testing.assert_allclose(g[rows], 0.0, atol=1e-9)
     # The last check point of each interval is the hull point at s = 1/2, whose control is the
     # Bernstein coefficient 2 p(1/2) - (p(0) + p(1)) / 2 of the quadratic control polynomial.

@@ -77,19 +77,20 @@ def test_a_run_that_does_not_converge_is_retried_with_probing_then_on_a_finer_me
 
 @pytest.mark.slow
 def test_the_probing_retry_rescues_a_stalled_halo_hold() -> None:
-    """halo-hold (with its check points) without the probing oracle its file sets: IPOPT's default
-    adaptive barrier leaves the nearly feasible guess (infeasibility 1e-3 -> ~1) and is still
-    infeasible after 150 (and 1000) iterations; the automatic retry with the probing oracle
-    converges in about 10 (measured: 9) to a verified optimum."""
+    """halo-hold without the probing oracle its file sets: IPOPT's default adaptive barrier
+    leaves the nearly feasible guess (infeasibility 1e-3 -> ~1) and takes 26 iterations to
+    recover (over 1.04 periods it may not recover in 150; where it stalls depends on round-off),
+    so with a 15-iteration limit the first pass fails and the automatic retry with the probing
+    oracle converges (9 iterations measured) to a verified optimum."""
     p = load_problem("halo-hold")
     own = tuple((k, v) for k, v in p.solver.options if k != "mu_oracle")
     assert len(own) == len(p.solver.options) - 1
     problem = dataclasses.replace(p, solver=dataclasses.replace(p.solver, options=own))
-    c = solve_verified(problem, options={"ipopt.max_iter": 150})
+    c = solve_verified(problem, options={"ipopt.max_iter": 15})
     hist = c.solution.mesh_history
-    assert hist[0]["status"] == "failed" and hist[0]["iterations"] == 150
+    assert hist[0]["status"] == "failed" and hist[0]["iterations"] == 15
     assert hist[1]["intervals"] == hist[0]["intervals"] and hist[1]["start"].endswith("probing")
-    assert c.verified and hist[1]["iterations"] < 40, c.solution.message
+    assert c.verified and hist[1]["iterations"] <= 15, c.solution.message
 
 
 def test_the_fallback_applies_to_ipopt_with_its_default_barrier_only() -> None:

@@ -1,0 +1,236 @@
+"""The constraint Jacobian and the Lagrangian Hessian assembled from per-interval derivatives (issue 5).
+
+CasADi's default derivatives of the flat NLP differentiate the whole expression graph at once
+(star colouring of a Hessian with ~10^5 nonzeros): that is most of the build time (5.4 s of
+the Hessian and 2.6 s of the Jacobian at 40 intervals, growing linearly to ~100 s at 1000).
+Every interval of a mesh has the same rows up to its data, so they are differentiated once:
+for each distinct interval layout (its check points) the rows of
+:meth:`Transcription.interval_rows` become a template ``(v, p) -> (g, J)`` of the interval's
+local variables ``v`` (its start state, its own variables, and the final time when free) and
+its data ``p`` (length, node times, reference CM positions); its Jacobian and the Hessian of
+``lam_f J + lam^T g`` are mapped over the intervals of that layout and scattered into the
+global sparsity (entries of a variable shared by two intervals, the interval boundary state
+and the final time, are summed). The terminal rows are differentiated from the flat graph.
+
+The templates are the same symbolic functions the flat NLP is built from, so the assembled
+derivatives equal CasADi's of the flat graph to round-off (tests/planning/test_blocks.py);
+:func:`block_derivatives` returns ``None`` for the transcription variants it does not cover
+(explicit interval starts, the mapped or MX graph of a free final time with a tracked CM),
+which keep CasADi's default derivatives.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from planner.planning.codegen import compiled
+from planner.planning.transcription import Transcription
+
+
+@dataclass
+class Kind:
+    """The intervals sharing one check-point layout, with their template and index maps."""
+
+    c: int | None
+    """A row of :attr:`Transcription.checked` with this layout (``None``: no check points)."""
+    ng: int = 0
+    """Rows per interval."""
+    intervals: list[int] = field(default_factory=list)
+    V: np.ndarray | None = None
+    """``(n, nv)`` global variable index of each local variable, per interval."""
+    R: np.ndarray | None = None
+    """``(n, ng)`` global row of each local row, per interval."""
+    P: np.ndarray | None = None
+    """``(np, n)`` data columns, per interval."""
+    rows: ca.Function | None = None
+    """Template ``(v, p) -> (g, J)``."""
+
+
+def _local_variables(tr: Transcription, i: int) -> np.ndarray:
+    """Interval ``i``'s variables: its start state, then its own (allocation order), then the final time."""
+    own_end = tr.ix[i + 1, 1].min() if i + 1 < tr.N else tr.nw
+    own = np.arange(tr.ix[i, 1].min(), own_end)
+    tail = [tr.itf] if tr.free_time else []
+    return np.concatenate([tr.ix[i, 0], own, tail]).astype(int)
+
+
+def _interval_data(tr: Transcription, i: int) -> np.ndarray:
+    """``[h, node fractions 1..d, reference CM at nodes 1..d, at the check points]`` of interval ``i``."""
+    d = tr.degree
+    frac = tr.node_fractions()[i, 1:]
+    parts = [[tr.breaks[i + 1] - tr.breaks[i]], frac]
+    if tr.layout.cm_states or not tr.free_time:
+        tau = tr.tau_nominal
+        parts.append(np.asarray(tr._r_ref(frac * tau * tr.scales.t_ref_hill)).reshape(d, 3).ravel())
+    else:
+        parts.append(np.tile(np.asarray(tr._r_ref(ca.SX(0.0))).ravel(), d))
+    c = tr.check_row.get(i)
+    if c is not None:
+        fc = tr.check_fractions()[c]
+        if tr.free_time:
+            parts.append(np.tile(np.asarray(tr._r_ref(ca.SX(0.0))).ravel(), fc.size))
+        else:
+            parts.append(np.asarray(tr._r_ref(fc * tr.tau_nominal * tr.scales.t_ref_hill)).ravel())
+    return np.concatenate([np.asarray(p, float).ravel() for p in parts])
+
+
+def _template(tr: Transcription, i: int) -> tuple[ca.Function, int]:
+    """The rows of interval ``i`` as a function of its local variables and data; and its row count."""
+    d = tr.degree
+    V = _local_variables(tr, i)
+    loc = {int(g): k for k, g in enumerate(V)}
+    v = ca.SX.sym("v", V.size)
+    c = tr.check_row.get(i)
+    m = 0 if c is None else tr.check_sets[c].size
+    p = ca.SX.sym("p", 1 + d + 3 * d + 3 * m)
+    w = ca.SX.zeros(tr.nw)  # only the local entries are read
+    for g, k in loc.items():
+        w[g] = v[k]
+    tau_f = v[-1] * tr.tau_nominal if tr.free_time else tr.tau_nominal
+    t = [None] + [p[1 + j] * tau_f * tr.scales.t_ref_hill for j in range(d)]
+    rref = [None] + [p[1 + d + 3 * j:1 + d + 3 * j + 3] for j in range(d)]
+    rcheck = [p[1 + 4 * d + 3 * k:1 + 4 * d + 3 * k + 3] for k in range(m)]
+    rows: list = []
+
+    def push(expr: ca.SX, lo: object, hi: object, names: list[str], j: int) -> None:
+        rows.append(expr)
+
+    J = tr.interval_rows(tr.interval_variables(w, i), c, p[0] * tau_f, t, rref, rcheck, push)
+    g = ca.vertcat(*rows)
+    return ca.Function(f"interval_rows_{i}", [v, p], [g, J], ["v", "p"], ["g", "J"]), int(g.numel())
+
+
+def _kinds(tr: Transcription) -> tuple[list[Kind], int]:
+    """Intervals grouped by check-point layout, with their templates; and the first terminal row."""
+    by_key: dict[tuple, Kind] = {}
+    order = []
+    row = 0
+    for i in range(tr.N):
+        c = tr.check_row.get(i)
+        key = () if c is None else tuple(tr.check_sets[c])
+        if key not in by_key:
+            by_key[key] = Kind(c)
+            by_key[key].rows, by_key[key].ng = _template(tr, i)
+        k = by_key[key]
+        k.intervals.append(i)
+        order.append((k, row))
+        row += k.ng
+    for k in by_key.values():
+        k.V = np.stack([_local_variables(tr, i) for i in k.intervals])
+        k.P = np.stack([_interval_data(tr, i) for i in k.intervals], axis=1)
+    starts: dict[int, list[int]] = {}
+    for k, r in order:
+        starts.setdefault(id(k), []).append(r)
+    for k in by_key.values():
+        k.R = np.asarray(starts[id(k)])[:, None] + np.arange(k.ng)[None, :]
+    return list(by_key.values()), row
+
+
+@dataclass
+class BlockDerivatives:
+    """``jac_g`` and ``hess_lag`` functions in CasADi's ``nlpsol`` signatures, and their build time."""
+
+    jac_g: ca.Function
+    hess_lag: ca.Function
+    kinds: list[Kind]
+
+    def options(self) -> dict[str, ca.Function]:
+        """The ``nlpsol`` options that hand the assembled derivatives to the solver."""
+        return {"jac_g": self.jac_g, "hess_lag": self.hess_lag}
+
+
+def block_derivatives(tr: Transcription, codegen: bool = False) -> BlockDerivatives | None:
+    """The assembled derivatives of ``tr``'s NLP, or ``None`` where the flat graph is not pure SX
+    built from :meth:`Transcription.interval_rows` (see the module docstring).
+
+    ``codegen`` compiles the per-interval derivative functions to C
+    (:func:`planner.planning.codegen.compiled`) and maps the compiled ones.
+    """
+    if tr.explicit_starts or tr.graph != "sx" or not isinstance(tr.nlp["x"], ca.SX):
+        return None
+    kinds, tail_row = _kinds(tr)
+    x = ca.MX.sym("x", tr.nw)
+    p = ca.MX.sym("p", 0, 1)
+    lam_f = ca.MX.sym("lam_f")
+    lam_g = ca.MX.sym("lam_g", tr.ng)
+    g_parts, g_rows, j_parts, j_rows, j_cols, h_parts, h_rows, h_cols = [], [], [], [], [], [], [], []
+    for k in kinds:
+        n, nv = k.V.shape
+        vs, ps = ca.SX.sym("v", nv), ca.SX.sym("p", k.P.shape[0])
+        lg, lf = ca.SX.sym("lam", k.ng), ca.SX.sym("lam_f")
+        g, J = k.rows(vs, ps)
+        jac = ca.jacobian(g, vs)
+        hess = ca.triu(ca.hessian(lf * J + ca.dot(lg, g), vs)[0])
+        fj = ca.Function(f"jac_block_{len(j_parts)}", [vs, ps], [g, _nonzeros(jac)])
+        fh = ca.Function(f"hess_block_{len(j_parts)}", [vs, ps, lf, lg], [_nonzeros(hess)])
+        if codegen:
+            fj, fh = compiled([fj, fh])
+        X = ca.reshape(x[k.V.ravel().tolist()], nv, n)
+        L = ca.reshape(lam_g[k.R.ravel().tolist()], k.ng, n)
+        gk, jk = fj.map(n)(X, ca.DM(k.P))
+        hk = fh.map(n)(X, ca.DM(k.P), ca.repmat(lam_f, 1, n), L)
+        g_parts.append(ca.vec(gk))
+        g_rows.append(k.R.ravel())  # row-major (interval, row) = column-major of (ng, n)
+        jr, jc = jac.sparsity().get_triplet()
+        j_parts.append(ca.vec(jk))
+        j_rows.append(k.R[:, jr].ravel())
+        j_cols.append(k.V[:, jc].ravel())
+        hr, hc = hess.sparsity().get_triplet()
+        a, b = k.V[:, hr].ravel(), k.V[:, hc].ravel()
+        h_parts.append(ca.vec(hk))
+        h_rows.append(np.minimum(a, b))
+        h_cols.append(np.maximum(a, b))
+    if tail_row < tr.ng:
+        w = tr.nlp["x"]
+        g_tail = tr.nlp["g"][tail_row:]
+        cols = np.unique(ca.jacobian(g_tail, w).sparsity().get_triplet()[1]).astype(int)
+        wt = w[cols.tolist()]
+        lt = ca.SX.sym("lam", g_tail.numel())
+        jac = ca.jacobian(g_tail, wt)
+        hess = ca.triu(ca.hessian(ca.dot(lt, g_tail), wt)[0])
+        ftj = ca.Function("tail_jac_block", [wt], [g_tail, _nonzeros(jac)])
+        fth = ca.Function("tail_hess_block", [wt, lt], [_nonzeros(hess)])
+        if codegen:
+            ftj, fth = compiled([ftj, fth])
+        gt, jt = ftj(x[cols.tolist()])
+        ht = fth(x[cols.tolist()], lam_g[tail_row:])
+        rows_t = np.arange(tail_row, tr.ng)
+        g_parts.append(gt)
+        g_rows.append(rows_t)
+        jr, jc = jac.sparsity().get_triplet()
+        j_parts.append(jt)
+        j_rows.append(rows_t[jr])
+        j_cols.append(cols[jc])
+        hr, hc = hess.sparsity().get_triplet()
+        h_parts.append(ht)
+        h_rows.append(np.minimum(cols[hr], cols[hc]))
+        h_cols.append(np.maximum(cols[hr], cols[hc]))
+    g_all = ca.vertcat(*g_parts)
+    order = np.argsort(np.concatenate(g_rows), kind="stable")
+    g_glob = g_all[order.tolist()]
+    jac_glob = _scatter(ca.vertcat(*j_parts), np.concatenate(j_rows), np.concatenate(j_cols), tr.ng, tr.nw)
+    hess_glob = _scatter(ca.vertcat(*h_parts), np.concatenate(h_rows), np.concatenate(h_cols), tr.nw, tr.nw)
+    jac_g = ca.Function("nlp_jac_g", [x, p], [g_glob, jac_glob], ["x", "p"], ["g", "jac_g_x"])
+    hess_lag = ca.Function("nlp_hess_l", [x, p, lam_f, lam_g], [hess_glob],
+                           ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
+    return BlockDerivatives(jac_g, hess_lag, kinds)
+
+
+def _nonzeros(m: ca.SX) -> ca.SX:
+    """The structural nonzeros of ``m`` as a column (column-major, the order of its triplets)."""
+    return ca.vertcat(*m.nonzeros()) if m.nnz() else ca.SX(0, 1)
+
+
+def _scatter(values: ca.MX, rows: np.ndarray, cols: np.ndarray, nrow: int, ncol: int) -> ca.MX:
+    """The sparse matrix with entries ``values`` at ``(rows, cols)``, duplicates summed."""
+    sp, nz = ca.Sparsity.triplet(nrow, ncol, rows.astype(int).tolist(), cols.astype(int).tolist(), True)
+    nz = np.asarray(nz, dtype=int)
+    if np.unique(nz).size == nz.size:
+        inverse = np.empty(nz.size, dtype=int)
+        inverse[nz] = np.arange(nz.size)
+        return ca.MX(sp, values[inverse.tolist()])
+    S = ca.DM(ca.Sparsity.triplet(sp.nnz(), nz.size, nz.tolist(), list(range(nz.size))), 1.0)
+    return ca.MX(sp, ca.mtimes(S, values))
