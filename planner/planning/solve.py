@@ -73,7 +73,7 @@ DEFAULT_OPTIONS: dict[str, object] = {
     "ipopt.mu_strategy": "adaptive",
     "ipopt.mumps_pivtol": 1e-8,
     "ipopt.mumps_scaling": 0,
-    "ipopt.mumps_pivot_order": 2,
+    "ipopt.mumps_pivot_order": 0,
     "ipopt.tol": 1e-8,
     "ipopt.honor_original_bounds": "yes",
     "ipopt.max_iter": 500,
@@ -84,9 +84,12 @@ DEFAULT_OPTIONS: dict[str, object] = {
 """Measured on bench-planar-deploy (see benchmarks/bench_solve.py): the adaptive barrier
 update cuts the iterations from ~50 to ~15, a small MUMPS pivot tolerance avoids repeated
 factorizations, and switching MUMPS' own scaling off (the NLP is scaled already) brings the
-iterations to 10-11; the AMF ordering (2) matches the automatic choice at 40 intervals and is
-1.6x faster than it (METIS) at 160. Honouring the original bounds keeps the tension floor
-exact (IPOPT relaxes bounds by 1e-8 absolute in the scaled variables, 2e-6 of the floor)."""
+iterations to 10-11. Ordering: with the check-point states substituted (issue 5) the AMD
+ordering (0) is the fastest measured (median solve with compiled derivatives: 0.41 s vs 0.49 s
+for AMF at 40 intervals, 2.46 vs 3.22 s at 160, 11.5 vs 13.5 s at 640; before, with the state
+copies, AMF was the faster, and 1.6x faster than the automatic choice, METIS, at 160).
+Honouring the original bounds keeps the tension floor exact (IPOPT relaxes bounds by 1e-8
+absolute in the scaled variables, 2e-6 of the floor)."""
 
 WARM_START_OPTIONS: dict[str, object] = {
     "ipopt.warm_start_init_point": "yes",
