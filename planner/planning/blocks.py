@@ -147,7 +147,8 @@ def block_derivatives(tr: Transcription, codegen: bool = False) -> BlockDerivati
     built from :meth:`Transcription.interval_rows` (see the module docstring).
 
     ``codegen`` compiles the per-interval derivative functions to C
-    (:func:`planner.planning.codegen.compiled`) and maps the compiled ones.
+    (:func:`planner.planning.codegen.compiled`) and maps the compiled ones (the terminal rows'
+    derivatives stay in CasADi's virtual machine).
     """
     if tr.explicit_starts or tr.graph != "sx" or not isinstance(tr.nlp["x"], ca.SX):
         return None
@@ -191,10 +192,11 @@ def block_derivatives(tr: Transcription, codegen: bool = False) -> BlockDerivati
         lt = ca.SX.sym("lam", g_tail.numel())
         jac = ca.jacobian(g_tail, wt)
         hess = ca.triu(ca.hessian(ca.dot(lt, g_tail), wt)[0])
+        # Not compiled: the terminal rows (taut after stop: every in-plane angle, azimuth and
+        # orbit sample) are one large function evaluated once per iteration; deploy's Hessian of
+        # them is 86 MB of C, which -O1 takes minutes to compile.
         ftj = ca.Function("tail_jac_block", [wt], [g_tail, _nonzeros(jac)])
         fth = ca.Function("tail_hess_block", [wt, lt], [_nonzeros(hess)])
-        if codegen:
-            ftj, fth = compiled([ftj, fth])
         gt, jt = ftj(x[cols.tolist()])
         ht = fth(x[cols.tolist()], lam_g[tail_row:])
         rows_t = np.arange(tail_row, tr.ng)
