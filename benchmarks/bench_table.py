@@ -139,7 +139,8 @@ def rows_from_markdown(path: Path) -> list[dict[str, object]]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--intervals", type=int, nargs="+", default=[20, 40, 80, 160, 320, 640, 1000])
+    parser.add_argument("--intervals", type=int, nargs="*", default=[20, 40, 80, 160, 320, 640, 1000],
+                        help="benchmark meshes (none: the named problems only)")
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--problems", nargs="*", default=None, help="named problems (default: all)")
     parser.add_argument("--markdown", type=Path, default=None, help="write the table to this file")
@@ -161,6 +162,8 @@ def main() -> None:
     for (name, n), backend in [(c, b) for c in cases for b in args.backends]:
         fixed_time = not load_problem(name).horizon.free_final_time
         if backend == "fatrop" and (not fixed_time or (n or 0) > args.fatrop_max_intervals):
+            continue
+        if backend == "ipopt-codegen" and not fixed_time:  # an MX graph: CasADi's own derivatives
             continue
         rows.append(bench_case(name, n, args.repeats, backend))
         print(markdown(rows[-1:]).splitlines()[-1], flush=True)

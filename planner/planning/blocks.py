@@ -58,23 +58,19 @@ def _local_variables(tr: Transcription, i: int) -> np.ndarray:
 
 
 def _interval_data(tr: Transcription, i: int) -> np.ndarray:
-    """``[h, node fractions 1..d, reference CM at nodes 1..d, at the check points]`` of interval ``i``."""
-    d = tr.degree
-    frac = tr.node_fractions()[i, 1:]
-    parts = [[tr.breaks[i + 1] - tr.breaks[i]], frac]
-    if tr.layout.cm_states or not tr.free_time:
-        tau = tr.tau_nominal
-        parts.append(np.asarray(tr._r_ref(frac * tau * tr.scales.t_ref_hill)).reshape(d, 3).ravel())
-    else:
-        parts.append(np.tile(np.asarray(tr._r_ref(ca.SX(0.0))).ravel(), d))
+    """``[h, node fractions 1..d, reference CM at nodes 1..d, at the check points]`` of interval ``i``.
+
+    The reference CM positions are those the flat graph holds: sampled at the node times for a
+    fixed final time; for a free one (a pure SX graph only without a tracked CM) the constant
+    the transcription's ``_r_ref`` returns for a symbolic time.
+    """
     c = tr.check_row.get(i)
-    if c is not None:
-        fc = tr.check_fractions()[c]
-        if tr.free_time:
-            parts.append(np.tile(np.asarray(tr._r_ref(ca.SX(0.0))).ravel(), fc.size))
-        else:
-            parts.append(np.asarray(tr._r_ref(fc * tr.tau_nominal * tr.scales.t_ref_hill)).ravel())
-    return np.concatenate([np.asarray(p, float).ravel() for p in parts])
+    frac = [tr.node_fractions()[i, 1:], np.zeros(0) if c is None else tr.check_fractions()[c]]
+    if tr.free_time:
+        ref = [np.tile(np.asarray(tr._r_ref(ca.SX(0.0))).ravel(), f.size) for f in frac]
+    else:
+        ref = [np.asarray(tr._r_ref(f * tr.tau_nominal * tr.scales.t_ref_hill)).ravel() for f in frac]
+    return np.concatenate([[tr.breaks[i + 1] - tr.breaks[i]], frac[0], *ref])
 
 
 def _template(tr: Transcription, i: int) -> tuple[ca.Function, int]:
@@ -131,7 +127,7 @@ def _kinds(tr: Transcription) -> tuple[list[Kind], int]:
 
 @dataclass
 class BlockDerivatives:
-    """``jac_g`` and ``hess_lag`` functions in CasADi's ``nlpsol`` signatures, and their build time."""
+    """``jac_g`` and ``hess_lag`` functions in CasADi's ``nlpsol`` signatures, and the interval kinds."""
 
     jac_g: ca.Function
     hess_lag: ca.Function
@@ -153,6 +149,9 @@ def block_derivatives(tr: Transcription, codegen: bool = False) -> BlockDerivati
     if tr.explicit_starts or tr.graph != "sx" or not isinstance(tr.nlp["x"], ca.SX):
         return None
     kinds, tail_row = _kinds(tr)
+    for k in kinds:  # the templates' rows are the flat graph's, interval by interval
+        if any(tr.g_node[r][0] != i for i, r in zip(k.intervals, k.R[:, -1], strict=True)):
+            raise RuntimeError("interval templates out of step with the transcription's rows")
     x = ca.MX.sym("x", tr.nw)
     p = ca.MX.sym("p", 0, 1)
     lam_f = ca.MX.sym("lam_f")

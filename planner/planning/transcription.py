@@ -95,6 +95,13 @@ class Transcription:
         self.tau_nominal = units.time_to_hill(problem.horizon.duration_s) / self.scales.t_ref_hill
         self.free_time = bool(problem.horizon.free_final_time)
         self.tau_points = co.radau_points(self.degree)
+        self.mx_graph = (self.free_time and self.layout.cm_states) or graph == "map"
+        """The reference-orbit interpolant is an MX function: free final time with a tracked CM
+        needs an MX graph (the per-point functions stay SX); every other case is pure SX."""
+        self.check_copies = self.mx_graph
+        """Check-point states as variables (copies tied by interpolation rows) instead of
+        expressions: measured on deploy-min-time (MX graph, CasADi's own derivatives), the
+        substituted form took 233 iterations and 204 s against 52 and 24.6 s with the copies."""
         self._check_layout(problem.mesh.check_points if check_points is None else check_points,
                            problem.mesh.hull_checks if hull_checks is None else hull_checks, extra_checks)
         self._allocate()
@@ -158,6 +165,8 @@ class Transcription:
         self.iu = np.zeros((N, d, lay.nu), dtype=int)
         self.iz = np.zeros((N, d, lay.nz), dtype=int)
         self.izc = [np.zeros((s.size, lay.nz), dtype=int) for s in self.check_sets]
+        nxc = lay.nx if self.check_copies else 0
+        self.ixc = [np.zeros((s.size, nxc), dtype=int) for s in self.check_sets]
         row = self.check_row
         pos = 0
         self.itf = None
@@ -176,8 +185,10 @@ class Transcription:
                     arr[:] = np.arange(pos, pos + size)
                     pos += size
             for k in range(self.izc[row[i]].shape[0] if i in row else 0):
-                self.izc[row[i]][k] = np.arange(pos, pos + lay.nz)
-                pos += lay.nz
+                nxc = self.ixc[row[i]].shape[1]
+                self.ixc[row[i]][k] = np.arange(pos, pos + nxc)
+                self.izc[row[i]][k] = np.arange(pos + nxc, pos + nxc + lay.nz)
+                pos += nxc + lay.nz
         self.nw = pos
         self.x_node = np.zeros((self.nw, 2), dtype=int)
         for i in range(N):
@@ -189,6 +200,7 @@ class Transcription:
         for c, i in enumerate(self.checked):
             for k, sk in enumerate(self.check_sets[c]):
                 self.x_node[self.izc[c][k]] = (i, self._check_node(sk))
+                self.x_node[self.ixc[c][k]] = (i, self._check_node(sk))
 
     def check_fractions(self) -> list[np.ndarray]:
         """Check-point positions of each interval in :attr:`checked`, as fractions of the horizon.
@@ -239,10 +251,8 @@ class Transcription:
 
     # ---------------------------------------------------------------- assembly
     def _assemble(self) -> None:
-        lay, N, d = self.layout, self.N, self.degree
-        # The reference-orbit interpolant is an MX function: free final time with a tracked CM
-        # needs an MX graph (the per-point functions stay SX); every other case is pure SX.
-        sym = ca.MX if (self.free_time and lay.cm_states) or self.graph == "map" else ca.SX
+        N, d = self.N, self.degree
+        sym = ca.MX if self.mx_graph else ca.SX
         w = sym.sym("w", self.nw)
         tau_f = self.tau_final(w)
         t_nodes, rref = self._times_and_reference(tau_f)
@@ -299,14 +309,17 @@ class Transcription:
                            [f"continuity of {n}" for n in state_names], (i + 1, 0))
         return J
 
-    def interval_variables(self, w: ca.SX | ca.MX, i: int) -> tuple[list, list, list, list]:
-        """Interval ``i``'s node states ``X[i, 0..d]``, controls, tensions and check tensions in ``w``."""
+    def interval_variables(self, w: ca.SX | ca.MX, i: int) -> tuple[list, ...]:
+        """Interval ``i``'s node states ``X[i, 0..d]``, controls, tensions, check tensions and
+        check-state copies (:attr:`check_copies`) in ``w``."""
         d = self.degree
         c = self.check_row.get(i)
+        checks = ([], []) if c is None else ([w[k] for k in self.izc[c]], [w[k] for k in self.ixc[c]]
+                                             if self.check_copies else [])
         return ([w[self.ix[i, j]] for j in range(d + 1)], [w[self.iu[i, j]] for j in range(d)],
-                [w[self.iz[i, j]] for j in range(d)], [] if c is None else [w[k] for k in self.izc[c]])
+                [w[self.iz[i, j]] for j in range(d)], *checks)
 
-    def interval_rows(self, V: tuple[list, list, list, list], c: int | None, h: object, t_nodes: list,
+    def interval_rows(self, V: tuple[list, ...], c: int | None, h: object, t_nodes: list,
                       rref: list, rcheck: list, push: object, points: list | None = None) -> object:
         """The rows of one interval through ``push(expr, lo, hi, names, j)`` (``j`` its node, for
         messages); returns its quadrature cost.
@@ -319,7 +332,7 @@ class Transcription:
         precomputed point outputs of the mapped graph.
         """
         lay, d, pm = self.layout, self.degree, self.model
-        X, U, Z, Zc = V
+        X, U, Z, Zc, Xc = V
         D = co.differentiation_matrix(d)
         b = co.quadrature_weights(d)
         tether_rows = [f"tether constraint A T = b on tether {k + 1}" for k in range(lay.n_teth)]
@@ -336,7 +349,7 @@ class Transcription:
                                            (0.0, 0.0, pm.path_ub), families, strict=True):
                 push(expr, lo, hi, names, j)
         if c is not None:
-            self._check_rows(X, U, Zc, c, rcheck, push)
+            self._check_rows(X, U, Zc, Xc, c, rcheck, push)
         return J
 
     def _check_reference(self, tau_f: float | ca.SX | ca.MX) -> dict[int, tuple[int, list]]:
@@ -357,7 +370,7 @@ class Transcription:
         """Node label of a check point: the next collocation point (messages, stage order)."""
         return int(np.searchsorted(self.tau_points, s, side="right")) + 1
 
-    def _check_rows(self, X: list, U: list, Zc: list, c: int, rref: list, push: object) -> None:
+    def _check_rows(self, X: list, U: list, Zc: list, Xc: list, c: int, rref: list, push: object) -> None:
         """Limits at the check points of an interval (row ``c`` of :attr:`checked`; see
         :meth:`check_fractions`).
 
@@ -365,7 +378,8 @@ class Transcription:
         ceiling) tied to the interpolated state and control (expressions in the node values)
         by the acceleration-level tether constraint ``A(r) Tc = b`` (the residual of the
         collocation points), which defines ``Tc = A^-1 b`` where ``A`` is regular; the reel
-        rate and acceleration of the polynomials there are linear rows.
+        rate and acceleration of the polynomials there are linear rows. With
+        :attr:`check_copies` the interpolated state is the variable ``Xc`` tied by rows.
         """
         d, lay = self.degree, self.layout
         K = lay.n_teth
@@ -376,6 +390,10 @@ class Transcription:
             xs = sum(Ls[k, m] * X[m] for m in range(d + 1) if Ls[k, m] != 0.0)
             us = sum(Lc[k, m] * U[m] for m in range(d) if Lc[k, m] != 0.0)
             node = self._check_node(s)
+            if Xc:
+                names = [f"state polynomial at a check point: {n}" for n in self._state_names()]
+                push(Xc[k] - xs, 0.0, 0.0, names, node)
+                xs = Xc[k]
             push(self.model.check_residual(xs, us, Zc[k], rref[k]), 0.0, 0.0,
                  [f"tether constraint A T = b on tether {t + 1} between nodes" for t in range(K)], node)
             rows = {"rate": (xs[ldot], "reel rate bound"), "accel": (us[0:K], "reel acceleration bound")}
@@ -444,6 +462,9 @@ class Transcription:
         if self.free_time:
             w[self.itf] = (tau_f if tau_f is not None else self.tau_nominal) / self.tau_nominal
         tau = tau_f if tau_f is not None else self.tau_nominal
+        for c, i in enumerate(self.checked):
+            if self.check_copies:
+                w[self.ixc[c]] = self.check_states[c] @ w[self.ix[i]]
         if self.checked.size:
             tensions = self._check_tensions(w, tau)
             for c in range(self.checked.size):

@@ -87,10 +87,11 @@ def test_free_final_time_and_implicit_starts_are_refused() -> None:
         solve(load_problem("bench-planar-deploy"), intervals=3, backend="fatrop", time_limit_s=10.0)
 
 
-FATROP_MESHES = {"bench-planar-deploy": 40, "reshape": 20, "deploy-fast-spin": 40}
-"""Named problems compared between the backends (intervals). The others are left out to keep the
-suite short: deploy, retrieve and halo-hold track a halo orbit (30 intervals, nx = 30) and take
-fatrop 20-60 s each; deploy-min-time has a free final time, which fatrop's stage form cannot hold."""
+FATROP_MESHES = {"bench-planar-deploy": 40, "reshape": 20, "deploy-fast-spin": 40, "deploy": 30,
+                 "retrieve": 30, "halo-hold": 40}
+"""Every named problem at its own mesh, compared between the backends (intervals), but
+deploy-min-time: its free final time is one variable shared by all stages, which fatrop's stage
+form cannot hold."""
 
 
 @pytest.mark.slow

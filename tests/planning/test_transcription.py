@@ -229,3 +229,25 @@ def test_per_interval_extra_and_hull_check_points() -> None:
 def test_bad_check_point_layouts_are_input_errors(bad: dict) -> None:
     with pytest.raises(InputError, match="check_points|extra_checks"):
         _build(4, 3, **bad)
+
+
+def test_the_mx_graph_carries_check_state_copies() -> None:
+    """Free final time with a tracked CM (an MX graph) keeps a state copy per check point, tied by
+    interpolation rows that pack() satisfies; the SX graphs substitute the interpolated state."""
+    p = load_problem("deploy-min-time")
+    ref = reference_orbit(p.orbit, p.units)
+    n, d = 2, 3
+    tr = Transcription(p, initial_state(p, ref), ref, intervals=n, degree=d)
+    plain = Transcription(p, initial_state(p, ref), ref, intervals=n, degree=d, check_points=0)
+    assert tr.mx_graph and tr.check_copies and not _build(2, 3).check_copies
+    m, nx, nz = 1 + d, tr.layout.nx, tr.layout.nz
+    assert tr.nw == plain.nw + n * m * (nx + nz)
+    X = np.tile(tr.x_initial * tr.layout.x_scale, (n, d + 1, 1))
+    X = X * (1.0 + 1e-3 * np.random.default_rng(4).normal(size=X.shape))
+    w = tr.pack(X, np.zeros((n, d, tr.layout.nu)), np.ones((n, d, nz)))
+    g = np.asarray(_residual_function(tr)(w)).ravel()
+    rows = [k for k, fam in enumerate(tr.g_family) if fam.startswith("state polynomial at a check point")
+            or (fam.startswith("tether constraint") and fam.endswith("between nodes"))]
+    assert len(rows) == n * m * (nx + 3)
+    np.testing.assert_allclose(g[rows], 0.0, atol=1e-9)
+    np.testing.assert_allclose(w[tr.ixc[1][0]], w[tr.ix[1, 0]], rtol=1e-13)
