@@ -64,6 +64,7 @@ def compiled(functions: list[ca.Function]) -> list[ca.Function]:
             run = subprocess.run([cc, *FLAGS, str(src), "-o", str(out), "-lm"], capture_output=True,
                                  text=True)
             if run.returncode != 0:
-                raise InputError(f"code generation: {cc} failed: {run.stderr.strip().splitlines()[-1:]}")
+                last = (run.stderr.strip().splitlines() or ["no message"])[-1]
+                raise InputError(f"code generation: {cc} failed: {last}")
             os.replace(out, library)
     return [ca.external(fn.name(), str(library)) for fn in functions]

@@ -195,6 +195,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--codegen", action="store_true",
                    help="compile the per-interval derivative functions to C with the system compiler ($CC or "
                         "cc), cached in $TETHERPLAN_CACHE_DIR (default ~/.cache/tetherplan/codegen); the "
-                        "first build of a layout compiles for ~10 s (default: the problem's [solver] "
-                        "codegen)")
+                        "first build of a layout compiles for ~10 s; IPOPT only, and not for a free final "
+                        "time with a tracked CM (default: the problem's [solver] codegen)")
     p.set_defaults(handler=run)

@@ -161,3 +161,12 @@ def test_run_uses_the_prepared_derivatives() -> None:
     sa, sb = run(a, guess), run(b, guess)
     assert sa.iterations == sb.iterations
     assert abs(sa.objective - sb.objective) <= 1e-10 * abs(sa.objective)
+
+
+def test_a_failing_compiler_is_a_clear_input_error(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    """A compiler that fails leaves nothing in the cache (the compile goes to a temporary directory)."""
+    monkeypatch.setenv("CC", "false")
+    monkeypatch.setenv("TETHERPLAN_CACHE_DIR", str(tmp_path))
+    with pytest.raises(InputError, match="code generation: .*false failed: no message"):
+        prepare(load_problem("reshape"), intervals=2, codegen=True)
+    assert not any(tmp_path.glob("*.so")) and not any(p.is_dir() for p in tmp_path.iterdir())
