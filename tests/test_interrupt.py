@@ -89,16 +89,25 @@ class _Sleepy(ca.Callback):
 
 
 def _solve_with_sigint(solver: ca.Function, delay_s: float, **args: object) -> tuple[dict, str, float]:
-    """Run ``solver`` with SIGINT sent to this process after ``delay_s``; stats, stderr, wall time."""
+    """Run ``solver`` with SIGINT sent to this process after ``delay_s``; stats, stderr, wall time.
+
+    Python's default SIGINT handler is installed for the run (and the previous one restored):
+    these facts are about CasADi under the default handler, whatever a test run earlier in the
+    same worker process left installed.
+    """
     timer = threading.Timer(delay_s, os.kill, (os.getpid(), signal.SIGINT))
     err = io.StringIO()
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     start = time.perf_counter()
-    with contextlib.redirect_stderr(err):
-        timer.start()
-        try:
-            solver(**args)  # returns normally: the interrupt is swallowed (fact 4)
-        finally:
-            timer.cancel()
+    try:
+        with contextlib.redirect_stderr(err):
+            timer.start()
+            try:
+                solver(**args)  # returns normally: the interrupt is swallowed (fact 4)
+            finally:
+                timer.cancel()
+    finally:
+        signal.signal(signal.SIGINT, previous)
     return solver.stats(), err.getvalue(), time.perf_counter() - start
 
 
