@@ -57,15 +57,16 @@ def _local_variables(tr: Transcription, i: int) -> np.ndarray:
     return np.concatenate([tr.ix[i, 0], own, tail]).astype(int)
 
 
-def _interval_data(tr: Transcription, i: int) -> np.ndarray:
+def _interval_data(tr: Transcription, i: int, nodes: np.ndarray, checks: list[np.ndarray]) -> np.ndarray:
     """``[h, node fractions 1..d, reference CM at nodes 1..d, at the check points]`` of interval ``i``.
 
     The reference CM positions are those the flat graph holds: sampled at the node times for a
     fixed final time; for a free one (a pure SX graph only without a tracked CM) the constant
-    the transcription's ``_r_ref`` returns for a symbolic time.
+    the transcription's ``_r_ref`` returns for a symbolic time. ``nodes`` and ``checks`` are
+    :meth:`Transcription.node_fractions` and :meth:`Transcription.check_fractions`.
     """
     c = tr.check_row.get(i)
-    frac = [tr.node_fractions()[i, 1:], np.zeros(0) if c is None else tr.check_fractions()[c]]
+    frac = [nodes[i, 1:], np.zeros(0) if c is None else checks[c]]
     if tr.free_time:
         ref = [np.tile(np.asarray(tr._r_ref(ca.SX(0.0))).ravel(), f.size) for f in frac]
     else:
@@ -102,7 +103,7 @@ def _template(tr: Transcription, i: int) -> tuple[ca.Function, int]:
 def _kinds(tr: Transcription) -> tuple[list[Kind], int]:
     """Intervals grouped by check-point layout, with their templates; and the first terminal row."""
     by_key: dict[tuple, Kind] = {}
-    order = []
+    starts: dict[tuple, list[int]] = {}
     row = 0
     for i in range(tr.N):
         c = tr.check_row.get(i)
@@ -110,18 +111,14 @@ def _kinds(tr: Transcription) -> tuple[list[Kind], int]:
         if key not in by_key:
             by_key[key] = Kind(c)
             by_key[key].rows, by_key[key].ng = _template(tr, i)
-        k = by_key[key]
-        k.intervals.append(i)
-        order.append((k, row))
-        row += k.ng
-    for k in by_key.values():
+        by_key[key].intervals.append(i)
+        starts.setdefault(key, []).append(row)
+        row += by_key[key].ng
+    nodes, checks = tr.node_fractions(), tr.check_fractions()
+    for key, k in by_key.items():
         k.V = np.stack([_local_variables(tr, i) for i in k.intervals])
-        k.P = np.stack([_interval_data(tr, i) for i in k.intervals], axis=1)
-    starts: dict[int, list[int]] = {}
-    for k, r in order:
-        starts.setdefault(id(k), []).append(r)
-    for k in by_key.values():
-        k.R = np.asarray(starts[id(k)])[:, None] + np.arange(k.ng)[None, :]
+        k.P = np.stack([_interval_data(tr, i, nodes, checks) for i in k.intervals], axis=1)
+        k.R = np.asarray(starts[key])[:, None] + np.arange(k.ng)[None, :]
     return list(by_key.values()), row
 
 
