@@ -462,9 +462,8 @@ class Transcription:
         if self.free_time:
             w[self.itf] = (tau_f if tau_f is not None else self.tau_nominal) / self.tau_nominal
         tau = tau_f if tau_f is not None else self.tau_nominal
-        for c, i in enumerate(self.checked):
-            if self.check_copies:
-                w[self.ixc[c]] = self.check_states[c] @ w[self.ix[i]]
+        for c, i in enumerate(self.checked if self.check_copies else []):
+            w[self.ixc[c]] = self.check_states[c] @ w[self.ix[i]]
         if self.checked.size:
             tensions = self._check_tensions(w, tau)
             for c in range(self.checked.size):
