@@ -1,4 +1,4 @@
-"""Adaptive mesh refinement of the collocation (issue 5, item 1), h-refinement after Patterson-Hager-Rao.
+"""Adaptive mesh refinement of the collocation (issue 5, item 1): ph refinement after Patterson-Hager-Rao.
 
 The relative error of each interval is estimated from the collocation's dynamics residual
 *between* its collocation points (where it is not forced to zero): at ``s`` in the interval's
@@ -12,11 +12,24 @@ is the error of the state per unit of ``s`` in the state scales ``x_ref`` (the s
 :mod:`planner.planning.scaling`), so its largest component over the samples is the
 interval's relative error ``e_i`` (Patterson, Hager & Rao, *A ph mesh refinement method for
 optimal control*, OCAM 36 (2015), eq. 17 uses the same residual at non-collocation points).
-An interval with ``e_i > tol`` is split into ``q = ceil((e_i / tol)^(1 / (d + 1)))`` equal
-parts (at least 2, at most :data:`MAX_SPLIT`), the local error of degree-``d`` collocation
-falling as ``h^(d+1)``; each new mesh is warm-started from the last solution through its
-polynomials (or from the simulated guess when that reaches a better optimum, see
-:data:`OBJECTIVE_JUMP`). The degree is kept (h-refinement); the transcription takes non-uniform breaks.
+
+Each pass either raises the degree or splits intervals (:func:`next_mesh`). As in that paper,
+an interval above the tolerance ``tol`` would need ``P_i = ceil(log(e_i / tol) / log(d))``
+more collocation points (the error taken to fall by a factor ``d`` per added point; the
+measured fall is larger, 25-30 per degree on bench-planar-deploy, so the estimate is
+conservative). The transcription has one degree for the whole mesh, so the decision is made
+for the mesh, between two candidates. The p candidate raises the degree by one (re-estimated
+at the next pass, since a mesh-wide degree costs in every interval) and splits only the
+intervals above ``tol`` that could not reach it within ``max_degree`` (``d + P_i >
+max_degree``); the h candidate splits every interval above ``tol``. The p candidate is taken
+when at least half of the intervals above ``tol`` could reach it by degree (errors of a smooth
+solution) and its :func:`mesh_cost` is not larger. An interval is split into
+``q = ceil((e_i / tol)^(1 / (d + 1)))`` equal parts (at least 2, at most :data:`MAX_SPLIT`),
+the local error of degree-``d`` collocation falling as ``h^(d+1)`` (local features: bounds
+that switch on, fast transients). ``max_degree`` at the starting degree gives pure
+h-refinement. Each new mesh is warm-started from the last solution through its polynomials
+(or from the simulated guess when that reaches a better optimum, see :data:`OBJECTIVE_JUMP`);
+the transcription takes non-uniform breaks and any degree.
 """
 
 from __future__ import annotations
@@ -50,6 +63,11 @@ that converge need at most ~100 iterations (robustness suite, deploy-min-time re
 intervals), but one that goes astray runs to the problem's limit: reshape refined from 29 to 31
 intervals took 7 iterations or 1000, depending on round-off differences of 1e-9 in its start."""
 
+MAX_DEGREE = 8
+"""Default highest degree the refinement raises the mesh to. The KKT blocks grow with the
+degree (bench-planar-deploy at 40 intervals: 0.70 s at degree 3, 1.42 s at 5, 3.14 s at 6,
+against 2.77 s for 145 intervals of degree 3)."""
+
 SAMPLES = 8
 """Residual samples per interval (midpoints of 8 equal parts, away from the collocation points)."""
 
@@ -78,23 +96,54 @@ def interval_errors(tr: Transcription, sol: Solution, samples: int = SAMPLES) ->
     return np.abs(np.asarray(dyn)).reshape(-1, sol.intervals, samples).max(axis=(0, 2))
 
 
-def refined_breaks(breaks: np.ndarray, errors: np.ndarray, tol: float, degree: int) -> np.ndarray:
-    """New breaks (fractions of the horizon): intervals above ``tol`` split into equal parts."""
+def refined_breaks(breaks: np.ndarray, errors: np.ndarray, tol: float, degree: int,
+                   split: np.ndarray | None = None) -> np.ndarray:
+    """New breaks (fractions of the horizon): intervals above ``tol`` (only those where ``split``
+    is true, when given) split into equal parts, their number from the error and ``degree``."""
     out = [breaks[:1]]
     for i, e in enumerate(errors):
         q = 1
-        if e > tol:
+        if e > tol and (split is None or split[i]):
             q = min(max(math.ceil((e / tol) ** (1.0 / (degree + 1))), 2), MAX_SPLIT)
         out.append(np.linspace(breaks[i], breaks[i + 1], q + 1)[1:])
     return np.concatenate(out)
 
 
+def degree_increments(errors: np.ndarray, tol: float, degree: int) -> np.ndarray:
+    """``P_i = ceil(log(e_i / tol) / log(d))`` per interval (0 at or below ``tol``): the
+    collocation points interval ``i`` would need added (see the module docstring)."""
+    ratio = np.maximum(np.asarray(errors, float) / tol, 1.0)
+    return np.ceil(np.log(ratio) / math.log(max(degree, 2))).astype(int)
+
+
+def mesh_cost(breaks: np.ndarray, degree: int) -> float:
+    """Relative solve cost of a mesh: intervals times the degree squared (see :data:`MAX_DEGREE`:
+    the KKT blocks of an interval are dense, so a collocation point costs about ``d^2``)."""
+    return float((breaks.size - 1) * degree ** 2)
+
+
+def next_mesh(breaks: np.ndarray, errors: np.ndarray, tol: float, degree: int,
+              max_degree: int) -> tuple[np.ndarray, int]:
+    """The next pass's breaks and degree from this pass's interval errors (module docstring)."""
+    above = errors > tol
+    h_mesh = refined_breaks(breaks, errors, tol, degree)
+    if degree >= max_degree:
+        return h_mesh, degree
+    p_able = above & (degree + degree_increments(errors, tol, degree) <= max_degree)
+    p_mesh = refined_breaks(breaks, errors, tol, degree + 1, split=above & ~p_able)
+    if 2 * int(p_able.sum()) >= int(above.sum()) and mesh_cost(p_mesh, degree + 1) <= mesh_cost(h_mesh, degree):
+        return p_mesh, degree + 1
+    return h_mesh, degree
+
+
 def solve_adaptive(problem: Problem, *, tol: float = DEFAULT_TOL, max_passes: int = 6,
                    max_intervals: int = 2000, intervals: int | None = None, degree: int | None = None,
-                   **kwargs: object) -> Solution:
+                   max_degree: int = MAX_DEGREE, **kwargs: object) -> Solution:
     """Solve on successively refined meshes until every interval error is at most ``tol``.
 
-    Starts from the problem's mesh (or ``intervals``); stops when the tolerance is met, after
+    Starts from the problem's mesh (or ``intervals`` and ``degree``); each pass raises the
+    degree up to ``max_degree`` or splits intervals (:func:`next_mesh`; ``max_degree`` at or
+    below the starting degree: splits only). Stops when the tolerance is met, after
     ``max_passes`` solves, when the next mesh would exceed ``max_intervals`` or when a solve is
     not optimal. Returns the last solution with ``mesh_history``: one entry per pass with
     ``intervals``, ``degree``, ``max_error``, ``objective``, ``iterations``, ``solve_time_s``,
@@ -119,10 +168,10 @@ def solve_adaptive(problem: Problem, *, tol: float = DEFAULT_TOL, max_passes: in
                         "solve_time_s": sol.solve_time_s, "status": sol.status, "start": start})
         if not sol.ok or errors.max() <= tol:
             break
-        new = refined_breaks(breaks, errors, tol, deg)
+        new, new_deg = next_mesh(breaks, errors, tol, deg, max(max_degree, deg))
         if new.size - 1 > max_intervals:
             break
-        breaks = new
+        breaks, deg = new, new_deg
     assert sol is not None
     return dataclasses.replace(sol, mesh_history=history)
 

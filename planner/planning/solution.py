@@ -67,11 +67,15 @@ class Solution:
     history: np.ndarray
     kkt: dict[str, float] | None = None
     mesh_history: list[dict[str, object]] | None = None
+    """Adaptive refinement passes (:func:`planner.planning.refine.solve_adaptive`), else ``None``."""
     check_points: np.ndarray | None = None
     """Check points per gap between nodes in each interval (``None``: not recorded)."""
     extra_checks: list[np.ndarray] | None = None
     """Further check-point positions of each interval in its unit time (``None``: not recorded)."""
-    """Adaptive refinement passes (:func:`planner.planning.refine.solve_adaptive`), else ``None``."""
+    derivatives: str | None = None
+    """Where the solver's Jacobian and Hessian came from: ``"compiled"`` (the per-interval
+    templates of :mod:`planner.planning.blocks` compiled to C), ``"templates"`` (the same, not
+    compiled) or ``"casadi"`` (CasADi's derivatives of the whole graph); ``None``: not recorded."""
 
     # ------------------------------------------------------------------ status
     @property

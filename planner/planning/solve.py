@@ -159,6 +159,8 @@ class Prepared:
     build_time_s: float
     stage: StageForm | None = None
     """The stage-ordered form the solver was built on (fatrop backend), else ``None``."""
+    derivatives: str = "casadi"
+    """``Solution.derivatives``: ``"compiled"``, ``"templates"`` or ``"casadi"``."""
 
 
 class _ProgressCallback(ca.Callback):
@@ -252,7 +254,8 @@ def prepare(problem: Problem, *, intervals: int | None = None, degree: int | Non
     if blocks is not None:
         opts.update(blocks.options())
     solver = ca.nlpsol("tetherplan", "ipopt", tr.nlp, opts)
-    return Prepared(tr, initial, solver, time.perf_counter() - start)
+    kind = "casadi" if blocks is None else "compiled" if codegen else "templates"
+    return Prepared(tr, initial, solver, time.perf_counter() - start, derivatives=kind)
 
 
 def run(prep: Prepared, guess: Guess) -> Solution:
@@ -285,7 +288,7 @@ def run(prep: Prepared, guess: Guess) -> Solution:
     status = classify(solver_status, tr, x, report)
     message = failure_message(status, solver_status, tr, x, solver="IPOPT" if sf is None else "fatrop")
     sol = package(tr, x, res, stats, status, message, prep.build_time_s, solve_time)
-    return dataclasses.replace(sol, kkt=report.as_dict())
+    return dataclasses.replace(sol, kkt=report.as_dict(), derivatives=prep.derivatives)
 
 
 def _fatrop_stats(stats: dict) -> dict:
@@ -319,7 +322,7 @@ def precheck_report(problem: Problem, violations: list[Violation], *, intervals:
     message = summarize(violations) + " (found before the solve)"
     sol = package(tr, x, res, stats, "infeasible", message, time.perf_counter() - start, 0.0)
     report = kkt_check(tr.nlp, x, sol.lam_g, sol.lam_x, tr.lbx, tr.ubx, tr.lbg, tr.ubg)
-    return dataclasses.replace(sol, kkt=report.as_dict())
+    return dataclasses.replace(sol, kkt=report.as_dict(), derivatives=prep.derivatives)
 
 
 def package(tr: Transcription, x: np.ndarray, res: dict, stats: dict, status: str, message: str,

@@ -42,6 +42,7 @@ from planner.errors import InputError, SolveError
 from planner.physics.formation import DegenerateFormationError
 from planner.planning import collocation as co
 from planner.planning.kkt import KKTReport
+from planner.planning.refine import MAX_DEGREE as REFINE_MAX_DEGREE
 from planner.planning.refine import mesh_transcription, solve_adaptive, solve_from_previous
 from planner.planning.simulator import tension_on_grid
 from planner.planning.solution import Solution
@@ -239,7 +240,7 @@ def _reason(name: str, c: Checked, n_old: int, n_new: int, denser: list[np.ndarr
 
 
 def _first_pass(problem: Problem, n: int, refine_tol: float | None, warm: object,
-                max_intervals: int, kwargs: dict) -> tuple[Checked, list[dict[str, object]]]:
+                max_intervals: int, max_degree: int, kwargs: dict) -> tuple[Checked, list[dict[str, object]]]:
     """The first solve: on ``n`` uniform intervals, or adaptive to ``refine_tol`` (refine.py)."""
     from planner.planning.solve import solve
 
@@ -249,7 +250,8 @@ def _first_pass(problem: Problem, n: int, refine_tol: float | None, warm: object
     if warm is not None:
         raise InputError("adaptive refinement starts from the simulated guess: drop the warm start or the "
                          "refinement tolerance")
-    first = solve_adaptive(problem, tol=refine_tol, intervals=n, max_intervals=max_intervals, **kwargs)
+    first = solve_adaptive(problem, tol=refine_tol, intervals=n, max_intervals=max_intervals,
+                           max_degree=max_degree, **kwargs)
     current = check(problem, first)
     history = [dict(h) for h in (first.mesh_history or [])]
     history[-1].update(verified=current.verified, failed_checks=_failed(current))
@@ -267,11 +269,13 @@ def _left(kwargs: dict, deadline: float | None) -> dict | None:
 
 def solve_verified(problem: Problem, *, intervals: int | None = None, refine_tol: float | None = None,
                    max_refinements: int = MAX_REFINEMENTS, max_intervals: int = 2000,
+                   refine_max_degree: int = REFINE_MAX_DEGREE,
                    on_refine: Callable[[str], None] | None = None, **kwargs: object) -> Checked:
     """Solve ``problem`` and refine while the replay disagrees; see the module docstring.
 
     With ``refine_tol`` the first solve is the residual-driven adaptive refinement of
-    :func:`planner.planning.refine.solve_adaptive` to that tolerance, started on ``intervals``.
+    :func:`planner.planning.refine.solve_adaptive` to that tolerance, started on ``intervals``,
+    raising the degree up to ``refine_max_degree``; the repairs after it keep the degree it reached.
     ``on_refine`` receives a one-line reason before each re-solve; other keyword arguments go
     to :func:`planner.planning.solve.solve` (``warm_start`` only to the first pass;
     ``time_limit_s`` is shared by all passes, a pass that falls back to the simulated guess
@@ -283,7 +287,8 @@ def solve_verified(problem: Problem, *, intervals: int | None = None, refine_tol
     warm = kwargs.pop("warm_start", None)
     limit = kwargs.get("time_limit_s")
     deadline = None if limit is None else time.monotonic() + float(limit)  # type: ignore[arg-type]
-    current, history = _first_pass(problem, n, refine_tol, warm, max_intervals, kwargs)
+    current, history = _first_pass(problem, n, refine_tol, warm, max_intervals, refine_max_degree, kwargs)
+    kwargs["degree"] = current.solution.degree
     breaks = current.solution.breaks_hill / current.solution.breaks_hill[-1]
     alt = _fallback(problem, kwargs) if _not_converged(current) and max_refinements > 0 else None
     if alt is not None and (timed := _left(alt, deadline)) is not None:

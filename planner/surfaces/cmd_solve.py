@@ -1,5 +1,6 @@
 """``tetherplan solve NAME|FILE [--intervals N] [--degree D] [--out DIR] [--warm-start DIR] [--quiet]
-[--time-limit-s S] [--max-refinements K] [--refine-tol TOL] [--backend ipopt|fatrop] [--codegen]``.
+[--time-limit-s S] [--max-refinements K] [--refine-tol TOL] [--refine-max-degree D] [--backend ipopt|fatrop]
+[--codegen]``.
 
 Solves a named maneuver or a problem file, verifies the optimum (independent KKT check and
 simulator replay, :mod:`planner.planning.verify`), repairs what the checks reject
@@ -24,6 +25,7 @@ from planner.errors import InputError
 from planner.physics.constants import SECONDS_PER_DAY
 from planner.planning.kkt import KKTReport
 from planner.planning.problem_file import load_problem, safe_name
+from planner.planning.refine import MAX_DEGREE as REFINE_MAX_DEGREE
 from planner.planning.solution import Solution
 from planner.planning.solve import BACKENDS
 from planner.planning.spec import Problem
@@ -69,6 +71,8 @@ def _check_mesh(args: argparse.Namespace) -> None:
         raise InputError(f"--refine-tol must lie between 0 and 1 (e.g. 1e-6), not {args.refine_tol}")
     if args.refine_tol is not None and args.warm_start:
         raise InputError("--refine-tol starts from the simulated guess: drop --warm-start or --refine-tol")
+    if not 1 <= args.refine_max_degree <= MAX_DEGREE:
+        raise InputError(f"--refine-max-degree must lie in 1..{MAX_DEGREE}, not {args.refine_max_degree}")
     if args.max_refinements < 0:
         raise InputError(f"--max-refinements must be 0 or more, not {args.max_refinements}")
     if args.time_limit_s is not None and not args.time_limit_s > 0:
@@ -128,10 +132,14 @@ def _report(problem: Problem, sol: Solution, ver: Verification | None, kkt: KKTR
         lines += _verification_lines(ver, sol.station_keeping)
     if note:
         lines.append(f"  {note}")
+    if problem.solver.codegen and sol.derivatives not in (None, "compiled"):
+        lines.append(f"  codegen not applied: this solve used {sol.derivatives} derivatives (compiled "
+                     "derivatives exist for IPOPT without a free final time with a tracked CM)")
     passes = sol.mesh_history or []
     if len(passes) > 1 or (passes and "max_error" in passes[0]):
-        steps = ", ".join(f"{p['intervals']} ({'verified' if p.get('verified') else p['status']})"
-                          for p in passes)
+        degrees = len({p["degree"] for p in passes}) > 1  # ph refinement: show intervals x degree
+        steps = ", ".join(f"{p['intervals']}{'x' + str(p['degree']) if degrees else ''} "
+                          f"({'verified' if p.get('verified') else p['status']})" for p in passes)
         lines.append(f"  meshes solved: {steps}")
     lines.append(f"  results: {out}")
     return lines
@@ -154,7 +162,7 @@ def run(args: argparse.Namespace) -> int:
         checked = solve_verified(problem, intervals=args.intervals, degree=args.degree, warm_start=warm,
                                  callback=progress, time_limit_s=args.time_limit_s, backend=args.backend,
                                  max_refinements=args.max_refinements, on_refine=progress.show,
-                                 refine_tol=args.refine_tol)
+                                 refine_tol=args.refine_tol, refine_max_degree=args.refine_max_degree)
     finally:
         progress.finish()
     sol, verification, kkt, note = checked.solution, checked.verification, checked.kkt, checked.note
@@ -187,8 +195,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         f"{MAX_REFINEMENTS}; 0 disables every re-solve, also the tension check points "
                         "and the second barrier strategy)")
     p.add_argument("--refine-tol", type=float, default=None, metavar="TOL",
-                   help="adaptive mesh refinement first: split intervals until the dynamics residual between "
-                        "collocation points is below TOL in the state scales (e.g. 1e-6; default: off)")
+                   help="adaptive mesh refinement first: raise the degree or split intervals until the dynamics "
+                        "residual between collocation points is below TOL in the state scales (e.g. 1e-6; "
+                        "default: off)")
+    p.add_argument("--refine-max-degree", type=int, default=REFINE_MAX_DEGREE, metavar="D",
+                   help=f"highest degree --refine-tol raises the mesh to (default {REFINE_MAX_DEGREE}; the "
+                        "starting degree or less: split intervals only)")
     p.add_argument("--backend", choices=BACKENDS, default=None,
                    help="NLP solver (default: the problem's [solver] backend, ipopt unless set); fatrop "
                         "exploits the stage structure, needs a fixed final time and shows no progress")

@@ -108,6 +108,7 @@ def summary(problem: Problem, solution: Solution, verification: Verification | N
         "status": status,
         "verified": verified,
         "solver_status": solution.solver_status,
+        "derivatives": solution.derivatives,
         "message": message,
         "iterations": solution.iterations,
         "objective": solution.objective,

@@ -150,7 +150,22 @@ def test_cli_codegen_flag(cache: Path, tmp_path: Path) -> None:
     assert main(["solve", "reshape", "--codegen", "--quiet", "--out", str(out)]) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["parameters"]["solver"]["codegen"] is True and summary["status"] == "optimal"
+    assert summary["derivatives"] == "compiled"
     assert any(cache.glob("tp_*.so"))
+
+
+@pytest.mark.slow
+def test_cli_says_when_codegen_does_not_apply(monkeypatch: pytest.MonkeyPatch, tmp_path: Path,
+                                              capsys: pytest.CaptureFixture) -> None:
+    """fatrop takes CasADi's derivatives: the request is recorded, and the report says it was not applied."""
+    cache = tmp_path / "cache"
+    monkeypatch.setenv("TETHERPLAN_CACHE_DIR", str(cache))
+    out = tmp_path / "reshape"
+    assert main(["solve", "reshape", "--codegen", "--backend", "fatrop", "--quiet", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["parameters"]["solver"]["codegen"] is True and summary["derivatives"] == "casadi"
+    assert "codegen not applied: this solve used casadi derivatives" in capsys.readouterr().out
+    assert not any(cache.glob("tp_*.so"))
 
 
 def test_run_uses_the_prepared_derivatives() -> None:
