@@ -7,7 +7,7 @@ Every interval of a mesh has the same rows up to its data, so they are different
 for each distinct interval layout (its check points) the rows of
 :meth:`Transcription.interval_rows` become a template ``(v, p) -> (g, J)`` of the interval's
 local variables ``v`` (its start state, its own variables, and the final time when free) and
-its data ``p`` (length, node times, reference CM positions); its Jacobian and the Hessian of
+its data ``p`` (length, node times, reference CM positions, check-point times); its Jacobian and the Hessian of
 ``lam_f J + lam^T g`` are mapped over the intervals of that layout and scattered into the
 global sparsity (entries of a variable shared by two intervals, the interval boundary state
 and the final time, are summed). The terminal rows are differentiated from the flat graph.
@@ -15,8 +15,7 @@ and the final time, are summed). The terminal rows are differentiated from the f
 The templates are the same symbolic functions the flat NLP is built from, so the assembled
 derivatives equal CasADi's of the flat graph to round-off (tests/planning/test_blocks.py);
 :func:`block_derivatives` returns ``None`` for the transcription variants it does not cover
-(explicit interval starts, the mapped or MX graph of a free final time with a tracked CM),
-which keep CasADi's default derivatives.
+(explicit interval starts, the mapped MX graph), which keep CasADi's default derivatives.
 """
 
 from __future__ import annotations
@@ -58,20 +57,25 @@ def _local_variables(tr: Transcription, i: int) -> np.ndarray:
 
 
 def _interval_data(tr: Transcription, i: int, nodes: np.ndarray, checks: list[np.ndarray]) -> np.ndarray:
-    """``[h, node fractions 1..d, reference CM at nodes 1..d, at the check points]`` of interval ``i``.
+    """``[h, node fractions 1..d, reference CM at nodes 1..d, at the check points, check fractions]``
+    of interval ``i``.
 
     The reference CM positions are those the flat graph holds: sampled at the node times for a
-    fixed final time; for a free one (a pure SX graph only without a tracked CM) the constant
-    the transcription's ``_r_ref`` returns for a symbolic time. ``nodes`` and ``checks`` are
-    :meth:`Transcription.node_fractions` and :meth:`Transcription.check_fractions`.
+    fixed final time; for a free one without a tracked CM the constant the transcription's
+    ``_r_ref`` returns for a symbolic time; with a tracked CM the template evaluates the
+    reference series at the symbolic times itself (:func:`_template`), and the columns are
+    zeros. ``nodes`` and ``checks`` are :meth:`Transcription.node_fractions` and
+    :meth:`Transcription.check_fractions`.
     """
     c = tr.check_row.get(i)
     frac = [nodes[i, 1:], np.zeros(0) if c is None else checks[c]]
-    if tr.free_time:
+    if tr.free_time and tr.layout.cm_states:
+        ref = [np.zeros(3 * f.size) for f in frac]
+    elif tr.free_time:
         ref = [np.tile(np.asarray(tr._r_ref(ca.SX(0.0))).ravel(), f.size) for f in frac]
     else:
         ref = [np.asarray(tr._r_ref(f * tr.tau_nominal * tr.scales.t_ref_hill)).ravel() for f in frac]
-    return np.concatenate([[tr.breaks[i + 1] - tr.breaks[i]], frac[0], *ref])
+    return np.concatenate([[tr.breaks[i + 1] - tr.breaks[i]], frac[0], *ref, frac[1]])
 
 
 def _template(tr: Transcription, i: int) -> tuple[ca.Function, int]:
@@ -82,7 +86,7 @@ def _template(tr: Transcription, i: int) -> tuple[ca.Function, int]:
     v = ca.SX.sym("v", V.size)
     c = tr.check_row.get(i)
     m = 0 if c is None else tr.check_sets[c].size
-    p = ca.SX.sym("p", 1 + d + 3 * d + 3 * m)
+    p = ca.SX.sym("p", 1 + d + 3 * d + 3 * m + m)
     w = ca.SX.zeros(tr.nw)  # only the local entries are read
     for g, k in loc.items():
         w[g] = v[k]
@@ -90,6 +94,10 @@ def _template(tr: Transcription, i: int) -> tuple[ca.Function, int]:
     t = [None] + [p[1 + j] * tau_f * tr.scales.t_ref_hill for j in range(d)]
     rref = [None] + [p[1 + d + 3 * j:1 + d + 3 * j + 3] for j in range(d)]
     rcheck = [p[1 + 4 * d + 3 * k:1 + 4 * d + 3 * k + 3] for k in range(m)]
+    if tr.free_time and tr.layout.cm_states:  # the reference at the symbolic times, as the flat graph
+        t_check = [p[1 + 4 * d + 3 * m + k] * tau_f * tr.scales.t_ref_hill for k in range(m)]
+        rref = [None] + [tr._r_ref(t[j]) for j in range(1, d + 1)]
+        rcheck = [tr._r_ref(tc) for tc in t_check]
     rows: list = []
 
     def push(expr: ca.SX, lo: object, hi: object, names: list[str], j: int) -> None:

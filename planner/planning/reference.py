@@ -23,11 +23,13 @@ from planner.physics.hill import L2_X
 from planner.physics.orbits import PeriodicOrbit, find_orbit
 from planner.planning.spec import OrbitSpec
 
-INTERPOLANT_SAMPLES = 2048
-"""Samples per period of the B-spline interpolant (cubic, error ~ h^4 |R''''| / 384)."""
+SERIES_TOL = 1e-12
+"""Target state error (Hill units) of the trigonometric interpolant at the midpoints between its
+samples (see :func:`_series_coefficients`)."""
 
-_PAD = 8
-"""Samples added beyond each end of the period so the spline has no end effects at the seam."""
+SERIES_MIN_SAMPLES = 32
+
+SERIES_MAX_SAMPLES = 8192
 
 _L2_STATE = np.array([L2_X, 0.0, 0.0, 0.0, 0.0, 0.0])
 
@@ -63,35 +65,65 @@ class ReferenceOrbit:
     def casadi_interpolant(self) -> ca.Function:
         """``casadi.Function('reference', [t], [s])``: Hill time (scalar) -> 6-state (column).
 
-        A cubic B-spline (CasADi ``interpolant``, ``bspline``) through
-        :data:`INTERPOLANT_SAMPLES` samples of :meth:`state` over one period, padded by a few
-        samples beyond both ends, evaluated at ``fmod(t + start_phase T, T)`` (wrapped into
-        ``[0, T)``). It is twice continuously differentiable inside a period and continuous with
-        a derivative jump of the order of the interpolation error across the wrap. Measured
-        largest state error against :meth:`state` over several periods
-        (tests/planning/test_reference.py): about 1e-11 for the halo orbit of Az = 120,000 km and
-        the vertical orbit of Az = 500,000 km, 3e-10 (velocity; 2e-11 position) for the
-        Lyapunov orbit of Ax = 700,000 km; its time
-        derivative matches the velocity to ~1e-10. For L2 the function is constant.
+        The trigonometric interpolant of :meth:`state` (its discrete Fourier series through
+        ``M`` equally spaced samples of one period, ``M`` doubled while the error at the
+        midpoints between the samples falls, :func:`_series_coefficients`), evaluated at
+        ``w (t + start_phase T)`` with the harmonics by the angle-addition recurrence. An SX
+        expression of ``t`` (so a free final time keeps the NLP pure SX), periodic and
+        infinitely differentiable, with no seam. Measured largest state error against
+        :meth:`state` over several periods (tests/planning/test_reference.py): 4e-13 with 64
+        samples for the halo orbit of Az = 120,000 km, 4e-12 with 64 for the vertical orbit of
+        Az = 500,000 km, 8e-13 with 256 for the Lyapunov orbit of Ax = 700,000 km; its time
+        derivative matches the velocity to the same order. For L2 the function is constant.
         """
         if self.orbit is None:
-            t = ca.MX.sym("t")
+            t = ca.SX.sym("t")
             return ca.Function("reference", [t], [ca.DM(_L2_STATE) + 0 * t], ["t"], ["s"])
-        return _bspline(self.orbit, float(self.start_phase))
+        return _series(self.orbit, float(self.start_phase))
+
+
+def _series_coefficients(orbit: PeriodicOrbit) -> tuple[np.ndarray, np.ndarray]:
+    """``(A, B)``, each ``(K + 1, 6)``: ``s(t) = sum_k A_k cos(k w t) + B_k sin(k w t)``.
+
+    The samples per period double from :data:`SERIES_MIN_SAMPLES` while the midpoint error is
+    above :data:`SERIES_TOL` and still falls (by at least half per doubling: below that it is the
+    orbit's own interpolation error, about 1e-11, that remains), up to :data:`SERIES_MAX_SAMPLES`.
+    """
+    period = orbit.period
+    best: tuple[float, np.ndarray, np.ndarray] | None = None
+    m = SERIES_MIN_SAMPLES
+    while m <= SERIES_MAX_SAMPLES:
+        c = np.fft.rfft(orbit.state(period * np.arange(m) / m), axis=0) / m
+        weight = np.full(c.shape[0], 2.0)
+        weight[[0, -1]] = 1.0  # m even: the mean and the Nyquist term appear once
+        A, B = weight[:, None] * c.real, -weight[:, None] * c.imag
+        B[-1] = 0.0  # the Nyquist sine vanishes at the samples
+        mid = period * (np.arange(m) + 0.5) / m
+        phase = 2.0 * np.pi / period * np.outer(mid, np.arange(c.shape[0]))
+        err = float(np.max(np.abs(np.cos(phase) @ A + np.sin(phase) @ B - orbit.state(mid))))
+        if best is not None and err > 0.5 * best[0]:
+            break
+        best = (err, A, B)
+        if err <= SERIES_TOL:
+            break
+        m *= 2
+    assert best is not None
+    return best[1], best[2]
 
 
 @functools.lru_cache(maxsize=32)
-def _bspline(orbit: PeriodicOrbit, start_phase: float) -> ca.Function:
-    """Build (once per orbit and phase) the B-spline of :meth:`ReferenceOrbit.casadi_interpolant`."""
-    period = orbit.period
-    h = period / INTERPOLANT_SAMPLES
-    grid = h * np.arange(-_PAD, INTERPOLANT_SAMPLES + _PAD + 1)
-    values = orbit.state(grid)
-    spline = ca.interpolant("reference_spline", "bspline", [grid.tolist()], values.ravel(order="C").tolist())
-    t = ca.MX.sym("t")
-    tau = ca.fmod(t + start_phase * period, period)
-    tau = ca.if_else(tau < 0, tau + period, tau)
-    return ca.Function("reference", [t], [spline(tau)], ["t"], ["s"])
+def _series(orbit: PeriodicOrbit, start_phase: float) -> ca.Function:
+    """Build (once per orbit and phase) the series of :meth:`ReferenceOrbit.casadi_interpolant`."""
+    A, B = _series_coefficients(orbit)
+    t = ca.SX.sym("t")
+    theta = 2.0 * np.pi / orbit.period * (t + start_phase * orbit.period)
+    c1, s1 = ca.cos(theta), ca.sin(theta)
+    ck, sk = c1, s1
+    out = ca.DM(A[0])
+    for k in range(1, A.shape[0]):
+        out = out + ca.DM(A[k]) * ck + ca.DM(B[k]) * sk
+        ck, sk = ck * c1 - sk * s1, sk * c1 + ck * s1
+    return ca.Function("reference", [t], [out], ["t"], ["s"])
 
 
 def reference_orbit(spec: OrbitSpec, units: Units) -> ReferenceOrbit:

@@ -95,10 +95,10 @@ class Transcription:
         self.tau_nominal = units.time_to_hill(problem.horizon.duration_s) / self.scales.t_ref_hill
         self.free_time = bool(problem.horizon.free_final_time)
         self.tau_points = co.radau_points(self.degree)
-        self.mx_graph = (self.free_time and self.layout.cm_states) or graph == "map"
-        """The reference-orbit interpolant is an MX function: free final time with a tracked CM
-        needs an MX graph (the per-point functions stay SX); every other case is pure SX."""
-        self.check_copies = self.mx_graph
+        self.mx_graph = graph == "map"
+        """The mapped graph is MX (its per-point functions stay SX); every other case is pure SX
+        (the reference orbit of a free final time is an SX series, :mod:`planner.planning.reference`)."""
+        self.check_copies = self.free_time and self.layout.cm_states
         """Check-point states as variables (copies tied by interpolation rows) instead of
         expressions: measured on deploy-min-time (MX graph, CasADi's own derivatives), the
         substituted form took 233 iterations and 204 s against 52 and 24.6 s with the copies."""

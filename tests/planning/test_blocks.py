@@ -43,6 +43,8 @@ CASES = {
                            {"check_points": [0, 1, 2], "extra_checks": [[0.3], [], [0.5, 0.9]]}),
     "bench-free-time": (_free_time_bench, {}),
     "deploy": (lambda: load_problem("deploy"), {}),
+    # Free final time with a tracked CM: the reference series at symbolic times, check-state copies.
+    "deploy-min-time": (lambda: load_problem("deploy-min-time"), {}),
     "halo-hold": (lambda: load_problem("halo-hold"), {}),
     "reshape": (lambda: load_problem("reshape"), {}),
 }
@@ -80,8 +82,8 @@ def test_variants_without_interval_templates_keep_casadis_derivatives() -> None:
     p = load_problem("bench-planar-deploy")
     prep = prepare(p, intervals=2, explicit_starts=True, derivatives="flat")
     assert block_derivatives(prep.transcription) is None
-    # Free final time with a tracked CM: the reference interpolant makes the graph MX.
-    prep = prepare(load_problem("deploy-min-time"), intervals=2, derivatives="flat")
+    # The mapped graph (MX, one map call of the point function).
+    prep = prepare(p, intervals=2, graph="map", derivatives="flat")
     assert block_derivatives(prep.transcription) is None
     with pytest.raises(InputError, match="derivatives must be"):
         prepare(p, intervals=2, derivatives="exact")

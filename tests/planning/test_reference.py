@@ -43,12 +43,11 @@ def test_start_phase_shifts_the_orbit(halo: ReferenceOrbit) -> None:
 @pytest.mark.parametrize(
     ("spec", "tol"),
     [
-        # Cubic B-spline through 2048 samples per period: error ~ h^4 |R''''| / 384. Measured
-        # up to 1.2e-11 (halo, vertical; largest near the wrap), 3e-10 in velocity for the large
-        # Lyapunov orbit.
-        (OrbitSpec("halo", "az_km", 120_000.0, "northern", 0.25), 5e-11),
+        # Trigonometric interpolant: measured 1.5e-12 (halo, 33 harmonics), 1.2e-11 (vertical:
+        # the orbit's own dense-output error), 7.5e-13 (the large Lyapunov orbit, 129 harmonics).
+        (OrbitSpec("halo", "az_km", 120_000.0, "northern", 0.25), 1e-11),
         (OrbitSpec("vertical", "az_km", 500_000.0, start_phase=0.6), 5e-11),
-        (OrbitSpec("lyapunov", "ax_km", 700_000.0), 1e-9),
+        (OrbitSpec("lyapunov", "ax_km", 700_000.0), 1e-11),
     ],
 )
 def test_casadi_interpolant_matches_state(spec: OrbitSpec, tol: float) -> None:
@@ -61,12 +60,13 @@ def test_casadi_interpolant_matches_state(spec: OrbitSpec, tol: float) -> None:
 
 def test_interpolant_is_smooth_for_free_final_time(halo: ReferenceOrbit) -> None:
     f = halo.casadi_interpolant()
-    t = ca.MX.sym("t")
-    df = ca.Function("df", [t], [ca.jacobian(f(t), t)])
-    for tk in (0.3, 1.7, 2.9):
-        d = np.asarray(df(tk)).ravel()
-        # d(position)/dt is the velocity (spline derivative error ~ h^3 |R''''| / 24 ~ 1e-10).
-        assert d[:3] == pytest.approx(halo.state(tk)[3:], abs=1e-9)
+    for sym in (ca.SX, ca.MX):  # an SX expression: a free final time keeps the NLP pure SX
+        t = sym.sym("t")
+        df = ca.Function("df", [t], [ca.jacobian(f(t), t)])
+        for tk in (0.3, 1.7, 2.9, -4.0, 3.0 * halo.period):
+            d = np.asarray(df(tk)).ravel()
+            # d(position)/dt is the velocity (measured within 1e-11, no seam at the period).
+            assert d[:3] == pytest.approx(halo.state(tk)[3:], abs=1e-10)
     assert f is halo.casadi_interpolant()  # built once
 
 

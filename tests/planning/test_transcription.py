@@ -231,15 +231,17 @@ def test_bad_check_point_layouts_are_input_errors(bad: dict) -> None:
         _build(4, 3, **bad)
 
 
-def test_the_mx_graph_carries_check_state_copies() -> None:
-    """Free final time with a tracked CM (an MX graph) keeps a state copy per check point, tied by
-    interpolation rows that pack() satisfies; the SX graphs substitute the interpolated state."""
+def test_free_time_with_a_tracked_cm_carries_check_state_copies() -> None:
+    """Free final time with a tracked CM keeps a state copy per check point, tied by
+    interpolation rows that pack() satisfies (a pure SX graph: the reference is an SX series);
+    the other problems substitute the interpolated state."""
     p = load_problem("deploy-min-time")
     ref = reference_orbit(p.orbit, p.units)
     n, d = 2, 3
     tr = Transcription(p, initial_state(p, ref), ref, intervals=n, degree=d)
     plain = Transcription(p, initial_state(p, ref), ref, intervals=n, degree=d, check_points=0)
-    assert tr.mx_graph and tr.check_copies and not _build(2, 3).check_copies
+    assert isinstance(tr.nlp["x"], ca.SX) and not tr.mx_graph
+    assert tr.check_copies and not _build(2, 3).check_copies
     m, nx, nz = 1 + d, tr.layout.nx, tr.layout.nz
     assert tr.nw == plain.nw + n * m * (nx + nz)
     X = np.tile(tr.x_initial * tr.layout.x_scale, (n, d + 1, 1))
