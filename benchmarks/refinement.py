@@ -62,8 +62,8 @@ def main() -> None:
              f"tolerance {args.tol:g}", ""]
     passes = ["| problem | mode | pass | intervals | degree | max interval error | objective | iterations "
               "| solve_s | start |", "|---|---|---|---|---|---|---|---|---|---|"]
-    runs = ["| problem | mode | passes | final mesh | wall_s | objective | replay Tmin/floor | verified | load |",
-            "|---|---|---|---|---|---|---|---|---|"]
+    runs = ["| problem | mode | passes | final mesh | wall_s | objective | replay Tmin/floor | verified "
+            "| load |", "|---|---|---|---|---|---|---|---|---|"]
     for name in args.problems:
         degree = load_problem(name).mesh.degree
         for max_degree in (args.max_degree, degree):

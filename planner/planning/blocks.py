@@ -7,10 +7,11 @@ Every interval of a mesh has the same rows up to its data, so they are different
 for each distinct interval layout (its check points) the rows of
 :meth:`Transcription.interval_rows` become a template ``(v, p) -> (g, J)`` of the interval's
 local variables ``v`` (its start state, its own variables, and the final time when free) and
-its data ``p`` (length, node times, reference CM positions, check-point times); its Jacobian and the Hessian of
-``lam_f J + lam^T g`` are mapped over the intervals of that layout and scattered into the
-global sparsity (entries of a variable shared by two intervals, the interval boundary state
-and the final time, are summed). The terminal rows are differentiated from the flat graph.
+its data ``p`` (length, node times, reference CM positions, check-point times); its Jacobian
+and the Hessian of ``lam_f J + lam^T g`` are mapped over the intervals of that layout and
+scattered into the global sparsity (entries of a variable shared by two intervals, the
+interval boundary state and the final time, are summed). The terminal rows are
+differentiated from the flat graph.
 
 The templates are the same symbolic functions the flat NLP is built from, so the assembled
 derivatives equal CasADi's of the flat graph to round-off (tests/planning/test_blocks.py);

@@ -131,7 +131,8 @@ def next_mesh(breaks: np.ndarray, errors: np.ndarray, tol: float, degree: int,
         return h_mesh, degree
     p_able = above & (degree + degree_increments(errors, tol, degree) <= max_degree)
     p_mesh = refined_breaks(breaks, errors, tol, degree + 1, split=above & ~p_able)
-    if 2 * int(p_able.sum()) >= int(above.sum()) and mesh_cost(p_mesh, degree + 1) <= mesh_cost(h_mesh, degree):
+    smooth = 2 * int(p_able.sum()) >= int(above.sum())
+    if smooth and mesh_cost(p_mesh, degree + 1) <= mesh_cost(h_mesh, degree):
         return p_mesh, degree + 1
     return h_mesh, degree
 

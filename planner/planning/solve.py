@@ -86,16 +86,14 @@ update cuts the iterations from ~50 to ~15, a small MUMPS pivot tolerance avoids
 factorizations, and switching MUMPS' own scaling off (the NLP is scaled already) brings the
 iterations to 10-11. Ordering: with the check-point states substituted (issue 5) the AMD
 ordering (0) is the fastest measured (median solve with compiled derivatives: 0.41 s vs 0.49 s
-for AMF at 40 intervals, 2.46 vs 3.22 s at 160, 11.5 vs 13.5 s at 640; before, with the state
-copies, AMF was the faster, and 1.6x faster than the automatic choice, METIS, at 160, and it
-still is on the graphs that keep the copies (:attr:`Transcription.check_copies`, see
-:data:`COPIES_PIVOT_ORDER`).
+for AMF at 40 intervals, 2.46 vs 3.22 s at 160, 11.5 vs 13.5 s at 640, 18.8 s and 15
+iterations vs 32.9 s and 21 at 1000 (2 solves each, beside other work); before, with the
+state copies, AMF was the faster, and 1.6x faster than the automatic choice, METIS, at 160).
+deploy-min-time, which keeps the copies
+(:attr:`Transcription.check_copies`), now also solves faster with AMD: 5.4 s and 60 iterations
+against 8.5 s and 72 with AMF (median of 3, interval templates).
 Honouring the original bounds keeps the tension floor exact (IPOPT relaxes bounds by 1e-8
 absolute in the scaled variables, 2e-6 of the floor)."""
-
-COPIES_PIVOT_ORDER = 2
-"""MUMPS ordering (AMF) for a transcription with check-state copies: deploy-min-time at 30
-intervals takes 52 iterations and 24.6 s with it, 83 and 38.4 s with AMD."""
 
 WARM_START_OPTIONS: dict[str, object] = {
     "ipopt.warm_start_init_point": "yes",
@@ -236,9 +234,6 @@ def prepare(problem: Problem, *, intervals: int | None = None, degree: int | Non
                        explicit_starts=explicit_starts or backend == "fatrop", graph=graph,
                        check_points=check_points, extra_checks=extra_checks)
     opts = solver_options(problem, options, backend)
-    named = {k.split(".")[-1] for k in [*(k for k, _ in problem.solver.options), *(options or {})]}
-    if backend == "ipopt" and tr.check_copies and "mumps_pivot_order" not in named:
-        opts["ipopt.mumps_pivot_order"] = COPIES_PIVOT_ORDER
     if backend == "fatrop":
         sf = stage_form(tr)
         opts.update(structure_detection="manual", **sf.structure)
@@ -322,7 +317,7 @@ def precheck_report(problem: Problem, violations: list[Violation], *, intervals:
     message = summarize(violations) + " (found before the solve)"
     sol = package(tr, x, res, stats, "infeasible", message, time.perf_counter() - start, 0.0)
     report = kkt_check(tr.nlp, x, sol.lam_g, sol.lam_x, tr.lbx, tr.ubx, tr.lbg, tr.ubg)
-    return dataclasses.replace(sol, kkt=report.as_dict(), derivatives=prep.derivatives)
+    return dataclasses.replace(sol, kkt=report.as_dict())
 
 
 def package(tr: Transcription, x: np.ndarray, res: dict, stats: dict, status: str, message: str,

@@ -195,9 +195,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         f"{MAX_REFINEMENTS}; 0 disables every re-solve, also the tension check points "
                         "and the second barrier strategy)")
     p.add_argument("--refine-tol", type=float, default=None, metavar="TOL",
-                   help="adaptive mesh refinement first: raise the degree or split intervals until the dynamics "
-                        "residual between collocation points is below TOL in the state scales (e.g. 1e-6; "
-                        "default: off)")
+                   help="adaptive mesh refinement first: raise the degree or split intervals until the "
+                        "dynamics residual between collocation points is below TOL in the state scales "
+                        "(e.g. 1e-6; default: off)")
     p.add_argument("--refine-max-degree", type=int, default=REFINE_MAX_DEGREE, metavar="D",
                    help=f"highest degree --refine-tol raises the mesh to (default {REFINE_MAX_DEGREE}; the "
                         "starting degree or less: split intervals only)")
