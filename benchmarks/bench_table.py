@@ -163,8 +163,6 @@ def main() -> None:
         fixed_time = not load_problem(name).horizon.free_final_time
         if backend == "fatrop" and (not fixed_time or (n or 0) > args.fatrop_max_intervals):
             continue
-        if backend == "ipopt-codegen" and not fixed_time:  # an MX graph: CasADi's own derivatives
-            continue
         rows.append(bench_case(name, n, args.repeats, backend))
         print(markdown(rows[-1:]).splitlines()[-1], flush=True)
         if args.markdown:  # rewritten after every case, so a long run leaves its table so far

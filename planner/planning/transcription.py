@@ -100,8 +100,10 @@ class Transcription:
         (the reference orbit of a free final time is an SX series, :mod:`planner.planning.reference`)."""
         self.check_copies = self.free_time and self.layout.cm_states
         """Check-point states as variables (copies tied by interpolation rows) instead of
-        expressions: measured on deploy-min-time (MX graph, CasADi's own derivatives), the
-        substituted form took 233 iterations and 204 s against 52 and 24.6 s with the copies."""
+        expressions, for a free final time with a tracked CM: measured on deploy-min-time with
+        the interval templates, the substituted form took 117 iterations and 12.8 s against 72
+        and 9.1 s with the copies (AMF ordering; on the earlier MX graph 233 and 204 s against
+        52 and 24.6 s)."""
         self._check_layout(problem.mesh.check_points if check_points is None else check_points,
                            problem.mesh.hull_checks if hull_checks is None else hull_checks, extra_checks)
         self._allocate()

@@ -134,7 +134,7 @@ def _report(problem: Problem, sol: Solution, ver: Verification | None, kkt: KKTR
         lines.append(f"  {note}")
     if problem.solver.codegen and sol.derivatives not in (None, "compiled"):
         lines.append(f"  codegen not applied: this solve used {sol.derivatives} derivatives (compiled "
-                     "derivatives exist for IPOPT without a free final time with a tracked CM)")
+                     "derivatives exist for IPOPT only)")
     passes = sol.mesh_history or []
     if len(passes) > 1 or (passes and "max_error" in passes[0]):
         degrees = len({p["degree"] for p in passes}) > 1  # ph refinement: show intervals x degree
@@ -207,6 +207,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--codegen", action="store_true",
                    help="compile the per-interval derivative functions to C with the system compiler ($CC or "
                         "cc), cached in $TETHERPLAN_CACHE_DIR (default ~/.cache/tetherplan/codegen); the "
-                        "first build of a layout compiles for ~10 s; IPOPT only, and not for a free final "
-                        "time with a tracked CM (default: the problem's [solver] codegen)")
+                        "first build of a layout compiles for ~10 s; IPOPT only (default: the problem's "
+                        "[solver] codegen)")
     p.set_defaults(handler=run)
