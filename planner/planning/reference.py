@@ -28,8 +28,10 @@ SERIES_TOL = 1e-12
 samples (see :func:`_series_coefficients`)."""
 
 SERIES_MIN_SAMPLES = 32
+"""Samples per period of the first trial."""
 
 SERIES_MAX_SAMPLES = 8192
+"""Samples per period beyond which the doubling stops."""
 
 _L2_STATE = np.array([L2_X, 0.0, 0.0, 0.0, 0.0, 0.0])
 
@@ -71,10 +73,12 @@ class ReferenceOrbit:
         ``w (t + start_phase T)`` with the harmonics by the angle-addition recurrence. An SX
         expression of ``t`` (so a free final time keeps the NLP pure SX), periodic and
         infinitely differentiable, with no seam. Measured largest state error against
-        :meth:`state` over several periods (tests/planning/test_reference.py): 4e-13 with 64
-        samples for the halo orbit of Az = 120,000 km, 4e-12 with 64 for the vertical orbit of
-        Az = 500,000 km, 8e-13 with 256 for the Lyapunov orbit of Ax = 700,000 km; its time
-        derivative matches the velocity to the same order. For L2 the function is constant.
+        :meth:`state` over several periods (tests/planning/test_reference.py): 1.5e-12 with 64
+        samples for the halo orbit of Az = 120,000 km, 1.2e-11 with 32 for the vertical orbit of
+        Az = 500,000 km (the error of the orbit's own dense output), 8e-13 with 256 for the
+        Lyapunov orbit of Ax = 700,000 km (against 1e-11, 1e-11 and 3e-10 for the cubic B-spline
+        through 2048 samples used before); its time derivative matches the velocity within
+        1e-10. For L2 the function is constant.
         """
         if self.orbit is None:
             t = ca.SX.sym("t")

@@ -89,9 +89,8 @@ ordering (0) is the fastest measured (median solve with compiled derivatives: 0.
 for AMF at 40 intervals, 2.46 vs 3.22 s at 160, 11.5 vs 13.5 s at 640, 18.8 s and 15
 iterations vs 32.9 s and 21 at 1000 (2 solves each, beside other work); before, with the
 state copies, AMF was the faster, and 1.6x faster than the automatic choice, METIS, at 160).
-deploy-min-time, which keeps the copies
-(:attr:`Transcription.check_copies`), now also solves faster with AMD: 5.4 s and 60 iterations
-against 8.5 s and 72 with AMF (median of 3, interval templates).
+deploy-min-time, which keeps the copies (:attr:`Transcription.check_copies`), now also solves
+faster with AMD: 5.4 s and 60 iterations against 8.5 s and 72 with AMF (median of 3).
 Honouring the original bounds keeps the tension floor exact (IPOPT relaxes bounds by 1e-8
 absolute in the scaled variables, 2e-6 of the floor)."""
 

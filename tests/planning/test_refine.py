@@ -70,8 +70,9 @@ def test_next_mesh_raises_the_degree_for_spread_errors_and_splits_local_ones() -
 
 
 def test_error_estimate_falls_with_the_degree() -> None:
-    """The estimate falls fast with the degree on a smooth solution (measured: the median
-    interval error 1.7e-5 at degree 3, 6.9e-7 at 4, 2.2e-8 at 5 on 40 intervals)."""
+    """The estimate falls fast with the degree (median interval error on 20 intervals without
+    check points, measured: 4.1e-4 at degree 3, 2.8e-5 at 4; on 40 with the default check
+    points 1.7e-5, 6.9e-7 and 2.2e-8 at degree 5)."""
     p = load_problem("bench-planar-deploy")
     med = []
     for d in (3, 4):
