@@ -209,25 +209,40 @@ def _minimum(T_N: np.ndarray, label_hill: np.ndarray, units: Units, largest: boo
     return TensionMinimum(float(T_N[i, k]), float(units.time_to_s(label_hill[i])), int(k) + 1)
 
 
-NEAR_CELLS = 4
-"""Grid points per tether (lowest and highest tensions) around which :func:`near_extremes` samples."""
-
 NEAR_SAMPLES = 33
-"""Samples across the two grid cells around each of them."""
+"""Samples across the two grid cells around each local extreme of the grid (:func:`near_extremes`)."""
+
+
+def extreme_picks(t: np.ndarray, T: np.ndarray) -> np.ndarray:
+    """Times of every local minimum and maximum of each tether's tension on the grid ``t``.
+
+    ``t`` (any order, duplicates allowed) and ``T`` ``(len(t), K)``; in time order, a point is a
+    local minimum of tether ``k`` when no neighbour is lower (the first and last points compare
+    with their one neighbour), and likewise for maxima. Returns the sorted unique times.
+    """
+    order = np.argsort(t, kind="stable")
+    ts, Ts = t[order], T[order]
+    pad_lo = np.vstack([np.full((1, Ts.shape[1]), np.inf), Ts, np.full((1, Ts.shape[1]), np.inf)])
+    pad_hi = np.vstack([np.full((1, Ts.shape[1]), -np.inf), Ts, np.full((1, Ts.shape[1]), -np.inf)])
+    lows = (Ts <= pad_lo[:-2]) & (Ts <= pad_lo[2:])
+    highs = (Ts >= pad_hi[:-2]) & (Ts >= pad_hi[2:])
+    return np.unique(ts[(lows | highs).any(axis=1)])
 
 
 def near_extremes(traj: Trajectory, breaks_hill: np.ndarray, t: np.ndarray, T: np.ndarray,
                   per_interval: int = FINE_PER_INTERVAL) -> tuple[np.ndarray, np.ndarray]:
-    """Times and tensions ``(M,), (M, K)`` sampled densely around the grid's extremes.
+    """Times and tensions ``(M,), (M, K)`` sampled densely around the grid's local extremes.
 
     The minimum of a smooth tension between grid points can lie below every grid value (by
     about the curvature times the squared spacing / 8); an independent check on another grid
-    would then find what this one missed. Around the :data:`NEAR_CELLS` lowest and highest grid
-    values of each tether, the two neighbouring cells (within the same mesh interval) are
-    sampled at :data:`NEAR_SAMPLES` points.
+    would then find what this one missed. Around every local minimum and maximum of each
+    tether's grid values (:func:`extreme_picks`), the two neighbouring cells (within the same
+    mesh interval) are sampled at :data:`NEAR_SAMPLES` points. (Sampling only around the four
+    lowest grid values per tether missed a dip to 0.986 of the floor in robustness case 44, a
+    plan riding the floor in several intervals: the dip's grid values, 1.0015 of the floor,
+    were the sixth lowest.)
     """
-    order = np.argsort(T, axis=0)
-    picks = np.unique(t[np.concatenate([order[:NEAR_CELLS], order[-NEAR_CELLS:]]).ravel()])
+    picks = extreme_picks(t, T)
     n = breaks_hill.size - 1
     i = np.clip(np.searchsorted(breaks_hill, picks, side="right") - 1, 0, n - 1)
     a, b = breaks_hill[i], np.nextafter(breaks_hill[i + 1], -np.inf)

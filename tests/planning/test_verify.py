@@ -187,3 +187,18 @@ def test_reel_limit_ratios(bench: Problem, bench_solution: Solution, bench_check
     limited = dataclasses.replace(bench, bounds=dataclasses.replace(bench.bounds, accel_max_mps2=0.5 * peak))
     # The replayed polynomials reach at least the collocated peak: twice a limit set at half of it.
     assert vf.verify(limited, bench_solution).reel_limits["accel_max_ratio"] >= 2.0 * (1.0 - 1e-9)
+
+
+def test_extreme_picks_find_every_local_extreme_not_only_the_lowest() -> None:
+    """A dip whose grid values are not among a few lowest ones is still refined around (robustness
+    case 44: a plan riding the floor in several intervals hid a dip to 0.986 of it)."""
+    t = np.arange(12.0)
+    # Six shallow minima at 1.000x and, at t = 9-10, a dip whose grid values are higher (1.0015).
+    low = np.array([1.2, 1.0008, 1.2, 1.0008, 1.2, 1.0009, 1.2, 1.0009, 1.2, 1.0015, 1.0016, 1.3])
+    T = np.column_stack([low, np.linspace(5.0, 6.0, 12)])
+    rng = np.random.default_rng(3)
+    perm = rng.permutation(t.size)  # any order (the verification appends the nodes to its grid)
+    picks = vf.extreme_picks(t[perm], T[perm])
+    # Tether 1's minima (1, 3, 5, 7, 9) and maxima (0, 2, 4, 6, 8, 11); tether 2's ends; not 10,
+    # which lies on the dip's rising side.
+    np.testing.assert_array_equal(picks, [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 11])
