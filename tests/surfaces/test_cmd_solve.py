@@ -52,6 +52,9 @@ def test_no_progress_when_not_a_terminal_or_quiet(stream: io.StringIO, enabled: 
     (["solve", "bench-planar-deploy", "--max-refinements", "-1"], "--max-refinements"),
     (["solve", "bench-planar-deploy", "--refine-tol", "0"], "--refine-tol"),
     (["solve", "bench-planar-deploy", "--refine-tol", "1e-6", "--warm-start", "{tmp}"], "--refine-tol"),
+    (["solve", "bench-planar-deploy", "--refine-tol", "1e-6", "--refine-max-degree", "0"],
+     "--refine-max-degree"),
+    (["solve", "bench-planar-deploy", "--refine-max-degree", "10"], "--refine-max-degree"),
     (["solve", "deploy-min-time", "--backend", "fatrop", "--time-limit-s", "5"], "wall-clock"),
 ])
 def test_bad_input_exits_2(argv: list[str], fragment: str, tmp_path: Path,
