@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +21,7 @@ from planner.planning.verified_solve import (
     exchanged_checks,
     solve_verified,
 )
+from planner.surfaces.export import write_results
 
 
 @pytest.mark.slow
@@ -133,6 +135,8 @@ def test_a_tension_dip_between_check_points_is_repaired_by_the_exchange() -> Non
     case = robustness.make_cases(8, 20261213)[30]
     assert case.problem == "deploy-min-time"
     problem = robustness.perturb(load_problem(case.problem), case)
+    # Without the control-hull bounds the problem file now sets (the exchange alone is tested).
+    problem = dataclasses.replace(problem, mesh=dataclasses.replace(problem.mesh, hull_checks=False))
     first = check(problem, solve(problem))
     floor = problem.bounds.tension_min_N
     assert first.verification.checks["state_agreement"] and not first.verification.checks["tension_floor"]
@@ -143,3 +147,28 @@ def test_a_tension_dip_between_check_points_is_repaired_by_the_exchange() -> Non
                                   warm_start=first.solution, extra_checks=extra))
     assert second.solution.status == "optimal"
     assert second.verification.tension_min.tension_N >= 0.99 * floor
+
+
+@pytest.mark.slow
+def test_a_floor_riding_plan_is_verified_only_when_the_replay_holds() -> None:
+    """Perturbed deploy-min-time (robustness case 44): a plan riding the floor that once passed the
+    package's replay while an independent re-simulation found it 1.2 % below the floor (a dip
+    between the fine-grid points, now sampled around every local minimum). With the problem's
+    control-hull bounds it verifies after one exchange round (measured: 30 intervals, 5 check
+    points, replay 0.99901 of the floor), and the independent re-simulation agrees."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+    import robustness
+
+    case = robustness.make_cases(8, 20261213)[44]
+    assert case.problem == "deploy-min-time"
+    problem = robustness.perturb(load_problem(case.problem), case)
+    assert problem.mesh.hull_checks
+    checked = solve_verified(problem)
+    assert checked.verified, checked.solution.mesh_history
+    floor = problem.bounds.tension_min_N
+    assert checked.verification.tension_min.tension_N >= 0.999 * floor
+    with tempfile.TemporaryDirectory() as tmp:
+        write_results(tmp, problem, checked.solution, checked.verification, checked.kkt, wall_time_s=0.0,
+                      figures=False)
+        independent = robustness.resimulate(Path(tmp))
+    assert independent["passed"], independent
