@@ -238,8 +238,10 @@ def test_free_time_with_a_tracked_cm_carries_check_state_copies() -> None:
     p = load_problem("deploy-min-time")
     ref = reference_orbit(p.orbit, p.units)
     n, d = 2, 3
-    tr = Transcription(p, initial_state(p, ref), ref, intervals=n, degree=d)
-    plain = Transcription(p, initial_state(p, ref), ref, intervals=n, degree=d, check_points=0)
+    # Without the problem's hull points: m = 1 + d check points per interval.
+    tr = Transcription(p, initial_state(p, ref), ref, intervals=n, degree=d, hull_checks=False)
+    plain = Transcription(p, initial_state(p, ref), ref, intervals=n, degree=d, check_points=0,
+                          hull_checks=False)
     assert isinstance(tr.nlp["x"], ca.SX) and not tr.mx_graph
     assert tr.check_copies and not _build(2, 3).check_copies
     m, nx, nz = 1 + d, tr.layout.nx, tr.layout.nz
