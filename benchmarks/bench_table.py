@@ -21,11 +21,10 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import statistics
 from pathlib import Path
 
-from machine_info import cpu_and_ram
+from machine_info import machine_summary as machine
 
 from planner.planning.guess import naive_guess, simulated_guess
 from planner.planning.problem_file import list_problems, load_problem
@@ -35,12 +34,6 @@ from planner.planning.verify import verify
 BENCH = "bench-planar-deploy"
 COLUMNS = ("problem", "backend", "N", "vars", "cons", "build_s", "median_s", "min_s", "max_s", "iter",
            "objective", "Tmin/floor", "status", "load")
-
-
-def machine() -> str:
-    """Cores, CPU model and RAM of this machine."""
-    cpu, ram = cpu_and_ram()
-    return f"nproc {os.cpu_count()}, {cpu}, {ram}, Python {platform.python_version()}"
 
 
 def _load() -> str:

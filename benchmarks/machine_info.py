@@ -21,3 +21,11 @@ def cpu_and_ram(unknown_cpu: str | None = None) -> tuple[str, str]:
     except (OSError, StopIteration, ValueError):
         ram = "RAM unknown"
     return cpu, ram
+
+
+def machine_summary() -> str:
+    """``"nproc N, CPU model, N.N GiB RAM, Python X.Y.Z"`` for the benchmark reports."""
+    import os
+
+    cpu, ram = cpu_and_ram()
+    return f"nproc {os.cpu_count()}, {cpu}, {ram}, Python {platform.python_version()}"

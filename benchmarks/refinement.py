@@ -18,11 +18,10 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import time
 from pathlib import Path
 
-from machine_info import cpu_and_ram
+from machine_info import machine_summary
 
 from planner.planning.problem_file import load_problem
 from planner.planning.refine import DEFAULT_TOL, MAX_DEGREE, solve_adaptive
@@ -57,9 +56,7 @@ def main() -> None:
     ap.add_argument("--max-degree", type=int, default=MAX_DEGREE)
     ap.add_argument("--markdown", type=Path, default=None, help="also write the tables to this file")
     args = ap.parse_args()
-    cpu, ram = cpu_and_ram()
-    lines = [f"Machine: nproc {os.cpu_count()}, {cpu}, {ram}, Python {platform.python_version()}; "
-             f"tolerance {args.tol:g}", ""]
+    lines = [f"Machine: {machine_summary()}; tolerance {args.tol:g}", ""]
     passes = ["| problem | mode | pass | intervals | degree | max interval error | objective | iterations "
               "| solve_s | start |", "|---|---|---|---|---|---|---|---|---|---|"]
     runs = ["| problem | mode | passes | final mesh | wall_s | objective | replay Tmin/floor | verified "

@@ -222,10 +222,9 @@ def extreme_picks(t: np.ndarray, T: np.ndarray) -> np.ndarray:
     """
     order = np.argsort(t, kind="stable")
     ts, Ts = t[order], T[order]
-    pad_lo = np.vstack([np.full((1, Ts.shape[1]), np.inf), Ts, np.full((1, Ts.shape[1]), np.inf)])
-    pad_hi = np.vstack([np.full((1, Ts.shape[1]), -np.inf), Ts, np.full((1, Ts.shape[1]), -np.inf)])
-    lows = (Ts <= pad_lo[:-2]) & (Ts <= pad_lo[2:])
-    highs = (Ts >= pad_hi[:-2]) & (Ts >= pad_hi[2:])
+    prev, after = np.vstack([Ts[:1], Ts[:-1]]), np.vstack([Ts[1:], Ts[-1:]])  # the ends: themselves
+    lows = (Ts <= prev) & (Ts <= after)
+    highs = (Ts >= prev) & (Ts >= after)
     return np.unique(ts[(lows | highs).any(axis=1)])
 
 

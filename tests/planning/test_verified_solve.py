@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import sys
 import tempfile
+import types
 from pathlib import Path
 
 import numpy as np
@@ -12,6 +13,7 @@ import pytest
 
 from planner.planning.problem_file import load_problem
 from planner.planning.solve import solve
+from planner.planning.spec import Problem
 from planner.planning.verified_solve import (
     FALLBACK_IPOPT_OPTIONS,
     MIN_PASS_S,
@@ -22,6 +24,22 @@ from planner.planning.verified_solve import (
     solve_verified,
 )
 from planner.surfaces.export import write_results
+
+
+def _robustness() -> types.ModuleType:
+    """benchmarks/robustness.py as a module (its cases, perturbations and independent re-simulation)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+    import robustness
+
+    return robustness
+
+
+def _robustness_case(index: int) -> Problem:
+    """The perturbed deploy-min-time problem of robustness case ``index`` (suite seed 20261213)."""
+    robustness = _robustness()
+    case = robustness.make_cases(8, 20261213)[index]
+    assert case.problem == "deploy-min-time"
+    return robustness.perturb(load_problem(case.problem), case)
 
 
 @pytest.mark.slow
@@ -129,12 +147,7 @@ def test_a_tension_dip_between_check_points_is_repaired_by_the_exchange() -> Non
     below it after doubling to 60 and 120 intervals). One exchange pass adds a check point at each
     dip the polynomials account for and lifts the replay's minimum to within 1 % of the floor on
     the same mesh (measured: 3 points, 13 iterations, 0.993 of the floor)."""
-    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
-    import robustness
-
-    case = robustness.make_cases(8, 20261213)[30]
-    assert case.problem == "deploy-min-time"
-    problem = robustness.perturb(load_problem(case.problem), case)
+    problem = _robustness_case(30)
     # Without the control-hull bounds the problem file now sets (the exchange alone is tested).
     problem = dataclasses.replace(problem, mesh=dataclasses.replace(problem.mesh, hull_checks=False))
     first = check(problem, solve(problem))
@@ -156,12 +169,7 @@ def test_a_floor_riding_plan_is_verified_only_when_the_replay_holds() -> None:
     between the fine-grid points, now sampled around every local minimum). With the problem's
     control-hull bounds it verifies after one exchange round (measured: 30 intervals, 5 check
     points, replay 0.99901 of the floor), and the independent re-simulation agrees."""
-    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
-    import robustness
-
-    case = robustness.make_cases(8, 20261213)[44]
-    assert case.problem == "deploy-min-time"
-    problem = robustness.perturb(load_problem(case.problem), case)
+    problem = _robustness_case(44)
     assert problem.mesh.hull_checks
     checked = solve_verified(problem)
     assert checked.verified, checked.solution.mesh_history
@@ -170,5 +178,5 @@ def test_a_floor_riding_plan_is_verified_only_when_the_replay_holds() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         write_results(tmp, problem, checked.solution, checked.verification, checked.kkt, wall_time_s=0.0,
                       figures=False)
-        independent = robustness.resimulate(Path(tmp))
+        independent = _robustness().resimulate(Path(tmp))
     assert independent["passed"], independent
