@@ -129,6 +129,14 @@ limit (measured with ``fatrop.max_iter = 1``, tests/planning/test_stage_form.py)
 
 BACKENDS = ("ipopt", "fatrop")
 
+FATROP_FULL_STATE = True
+"""Fatrop is given the full node state, not the reduced coordinates IPOPT solves in. Measured
+(reduced against full, 40 intervals unless said): bench-planar-deploy 1.00 s against 2.52 s, 30
+iterations each; reshape (20) 0.39 s against 0.53 s; but halo-hold stops after 192 iterations
+without converging (full: 19 iterations, 3.2 s), and at 50 intervals after 335 (full: 105
+iterations). Fatrop's stage recursion is the less robust one on the reduced form, so it keeps the
+full state."""
+
 
 def solver_options(problem: Problem, extra: dict[str, object] | None = None,
                    backend: str = "ipopt") -> dict[str, object]:
@@ -208,7 +216,7 @@ def prepare(problem: Problem, *, intervals: int | None = None, degree: int | Non
             options: dict[str, object] | None = None, explicit_starts: bool = False,
             graph: str = "sx", check_points: int | Sequence[int] | None = None,
             backend: str | None = None, extra_checks: Sequence[Sequence[float]] | None = None,
-            derivatives: str = "blocks", codegen: bool | None = None) -> Prepared:
+            derivatives: str = "blocks", codegen: bool | None = None, reduce: bool | None = None) -> Prepared:
     """Build the transcription and the solver (timed as the build).
 
     ``explicit_starts`` and ``graph`` select the transcription variants of
@@ -221,7 +229,9 @@ def prepare(problem: Problem, *, intervals: int | None = None, degree: int | Non
     same values, a fraction of the build time) where the transcription allows it; ``"flat"``
     lets CasADi differentiate the whole graph. ``codegen`` compiles the per-interval
     derivative functions to C (:mod:`planner.planning.codegen`; blocks only; default: the
-    problem's ``[solver] codegen``).
+    problem's ``[solver] codegen``). ``reduce`` carries the node states in the reduced
+    coordinates of :func:`~planner.planning.transcription_model.state_reduction` (default: for
+    ipopt; fatrop keeps the full state, see :data:`FATROP_FULL_STATE`).
     """
     start = time.perf_counter()
     backend = backend or problem.solver.backend
@@ -231,7 +241,8 @@ def prepare(problem: Problem, *, intervals: int | None = None, degree: int | Non
     initial = initial_state(problem, reference)
     tr = Transcription(problem, initial, reference, intervals=intervals, degree=degree, breaks=breaks,
                        explicit_starts=explicit_starts or backend == "fatrop", graph=graph,
-                       check_points=check_points, extra_checks=extra_checks)
+                       check_points=check_points, extra_checks=extra_checks,
+                       reduce=not (backend == "fatrop" and FATROP_FULL_STATE) if reduce is None else reduce)
     opts = solver_options(problem, options, backend)
     if backend == "fatrop":
         sf = stage_form(tr)

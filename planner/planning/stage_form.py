@@ -82,7 +82,7 @@ def stage_form(tr: Transcription) -> StageForm:
     if tr.free_time:
         raise InputError(f"problem {tr.problem.name!r} has a free final time, which the fatrop backend "
                          "cannot express: use the ipopt backend")
-    N, d, nx = tr.N, tr.degree, tr.layout.nx
+    N, d, nx = tr.N, tr.degree, tr.nxd
     node = np.asarray(tr.g_node, int).reshape(-1, 2)
     gap = np.array([f.startswith("continuity of") for f in tr.g_family], bool)
     stage = node[:, 0] - gap  # the continuity into X[k+1, 0] closes stage k

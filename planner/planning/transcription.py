@@ -25,6 +25,17 @@ collocation points (stage order kept). Substituting the interpolated state inste
 carrying a copy with its interpolation rows halves the KKT system (bench-planar-deploy at 40
 intervals: 7944 -> 4104 variables) at the same optimum.
 
+Reduced node coordinates: a node state is carried as the coordinates of
+:func:`~planner.planning.transcription_model.state_reduction` (:attr:`Transcription.reduction`),
+the full state being their linear expansion ``E x_d``: the heaviest satellite's position and
+velocity follow from the CM relation, and a planar maneuver (CM at L2, formation in the
+ecliptic) drops every ``z`` and ``vz``. Only the dynamics rows of the kept coordinates are
+imposed (the others follow, collocation keeping linear invariants). Every function of the
+model sees the full state; :meth:`Transcription.pack` and :meth:`Transcription.unpack` convert.
+On bench-planar-deploy (planar) a node has 14 instead of 24 coordinates: 40 intervals, 2894
+instead of 4104 variables, 0.175 s instead of 0.363 s median solve with compiled derivatives,
+14 iterations either way, the same optimum.
+
 Time: ``tau = t / t_ref``; interval ``i`` spans ``[s_i, s_{i+1}] tau_f`` with the mesh
 breaks ``s`` in ``[0, 1]``. All variables are scaled by :mod:`planner.planning.scaling`.
 """
@@ -43,7 +54,7 @@ from planner.physics import formation as fm
 from planner.planning import collocation as co
 from planner.planning.spec import Problem
 from planner.planning.transcription_bounds import check_limits, node_bounds
-from planner.planning.transcription_model import PointModel
+from planner.planning.transcription_model import PointModel, Reduction, is_planar, state_reduction
 
 
 class InitialLike(Protocol):
@@ -70,7 +81,7 @@ class Transcription:
                  intervals: int | None = None, degree: int | None = None,
                  breaks: np.ndarray | None = None, explicit_starts: bool = False, graph: str = "sx",
                  check_points: int | Sequence[int] | None = None, hull_checks: bool | None = None,
-                 extra_checks: Sequence[Sequence[float]] | None = None) -> None:
+                 extra_checks: Sequence[Sequence[float]] | None = None, reduce: bool = True) -> None:
         start = time.perf_counter()
         self.problem = problem
         self.reference = reference
@@ -91,6 +102,13 @@ class Transcription:
         self.model = PointModel(problem, n_ref0)
         self.layout = self.model.layout
         self.scales = self.model.scales
+        full = Reduction(np.arange(self.layout.nx), np.eye(self.layout.nx))
+        self.reduction = (state_reduction(self.layout, problem.formation.masses_kg,
+                                          is_planar(problem, initial.r, initial.v, self.scales))
+                          if reduce else full)
+        """The node coordinates the NLP carries (:func:`state_reduction`; ``reduce=False``: all)."""
+        self.nxd = self.reduction.nxd
+        """Decision coordinates per node state (``layout.nx`` is the full state)."""
         units = problem.units
         self.tau_nominal = units.time_to_hill(problem.horizon.duration_s) / self.scales.t_ref_hill
         self.free_time = bool(problem.horizon.free_final_time)
@@ -163,11 +181,11 @@ class Transcription:
 
     def _allocate(self) -> None:
         lay, N, d = self.layout, self.N, self.degree
-        self.ix = np.zeros((N, d + 1, lay.nx), dtype=int)
+        self.ix = np.zeros((N, d + 1, self.nxd), dtype=int)
         self.iu = np.zeros((N, d, lay.nu), dtype=int)
         self.iz = np.zeros((N, d, lay.nz), dtype=int)
         self.izc = [np.zeros((s.size, lay.nz), dtype=int) for s in self.check_sets]
-        nxc = lay.nx if self.check_copies else 0
+        nxc = self.nxd if self.check_copies else 0
         self.ixc = [np.zeros((s.size, nxc), dtype=int) for s in self.check_sets]
         row = self.check_row
         pos = 0
@@ -177,12 +195,12 @@ class Transcription:
             pos = 1
         for i in range(N):
             if i == 0 or self.explicit_starts:
-                self.ix[i, 0] = np.arange(pos, pos + lay.nx)
-                pos += lay.nx
+                self.ix[i, 0] = np.arange(pos, pos + self.nxd)
+                pos += self.nxd
             else:
                 self.ix[i, 0] = self.ix[i - 1, d]
             for j in range(d):
-                blocks = ((self.ix[i, j + 1], lay.nx), (self.iu[i, j], lay.nu), (self.iz[i, j], lay.nz))
+                blocks = ((self.ix[i, j + 1], self.nxd), (self.iu[i, j], lay.nu), (self.iz[i, j], lay.nz))
                 for arr, size in blocks:
                     arr[:] = np.arange(pos, pos + size)
                     pos += size
@@ -203,6 +221,14 @@ class Transcription:
             for k, sk in enumerate(self.check_sets[c]):
                 self.x_node[self.izc[c][k]] = (i, self._check_node(sk))
                 self.x_node[self.ixc[c][k]] = (i, self._check_node(sk))
+
+    def node_slices(self) -> dict[str, slice]:
+        """Named slices of a node's decision coordinates, for the blocks the reduction keeps whole
+        (``l``, ``ldot`` and the CM deviation; see :meth:`Layout.slices` for the full state)."""
+        pos = {int(k): c for c, k in enumerate(self.reduction.keep)}
+        return {name: slice(pos[sl.start], pos[sl.start] + sl.stop - sl.start)
+                for name, sl in self.layout.slices().items()
+                if all(k in pos for k in range(sl.start, sl.stop))}
 
     def check_fractions(self) -> list[np.ndarray]:
         """Check-point positions of each interval in :attr:`checked`, as fractions of the horizon.
@@ -266,7 +292,7 @@ class Transcription:
         J = self._collocation_rows(w, tau_f, t_nodes, rref)
         if self.problem.final.taut_after_stop:
             tmin = self.problem.units.force_n_to_rel(self.problem.bounds.tension_min_N) / self.scales.tension
-            taut = self.model.taut_after_stop(w[self.ix[N - 1, d]], rref[N - 1][d])
+            taut = self.model.taut_after_stop(self.reduction.expand(w[self.ix[N - 1, d]]), rref[N - 1][d])
             self._push(taut, tmin, np.inf, self.model.taut_after_stop_names(), (N - 1, d))
         J = J + self.problem.objective.final_time * tau_f
         self.nlp = {"x": w, "f": J, "g": ca.vertcat(*self._g)}
@@ -313,12 +339,13 @@ class Transcription:
 
     def interval_variables(self, w: ca.SX | ca.MX, i: int) -> tuple[list, ...]:
         """Interval ``i``'s node states ``X[i, 0..d]``, controls, tensions, check tensions and
-        check-state copies (:attr:`check_copies`) in ``w``."""
-        d = self.degree
+        check-state copies (:attr:`check_copies`) in ``w``; the states are full (expanded from
+        the decision coordinates, :attr:`reduction`)."""
+        d, full = self.degree, self.reduction.expand
         c = self.check_row.get(i)
-        checks = ([], []) if c is None else ([w[k] for k in self.izc[c]], [w[k] for k in self.ixc[c]]
+        checks = ([], []) if c is None else ([w[k] for k in self.izc[c]], [full(w[k]) for k in self.ixc[c]]
                                              if self.check_copies else [])
-        return ([w[self.ix[i, j]] for j in range(d + 1)], [w[self.iu[i, j]] for j in range(d)],
+        return ([full(w[self.ix[i, j]]) for j in range(d + 1)], [w[self.iu[i, j]] for j in range(d)],
                 [w[self.iz[i, j]] for j in range(d)], *checks)
 
     def interval_rows(self, V: tuple[list, ...], c: int | None, h: object, t_nodes: list,
@@ -334,6 +361,7 @@ class Transcription:
         precomputed point outputs of the mapped graph.
         """
         lay, d, pm = self.layout, self.degree, self.model
+        keep = self.reduction.keep.tolist()
         X, U, Z, Zc, Xc = V
         D = co.differentiation_matrix(d)
         b = co.quadrature_weights(d)
@@ -346,6 +374,7 @@ class Transcription:
                 dyn, ten, path, L = pm.point(X[j], dxs, U[j - 1], Z[j - 1], h, t_nodes[j], rref[j])
             else:
                 dyn, ten, path, L = points[j - 1]
+            dyn = dyn[keep]
             J = J + h * b[j - 1] * L
             for expr, lo, hi, names in zip((dyn, ten, path), (0.0, 0.0, pm.path_lb),
                                            (0.0, 0.0, pm.path_ub), families, strict=True):
@@ -394,7 +423,7 @@ class Transcription:
             node = self._check_node(s)
             if Xc:
                 names = [f"state polynomial at a check point: {n}" for n in self._state_names()]
-                push(Xc[k] - xs, 0.0, 0.0, names, node)
+                push((Xc[k] - xs)[self.reduction.keep.tolist()], 0.0, 0.0, names, node)
                 xs = Xc[k]
             push(self.model.check_residual(xs, us, Zc[k], rref[k]), 0.0, 0.0,
                  [f"tether constraint A T = b on tether {t + 1} between nodes" for t in range(K)], node)
@@ -413,7 +442,7 @@ class Transcription:
         """
         lay, N, d = self.layout, self.N, self.degree
         P = N * d
-        XA = ca.reshape(w[self.ix.reshape(-1).tolist()], lay.nx, N * (d + 1))
+        XA = self.reduction.expand(ca.reshape(w[self.ix.reshape(-1).tolist()], self.nxd, N * (d + 1)))
         D = co.differentiation_matrix(d)
         M = np.zeros((N * (d + 1), P))
         for i in range(N):
@@ -438,7 +467,7 @@ class Transcription:
         names += [f"length rate of tether {k + 1}" for k in range(lay.n_teth)]
         if lay.cm_states:
             names += ["CM position"] * 3 + ["CM velocity"] * 3
-        return names
+        return [names[k] for k in self.reduction.keep]
 
     def _push(self, expr: ca.SX, lo: float | np.ndarray, hi: float | np.ndarray, names: list[str],
               node: tuple[int, int]) -> None:
@@ -457,8 +486,9 @@ class Transcription:
         lay = self.layout
         w = np.zeros(self.nw)
         X = np.asarray(X)
-        w[self.ix[:, 0]] = X[:, 0] / lay.x_scale
-        w[self.ix[:, 1:]] = X[:, 1:] / lay.x_scale
+        keep = self.reduction.keep
+        w[self.ix[:, 0]] = X[:, 0, keep] / lay.x_scale[keep]
+        w[self.ix[:, 1:]] = X[:, 1:, keep] / lay.x_scale[keep]
         w[self.iu] = np.asarray(U) / lay.u_scale
         w[self.iz] = np.asarray(Z) / lay.z_scale
         if self.free_time:
@@ -475,8 +505,8 @@ class Transcription:
     def _check_tensions(self, w: np.ndarray, tau_f: float) -> list[np.ndarray]:
         """Scaled tensions ``A^-1 b`` at the check points of the state and control polynomials in
         ``w``: one ``(m, nz)`` array per interval in :attr:`checked`."""
-        xs = np.concatenate([Ls @ w[self.ix[i]]
-                             for i, Ls in zip(self.checked, self.check_states, strict=True)])
+        xs = self.reduction.expand_array(np.concatenate([Ls @ w[self.ix[i]] for i, Ls in
+                                                          zip(self.checked, self.check_states, strict=True)]))
         us = np.concatenate([Lc @ w[self.iu[i]]
                              for i, Lc in zip(self.checked, self.check_controls, strict=True)])
         t = np.concatenate(self.check_fractions()) * tau_f * self.scales.t_ref_hill
@@ -493,7 +523,8 @@ class Transcription:
         """Internal-unit ``X (N, d+1, nx)``, ``U (N, d, nu)``, ``Z (N, d, nz)`` of a decision vector."""
         lay = self.layout
         w = np.asarray(w, float).ravel()
-        return w[self.ix] * lay.x_scale, w[self.iu] * lay.u_scale, w[self.iz] * lay.z_scale
+        X = self.reduction.expand_array(w[self.ix]) * lay.x_scale
+        return X, w[self.iu] * lay.u_scale, w[self.iz] * lay.z_scale
 
     def reference_states(self, t_hill: np.ndarray) -> np.ndarray:
         """Reference CM states ``(len(t), 6)`` at Hill times."""

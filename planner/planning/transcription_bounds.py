@@ -100,17 +100,23 @@ def node_bounds(tr: Transcription) -> tuple[np.ndarray, np.ndarray, list[str]]:
             fam[k] = n
 
     tlo, thi, tnames = _tension_box(tr)
+    keep = tr.reduction.keep
+
+    def state_box(final: bool) -> tuple[np.ndarray, np.ndarray, list[str], np.ndarray]:
+        lo, hi, names = _state_box(tr, final)
+        return lo[keep], hi[keep], [names[k] for k in keep], lay.x_scale[keep]
+
     for i in range(tr.N):
         for j in range(tr.degree):
             last = i == tr.N - 1 and j == tr.degree - 1
-            put(tr.ix[i, j + 1], *_state_box(tr, last), lay.x_scale)
+            put(tr.ix[i, j + 1], *state_box(last))
             put(tr.iu[i, j], *_control_box(tr, last), lay.u_scale)
             put(tr.iz[i, j], tlo, thi, tnames, lay.z_scale)
     checks = [f"tension floor on tether {k + 1} between nodes" for k in range(lay.n_teth)]
     for rows in tr.izc:
         for idx in rows:
             put(idx, tlo, thi, checks, lay.z_scale)
-    lbx[tr.ix[0, 0]] = ubx[tr.ix[0, 0]] = tr.x_initial
+    lbx[tr.ix[0, 0]] = ubx[tr.ix[0, 0]] = tr.x_initial[keep]
     for k in tr.ix[0, 0]:
         fam[k] = "initial state"
     if tr.free_time:

@@ -87,6 +87,85 @@ def make_layout(problem: Problem, scales: Scales) -> Layout:
                   np.full(K, scales.tension))
 
 
+@dataclass(frozen=True)
+class Reduction:
+    """The node state the NLP carries: ``x_d = x[keep]`` of the full scaled state ``x = E x_d``.
+
+    Two exact invariants of the relative motion make coordinates of the full state redundant
+    (:func:`state_reduction`); the transcription carries only the others, which shrinks every
+    interval's dense KKT block (issue 5: the factorizations dominate the solve time).
+    """
+
+    keep: np.ndarray
+    """Full-state indices of the decision coordinates, increasing."""
+    E: np.ndarray
+    """``(nx, nxd)`` full scaled state of the decision coordinates (identity rows at ``keep``)."""
+
+    @property
+    def nxd(self) -> int:
+        """Decision coordinates per node."""
+        return self.keep.size
+
+    def expand(self, xd: ca.SX | ca.MX) -> ca.SX | ca.MX:
+        """Full scaled state (symbolic) of decision coordinates; eliminated zeros stay structural."""
+        if self.keep.size == self.E.shape[0]:
+            return xd
+        return ca.mtimes(ca.sparsify(ca.DM(self.E)), xd)
+
+    def expand_array(self, xd: np.ndarray) -> np.ndarray:
+        """Full scaled states ``(..., nx)`` of numeric decision coordinates ``(..., nxd)``."""
+        return np.asarray(xd, float) @ self.E.T
+
+
+def state_reduction(layout: Layout, masses: tuple[float, ...], planar: bool) -> Reduction:
+    """The decision coordinates of a node state (see :class:`Reduction`).
+
+    - Centre of mass: the satellite positions and velocities are relative to the CM, so
+      ``sum m_i r_i = 0`` and ``sum m_i v_i = 0`` hold along every motion of the model (the
+      tension forces cancel in pairs, the tidal, Coriolis and second-order gravity terms of
+      DESIGN section 3 have a zero mass-weighted sum). The heaviest satellite's position and
+      velocity (so that the coefficients ``m_i / m_s`` are at most 1) are eliminated:
+      ``r_s = -sum_{i != s} (m_i / m_s) r_i``, six coordinates.
+    - Planar motion (``planar``): with the CM held at L2 and the formation in the ecliptic at
+      rest out of plane, ``z = vz = 0`` is the unique solution of the out-of-plane equations
+      (they are linear and homogeneous in ``z, vz`` there), so the ``z`` and ``vz`` of every
+      satellite are dropped: ``2 S`` coordinates.
+
+    Collocation keeps linear invariants exactly, so the reduced NLP has the same solutions as
+    the full one. The positions and velocities share one scale each, so the relation is the
+    same in scaled variables.
+    """
+    S = layout.n_sat
+    m = np.asarray(masses, float)
+    s = int(np.flatnonzero(m == m.max())[-1])
+    axes = (0, 1) if planar else (0, 1, 2)
+    nx = layout.nx
+    keep = [k for k in range(nx) if k >= 6 * S or (k % (3 * S)) // 3 != s and k % 3 in axes]
+    col = {k: c for c, k in enumerate(keep)}
+    E = np.zeros((nx, len(keep)))
+    for k, c in col.items():
+        E[k, c] = 1.0
+    for base in (0, 3 * S):  # positions, velocities
+        for a in axes:
+            for i in range(S):
+                if i != s:
+                    E[base + 3 * s + a, col[base + 3 * i + a]] = -m[i] / m[s]
+    return Reduction(np.asarray(keep, dtype=int), E)
+
+
+def is_planar(problem: Problem, r: np.ndarray, v: np.ndarray, scales: Scales) -> bool:
+    """Whether the motion stays in the ecliptic: CM held at L2 and no out-of-plane initial state.
+
+    ``r, v`` (3 x S, internal units) is the initial relative state; out-of-plane parts below
+    1e-12 of the scales count as zero.
+    """
+    if cm_is_state(problem):
+        return False
+    r, v = np.asarray(r, float), np.asarray(v, float)
+    return bool(np.all(np.abs(r[2]) <= 1e-12 * scales.length_m)
+                and np.all(np.abs(v[2]) <= 1e-12 * scales.velocity))
+
+
 class PointModel:
     """Per-point CasADi functions of a problem in scaled variables (built once per problem)."""
 

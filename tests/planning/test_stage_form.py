@@ -65,7 +65,7 @@ def test_maps_between_the_orderings_are_inverse() -> None:
     rng = np.random.default_rng(5)
     w, lam_g, lam_x = rng.normal(size=tr.nw), rng.normal(size=tr.ng), rng.normal(size=tr.nw)
     ws = sf.primal(w)
-    np.testing.assert_array_equal(ws[-tr.layout.nx:], w[tr.ix[-1, -1]])
+    np.testing.assert_array_equal(ws[-tr.nxd:], w[tr.ix[-1, -1]])
     lg, lx = sf.multipliers(lam_g, lam_x)
     back = sf.back(ws, lg, lx)
     for a, b in zip(back, (w, lam_g, lam_x), strict=True):

@@ -26,13 +26,19 @@ def _build(n: int = 4, d: int = 3, **kw: object) -> Transcription:
 @pytest.mark.parametrize(("n", "d"), [(3, 2), (4, 3), (2, 5)])
 def test_dimensions(n: int, d: int) -> None:
     tr = _build(n, d, check_points=0)
-    # Bench: CM held at L2, so a node has 6 S + 2 K = 24 states, 3 controls, 3 tensions.
+    # Bench: CM held at L2, so a node has 6 S + 2 K = 24 states, 3 controls, 3 tensions; the
+    # NLP carries 14 of the states: the CM relation eliminates one satellite's position and
+    # velocity (6) and the planar motion the z and vz of the other two (4).
     nx, nu, nz = 24, 3, 3
     assert (tr.layout.nx, tr.layout.nu, tr.layout.nz) == (nx, nu, nz)
-    assert tr.nw == nx + n * d * (nx + nu + nz)
-    # Per collocation point: dynamics, A T = b and three triangle inequalities.
-    assert tr.ng == n * d * (nx + 3 + 3)
-    assert tr.nlp["g"].numel() == tr.ng and tr.lbg.size == tr.ng == len(tr.g_family)
+    full = _build(n, d, check_points=0, reduce=False)
+    assert (tr.nxd, full.nxd) == (14, nx)
+    for t, k in ((tr, 14), (full, nx)):
+        assert t.nw == k + n * d * (k + nu + nz)
+        # Per collocation point: dynamics, A T = b and three triangle inequalities.
+        assert t.ng == n * d * (k + 3 + 3)
+        assert t.nlp["g"].numel() == t.ng and t.lbg.size == t.ng == len(t.g_family)
+    nx = tr.nxd
     explicit = _build(n, d, explicit_starts=True, check_points=0)
     assert explicit.nw == n * nx + n * d * (nx + nu + nz)
     assert explicit.ng == tr.ng + (n - 1) * nx
@@ -57,10 +63,11 @@ def test_stage_by_stage_ordering() -> None:
 def test_bounds_fix_initial_state_and_final_lengths() -> None:
     tr = _build(4, 3)
     np.testing.assert_array_equal(tr.lbx[tr.ix[0, 0]], tr.ubx[tr.ix[0, 0]])
-    sl = tr.layout.slices()
+    sl = tr.node_slices()
+    assert set(sl) == {"l", "ldot"}  # r and v are reduced (planar, CM relation)
     last = tr.ix[-1, -1]
-    np.testing.assert_allclose(tr.lbx[last[sl["l"]]] * tr.scales.length_m, 2000.0)
-    np.testing.assert_allclose(tr.ubx[last[sl["ldot"]]], 0.0)
+    np.testing.assert_allclose(tr.lbx[last[sl["l"]]] * tr.scales.length_m, [2000.0] * 3)
+    np.testing.assert_allclose(tr.ubx[last[sl["ldot"]]], [0.0] * 3)
     floor_rel = tr.problem.units.force_n_to_rel(tr.problem.bounds.tension_min_N)
     np.testing.assert_allclose(tr.lbx[tr.iz] * tr.scales.tension, floor_rel)
 
@@ -69,15 +76,18 @@ def _residual_function(tr: Transcription) -> ca.Function:
     return ca.Function("g", [tr.nlp["x"]], [tr.nlp["g"]])
 
 
-def test_collocation_residual_is_exact_for_polynomial_states() -> None:
-    """On a degree-d polynomial state trajectory the residual equals h (p'(t_j) - c f) / x_ref."""
+@pytest.mark.parametrize("reduce", [True, False])
+def test_collocation_residual_is_exact_for_polynomial_states(reduce: bool) -> None:
+    """On a degree-d polynomial state trajectory the residual equals h (p'(t_j) - c f) / x_ref
+    (on the decision coordinates, the full state being their expansion)."""
     n, d = 3, 3
-    tr = _build(n, d, check_points=0)
+    tr = _build(n, d, check_points=0, reduce=reduce)
     rng = np.random.default_rng(1)
     nx = tr.layout.nx
     coef = rng.normal(size=(d + 1, nx)) * tr.layout.x_scale
     x0 = tr.x_initial * tr.layout.x_scale
     coef[0] = x0  # p(0) is the fixed initial state
+    coef = tr.reduction.expand_array(coef[:, tr.reduction.keep])  # a motion of the reduced state
     tau_f = tr.tau_nominal
     t_nodes = tr.node_fractions() * tau_f  # tau units; t_ref is 1/n here, so tau = Hill time
     poly = lambda t: sum(coef[k] * t**k for k in range(d + 1))  # noqa: E731
@@ -92,14 +102,17 @@ def test_collocation_residual_is_exact_for_polynomial_states() -> None:
     rhs = ca.Function("f", q_sym, [tr.model.rhs(q, q_sym[3])])
     R_l2 = tr.reference.state(0.0)[0:3]
     h = tau_f / n
-    rows_per_point = nx + 3 + 3
+    keep, nxd = tr.reduction.keep, tr.nxd
+    np.testing.assert_allclose(tr.unpack(w)[0], X, rtol=1e-14, atol=1e-12)
+    rows_per_point = nxd + 3 + 3
     for i in range(n):
         for j in range(1, d + 1):
             start = (i * d + (j - 1)) * rows_per_point
-            f = np.asarray(rhs(w[tr.ix[i, j]], w[tr.iu[i, j - 1]], w[tr.iz[i, j - 1]], R_l2)).ravel()
-            expected = h * (dpoly(t_nodes[i, j]) - tr.scales.t_ref_hill * f) / tr.layout.x_scale
+            xs = tr.reduction.expand_array(w[tr.ix[i, j]])
+            f = np.asarray(rhs(xs, w[tr.iu[i, j - 1]], w[tr.iz[i, j - 1]], R_l2)).ravel()
+            expected = (h * (dpoly(t_nodes[i, j]) - tr.scales.t_ref_hill * f) / tr.layout.x_scale)[keep]
             # Differentiation of a degree-d polynomial is exact up to round-off of O(1e3) values.
-            np.testing.assert_allclose(g[start:start + nx], expected, atol=1e-9 * np.abs(expected).max())
+            np.testing.assert_allclose(g[start:start + nxd], expected, atol=1e-9 * np.abs(expected).max())
 
 
 def test_residual_vanishes_on_exact_reel_kinematics() -> None:
@@ -115,11 +128,12 @@ def test_residual_vanishes_on_exact_reel_kinematics() -> None:
     U = np.full((n, d, tr.layout.nu), a)
     Z = np.ones((n, d, tr.layout.nz))
     g = np.asarray(_residual_function(tr)(tr.pack(X, U, Z))).ravel()
-    rows_per_point = tr.layout.nx + 6
+    rows_per_point = tr.nxd + 6
+    dec = tr.node_slices()
     for p in range(n * d):
-        block = g[p * rows_per_point:p * rows_per_point + tr.layout.nx]
-        np.testing.assert_allclose(block[sl["l"]], 0.0, atol=1e-12)
-        np.testing.assert_allclose(block[sl["ldot"]], 0.0, atol=1e-12)
+        block = g[p * rows_per_point:p * rows_per_point + tr.nxd]
+        np.testing.assert_allclose(block[dec["l"]], [0.0] * 3, atol=1e-12)
+        np.testing.assert_allclose(block[dec["ldot"]], [0.0] * 3, atol=1e-12)
 
 
 def test_quadrature_weights_in_objective() -> None:
@@ -244,7 +258,7 @@ def test_free_time_with_a_tracked_cm_carries_check_state_copies() -> None:
                           hull_checks=False)
     assert isinstance(tr.nlp["x"], ca.SX) and not tr.mx_graph
     assert tr.check_copies and not _build(2, 3).check_copies
-    m, nx, nz = 1 + d, tr.layout.nx, tr.layout.nz
+    m, nx, nz = 1 + d, tr.nxd, tr.layout.nz
     assert tr.nw == plain.nw + n * m * (nx + nz)
     X = np.tile(tr.x_initial * tr.layout.x_scale, (n, d + 1, 1))
     X = X * (1.0 + 1e-3 * np.random.default_rng(4).normal(size=X.shape))
