@@ -134,8 +134,8 @@ FATROP_FULL_STATE = True
 (reduced against full, 40 intervals unless said): bench-planar-deploy 1.00 s against 2.52 s, 30
 iterations each; reshape (20) 0.39 s against 0.53 s; but halo-hold stops after 192 iterations
 without converging (full: 19 iterations, 3.2 s), and at 50 intervals after 335 (full: 105
-iterations). Fatrop's stage recursion is the less robust one on the reduced form, so it keeps the
-full state."""
+iterations); the cause was not found. Fatrop therefore keeps the full state (IPOPT converges on
+both forms to the same optimum, tests/planning/test_reduction.py)."""
 
 
 def solver_options(problem: Problem, extra: dict[str, object] | None = None,

@@ -126,6 +126,11 @@ class Transcription:
                            problem.mesh.hull_checks if hull_checks is None else hull_checks, extra_checks)
         self._allocate()
         self.x_initial = self._initial_scaled(initial)
+        """The full scaled initial state (its :attr:`reduction` coordinates are fixed by bounds)."""
+        implied = self.reduction.expand_array(self.x_initial[self.reduction.keep])
+        if not np.allclose(implied, self.x_initial, rtol=1e-10, atol=1e-10):
+            raise ValueError("the initial state breaks the relations of the reduced coordinates "
+                             f"(largest scaled gap {np.abs(implied - self.x_initial).max():.3g})")
         self._assemble()
         self.build_time_s = time.perf_counter() - start
 
