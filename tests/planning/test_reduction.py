@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -101,3 +103,18 @@ def test_reduced_and_full_state_reach_the_same_optimum(name: str, n: int) -> Non
         np.testing.assert_allclose(np.einsum("i,nmia->nma", m, r) / m.sum(), 0.0, atol=1e-6)
     if name == "bench-planar-deploy":
         assert np.abs(b.X[..., 2:3 * S:3]).max() <= 1e-6  # the full state stays in the plane
+
+
+def test_planar_only_in_the_ecliptic_with_the_cm_at_l2() -> None:
+    """The planar reduction needs the CM held at L2 and an ecliptic formation; the CM one applies always."""
+    from planner.planning.initial import initial_state
+    from planner.planning.reference import reference_orbit
+    from planner.planning.transcription import Transcription
+
+    base = load_problem("bench-planar-deploy")
+    tilted = dataclasses.replace(base, formation=dataclasses.replace(
+        base.formation, normal=(0.0, float(np.sin(0.1)), float(np.cos(0.1)))))
+    for problem, nxd in ((base, 14), (tilted, 18), (load_problem("halo-hold"), 24)):
+        ref = reference_orbit(problem.orbit, problem.units)
+        tr = Transcription(problem, initial_state(problem, ref), ref, intervals=2)
+        assert (tr.nxd, tr.layout.nx - tr.nxd) == (nxd, 10 if nxd == 14 else 6)
