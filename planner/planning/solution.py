@@ -72,6 +72,9 @@ class Solution:
     """Check points per gap between nodes in each interval (``None``: not recorded)."""
     extra_checks: list[np.ndarray] | None = None
     """Further check-point positions of each interval in its unit time (``None``: not recorded)."""
+    hull_checks: bool | None = None
+    """Whether the control polynomials' hull was bounded (``mesh.hull_checks``, or switched on by
+    :func:`planner.planning.verified_solve.solve_verified`); ``None``: not recorded (the problem's)."""
     derivatives: str | None = None
     """Where the solver's Jacobian and Hessian came from: ``"compiled"`` (the per-interval
     templates of :mod:`planner.planning.blocks` compiled to C), ``"templates"`` (the same, not

@@ -216,7 +216,8 @@ def prepare(problem: Problem, *, intervals: int | None = None, degree: int | Non
             options: dict[str, object] | None = None, explicit_starts: bool = False,
             graph: str = "sx", check_points: int | Sequence[int] | None = None,
             backend: str | None = None, extra_checks: Sequence[Sequence[float]] | None = None,
-            derivatives: str = "blocks", codegen: bool | None = None, reduce: bool | None = None) -> Prepared:
+            derivatives: str = "blocks", codegen: bool | None = None, reduce: bool | None = None,
+            hull_checks: bool | None = None) -> Prepared:
     """Build the transcription and the solver (timed as the build).
 
     ``explicit_starts`` and ``graph`` select the transcription variants of
@@ -231,7 +232,8 @@ def prepare(problem: Problem, *, intervals: int | None = None, degree: int | Non
     derivative functions to C (:mod:`planner.planning.codegen`; blocks only; default: the
     problem's ``[solver] codegen``). ``reduce`` carries the node states in the reduced
     coordinates of :func:`~planner.planning.transcription_model.state_reduction` (default: for
-    ipopt; fatrop keeps the full state, see :data:`FATROP_FULL_STATE`).
+    ipopt; fatrop keeps the full state, see :data:`FATROP_FULL_STATE`). ``hull_checks``
+    overrides the problem's ``mesh.hull_checks``.
     """
     start = time.perf_counter()
     backend = backend or problem.solver.backend
@@ -241,7 +243,7 @@ def prepare(problem: Problem, *, intervals: int | None = None, degree: int | Non
     initial = initial_state(problem, reference)
     tr = Transcription(problem, initial, reference, intervals=intervals, degree=degree, breaks=breaks,
                        explicit_starts=explicit_starts or backend == "fatrop", graph=graph,
-                       check_points=check_points, extra_checks=extra_checks,
+                       check_points=check_points, extra_checks=extra_checks, hull_checks=hull_checks,
                        reduce=not (backend == "fatrop" and FATROP_FULL_STATE) if reduce is None else reduce)
     opts = solver_options(problem, options, backend)
     if backend == "fatrop":
@@ -352,6 +354,7 @@ def package(tr: Transcription, x: np.ndarray, res: dict, stats: dict, status: st
         lbx=tr.lbx.copy(), ubx=tr.ubx.copy(), lbg=tr.lbg.copy(), ubg=tr.ubg.copy(),
         x_scale=lay.x_scale.copy(), u_scale=lay.u_scale.copy(), z_scale=lay.z_scale.copy(), history=hist,
         check_points=tr.check_counts.copy(), extra_checks=[e.copy() for e in tr.extra_checks],
+        hull_checks=tr.hull_checks,
     )
 
 
@@ -360,7 +363,7 @@ def solve(problem: Problem, *, intervals: int | None = None, degree: int | None 
           guess: Guess | None = None, options: dict[str, object] | None = None,
           check_points: int | Sequence[int] | None = None, time_limit_s: float | None = None,
           breaks: np.ndarray | None = None, backend: str | None = None,
-          extra_checks: Sequence[Sequence[float]] | None = None) -> Solution:
+          extra_checks: Sequence[Sequence[float]] | None = None, hull_checks: bool | None = None) -> Solution:
     """Transcribe and solve ``problem``; see the module docstring.
 
     Parameters
@@ -383,6 +386,9 @@ def solve(problem: Problem, *, intervals: int | None = None, degree: int | None 
         collocation points only.
     extra_checks
         Further check-point positions of each interval, in its unit time ``(0, 1)``.
+    hull_checks
+        Bound the control polynomials' hull in every interval (default: the problem's
+        ``mesh.hull_checks``).
     time_limit_s
         Wall-clock limit of the IPOPT run (its ``max_wall_time``), s; ``None`` for none.
     breaks
@@ -412,7 +418,8 @@ def solve(problem: Problem, *, intervals: int | None = None, degree: int | None 
     if guess is None and same_mesh and backend == "ipopt":
         opts = {**WARM_START_OPTIONS, **opts}
     prep = prepare(problem, intervals=n_int, degree=deg, breaks=breaks, callback=callback, options=opts,
-                   check_points=check_points, backend=backend, extra_checks=extra_checks)
+                   check_points=check_points, backend=backend, extra_checks=extra_checks,
+                   hull_checks=hull_checks)
     if guess is None:
         tr = prep.transcription
         if warm_start is not None:

@@ -122,8 +122,10 @@ class Transcription:
         the interval templates, the substituted form took 117 iterations and 12.8 s against 72
         and 9.1 s with the copies (AMF ordering; on the earlier MX graph 233 and 204 s against
         52 and 24.6 s)."""
+        self.hull_checks = bool(problem.mesh.hull_checks if hull_checks is None else hull_checks)
+        """Whether every interval also bounds its control polynomial's hull (``mesh.hull_checks``)."""
         self._check_layout(problem.mesh.check_points if check_points is None else check_points,
-                           problem.mesh.hull_checks if hull_checks is None else hull_checks, extra_checks)
+                           self.hull_checks, extra_checks)
         self._allocate()
         self.x_initial = self._initial_scaled(initial)
         """The full scaled initial state (its :attr:`reduction` coordinates are fixed by bounds)."""

@@ -9,7 +9,10 @@ state agreement at every node, fine-grid tension floor and ceiling, no slack).
 - the states agree but the replay's tension leaves its bounds between the check points: the
   same mesh again with a check point added where each tether's tension is worst in every
   interval that leaves them (:func:`exchanged_checks`, up to :data:`MAX_EXCHANGES` times),
-  warm-started;
+  warm-started; when the reel-acceleration polynomials also exceed their limit between the
+  nodes (:func:`reel_overshoot`), with the control polynomials' hull bounded from then on (the
+  problem file's ``mesh.hull_checks``, switched on: a bang-bang reel that rides the tension
+  floor puts its overshoot and the tension dip it causes between any fixed points);
 - the states disagree (or the exchange cannot add points): the mesh with every interval split
   in two, warm-started from the last solution through its polynomials (or from the simulated
   guess when the warm start lands in a worse local optimum), up to ``max_refinements`` times;
@@ -79,6 +82,12 @@ TENSION_CHECKS = ("tension_floor", "tension_ceiling")
 MESH_CHECKS = ("state_agreement", "tension_floor", "no_slack", "tension_ceiling")
 """Replay checks that a finer mesh can repair."""
 
+HULL_TRIGGER = 1e-3
+"""Relative excess of the reel-acceleration limit between the nodes that switches the hull bounds on."""
+
+OVERSHOOT_SAMPLES = 64
+"""Points per interval at which :func:`reel_overshoot` evaluates the control polynomials."""
+
 
 @dataclass
 class Checked:
@@ -129,10 +138,29 @@ def _failed(c: Checked) -> list[str]:
     return [] if c.verification is None else [k for k, ok in c.verification.checks.items() if not ok]
 
 
+def reel_overshoot(problem: Problem, sol: Solution, samples: int = OVERSHOOT_SAMPLES) -> float:
+    """Largest reel acceleration of ``sol``'s control polynomials over the problem's limit, on
+    ``samples`` points per interval (0 without a limit)."""
+    if problem.bounds.accel_max_mps2 is None:
+        return 0.0
+    s = (np.arange(samples) + 0.5) / samples
+    u = np.einsum("km,imn->ikn", co.control_interpolation_matrix(sol.degree, s), sol.U[..., :sol.n_teth])
+    return float(np.abs(u).max() / problem.units.accel_mps2_to_rel(problem.bounds.accel_max_mps2))
+
+
+def _hull_repair(problem: Problem, c: Checked) -> float | None:
+    """The overshoot of :func:`reel_overshoot` when it calls for the hull bounds, else ``None``."""
+    if c.solution.hull_checks or (c.solution.hull_checks is None and problem.mesh.hull_checks):
+        return None
+    over = reel_overshoot(problem, c.solution)
+    return over if over > 1.0 + HULL_TRIGGER else None
+
+
 def _entry(c: Checked, start: str) -> dict[str, object]:
     sol = c.solution
     extra = None if sol.extra_checks is None else sum(int(e.size) for e in sol.extra_checks)
     return {"intervals": sol.intervals, "degree": sol.degree, "extra_check_points": extra,
+            "hull_checks": sol.hull_checks,
             "objective": sol.objective, "iterations": sol.iterations, "solve_time_s": sol.solve_time_s,
             "status": sol.status,
             "verified": c.verified, "failed_checks": _failed(c), "start": start}
@@ -226,7 +254,8 @@ def _fallback(problem: Problem, kwargs: dict) -> dict | None:
     return {**kwargs, "options": {**(kwargs.get("options") or {}), **FALLBACK_IPOPT_OPTIONS}}
 
 
-def _reason(name: str, c: Checked, n_old: int, n_new: int, denser: list[np.ndarray] | None = None) -> str:
+def _reason(name: str, c: Checked, n_old: int, n_new: int, denser: list[np.ndarray] | None = None,
+            overshoot: float | None = None) -> str:
     """One line saying why the mesh is refined."""
     if _not_converged(c):
         why = f"the solver did not converge ({c.solution.solver_status})"
@@ -234,8 +263,11 @@ def _reason(name: str, c: Checked, n_old: int, n_new: int, denser: list[np.ndarr
         why = f"the simulator replay disagrees ({', '.join(k.replace('_', ' ') for k in _failed(c))})"
     if denser is not None:
         added = [e.size - o.size for e, o in zip(denser, c.solution.extra_checks or [], strict=True)]
+        hull = ("" if overshoot is None else f", and the reel-acceleration polynomials bounded by their hull "
+                f"(they reach {overshoot:.4g} of the limit between the nodes)")
         return (f"{name}: {why} at {n_old} intervals: solving again with {sum(added)} check points where "
-                f"the tension is worst in the {sum(a > 0 for a in added)} intervals that leave its bounds")
+                f"the tension is worst in the {sum(a > 0 for a in added)} intervals that leave its "
+                f"bounds{hull}")
     return f"{name}: {why} at {n_old} intervals: solving again at {n_new}"
 
 
@@ -305,6 +337,9 @@ def solve_verified(problem: Problem, *, intervals: int | None = None, refine_tol
         denser = None
         if not retry and _refinable(current) and exchanges < MAX_EXCHANGES:
             denser = exchanged_checks(problem, current)
+        overshoot = None if denser is None else _hull_repair(problem, current)
+        if overshoot is not None:
+            kwargs["hull_checks"] = True
         new = breaks if denser is not None else doubled(breaks)
         timed = _left(kwargs, deadline)
         if (not (retry or _refinable(current)) or new.size - 1 > max_intervals or timed is None
@@ -312,7 +347,7 @@ def solve_verified(problem: Problem, *, intervals: int | None = None, refine_tol
             break
         doublings, exchanges = doublings + (denser is None), exchanges + (denser is not None)
         if on_refine is not None:
-            on_refine(_reason(problem.name, current, breaks.size - 1, new.size - 1, denser))
+            on_refine(_reason(problem.name, current, breaks.size - 1, new.size - 1, denser, overshoot))
         if extra is not None:
             extra = denser if denser is not None else _split_extra(extra)
             timed = {**timed, "extra_checks": extra}

@@ -427,7 +427,8 @@ def kkt_report(problem: Problem, solution: Solution) -> KKTReport:
     initial = initial_state(problem, reference)
     breaks = solution.breaks_hill / solution.breaks_hill[-1]
     tr = Transcription(problem, initial, reference, degree=solution.degree, breaks=breaks,
-                       check_points=solution.check_points, extra_checks=solution.extra_checks)
+                       check_points=solution.check_points, extra_checks=solution.extra_checks,
+                       hull_checks=solution.hull_checks)
     if tr.nw != solution.x.size or tr.ng != solution.lam_g.size:
         raise ValueError(f"the solution does not belong to problem {problem.name!r} on this mesh")
     return kkt_check(tr.nlp, solution.x, solution.lam_g, solution.lam_x, tr.lbx, tr.ubx, tr.lbg, tr.ubg)

@@ -21,6 +21,7 @@ from planner.planning.verified_solve import (
     _split_extra,
     check,
     exchanged_checks,
+    reel_overshoot,
     solve_verified,
 )
 from planner.surfaces.export import write_results
@@ -180,3 +181,38 @@ def test_a_floor_riding_plan_is_verified_only_when_the_replay_holds() -> None:
                       figures=False)
         independent = _robustness().resimulate(Path(tmp))
     assert independent["passed"], independent
+
+
+@pytest.mark.slow
+def test_a_reel_overshooting_its_limit_between_nodes_gets_the_hull_bounds() -> None:
+    """Robustness case 44 without the problem file's hull bounds: the bang-coast-bang reel
+    overshoots its acceleration limit between the nodes and the replay dips below the floor
+    there; the repair switches the hull bounds on (recorded in the solution and its mesh
+    history) and the plan verifies, the independent re-simulation agreeing."""
+    problem = _robustness_case(44)
+    problem = dataclasses.replace(problem, mesh=dataclasses.replace(problem.mesh, hull_checks=False))
+    reasons: list[str] = []
+    checked = solve_verified(problem, on_refine=reasons.append)
+    history = checked.solution.mesh_history
+    assert history[0]["hull_checks"] is False and history[-1]["hull_checks"] is True, history
+    assert any("bounded by their hull" in r for r in reasons), reasons
+    assert checked.verified and checked.solution.hull_checks, history
+    assert reel_overshoot(problem, checked.solution) <= 1.0 + 1e-6
+    floor = problem.bounds.tension_min_N
+    assert checked.verification.tension_min.tension_N >= 0.999 * floor
+    with tempfile.TemporaryDirectory() as tmp:
+        write_results(tmp, problem, checked.solution, checked.verification, checked.kkt, wall_time_s=0.0,
+                      figures=False)
+        independent = _robustness().resimulate(Path(tmp))
+    assert independent["passed"], independent
+
+
+def test_reel_overshoot_reads_the_control_polynomials() -> None:
+    """A constant reel acceleration at the limit is at 1; no limit gives 0."""
+    problem = load_problem("deploy-min-time")
+    sol = solve(problem, intervals=2, options={"max_iter": 0})
+    amax = problem.units.accel_mps2_to_rel(problem.bounds.accel_max_mps2)
+    at_limit = dataclasses.replace(sol, U=np.full_like(sol.U, amax))
+    assert reel_overshoot(problem, at_limit) == pytest.approx(1.0, rel=1e-12)
+    free = dataclasses.replace(problem, bounds=dataclasses.replace(problem.bounds, accel_max_mps2=None))
+    assert reel_overshoot(free, at_limit) == 0.0
