@@ -21,6 +21,7 @@ derivatives equal CasADi's of the flat graph to round-off (tests/planning/test_b
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -28,6 +29,32 @@ import numpy as np
 
 from planner.planning.codegen import compiled
 from planner.planning.transcription import Transcription
+
+MAX_EVAL_THREADS = 4
+"""Most threads that evaluate the mapped interval derivatives (:func:`eval_threads`)."""
+
+
+def eval_threads() -> int:
+    """Threads for the mapped interval derivatives: ``$TETHERPLAN_EVAL_THREADS``, else the cores
+    this process may use, at most :data:`MAX_EVAL_THREADS`.
+
+    The evaluations run between IPOPT's (single-threaded) factorizations, so on the 2-core machine
+    two threads use the idle core: bench-planar-deploy at 40 intervals 0.291 s against 0.357 s
+    plain, at 320 2.61 s against 3.29 s; compiled 0.198 against 0.196 s at 40, 1.68 against
+    1.86 s at 320 (median of 5 each, one run).
+    """
+    env = os.environ.get("TETHERPLAN_EVAL_THREADS", "").strip()
+    if env:
+        try:
+            return max(1, int(env))
+        except ValueError:
+            return 1
+    return max(1, min(len(os.sched_getaffinity(0)), MAX_EVAL_THREADS))
+
+
+def _mapped(f: ca.Function, n: int, threads: int) -> ca.Function:
+    """``f`` mapped over ``n`` columns, on ``threads`` threads when more than one."""
+    return f.map(n, "thread", min(threads, n)) if threads > 1 and n > 1 else f.map(n)
 
 
 @dataclass
@@ -144,14 +171,17 @@ class BlockDerivatives:
         return {"jac_g": self.jac_g, "hess_lag": self.hess_lag}
 
 
-def block_derivatives(tr: Transcription, codegen: bool = False) -> BlockDerivatives | None:
+def block_derivatives(tr: Transcription, codegen: bool = False, threads: int | None = None
+                      ) -> BlockDerivatives | None:
     """The assembled derivatives of ``tr``'s NLP, or ``None`` where the flat graph is not pure SX
     built from :meth:`Transcription.interval_rows` (see the module docstring).
 
     ``codegen`` compiles the per-interval derivative functions to C
     (:func:`planner.planning.codegen.compiled`) and maps the compiled ones (the terminal rows'
-    derivatives stay in CasADi's virtual machine).
+    derivatives stay in CasADi's virtual machine). ``threads`` evaluate the mapped functions
+    (default :func:`eval_threads`).
     """
+    threads = eval_threads() if threads is None else max(1, int(threads))
     if tr.explicit_starts or tr.graph != "sx" or not isinstance(tr.nlp["x"], ca.SX):
         return None
     kinds, tail_row = _kinds(tr)
@@ -176,8 +206,8 @@ def block_derivatives(tr: Transcription, codegen: bool = False) -> BlockDerivati
             fj, fh = compiled([fj, fh])
         X = ca.reshape(x[k.V.ravel().tolist()], nv, n)
         L = ca.reshape(lam_g[k.R.ravel().tolist()], k.ng, n)
-        gk, jk = fj.map(n)(X, ca.DM(k.P))
-        hk = fh.map(n)(X, ca.DM(k.P), ca.repmat(lam_f, 1, n), L)
+        gk, jk = _mapped(fj, n, threads)(X, ca.DM(k.P))
+        hk = _mapped(fh, n, threads)(X, ca.DM(k.P), ca.repmat(lam_f, 1, n), L)
         g_parts.append(ca.vec(gk))
         g_rows.append(k.R.ravel())  # row-major (interval, row) = column-major of (ng, n)
         jr, jc = jac.sparsity().get_triplet()

@@ -12,7 +12,7 @@ import pytest
 
 from planner.errors import InputError
 from planner.planning import codegen
-from planner.planning.blocks import block_derivatives
+from planner.planning.blocks import block_derivatives, eval_threads
 from planner.planning.guess import simulated_guess
 from planner.planning.problem_file import load_problem
 from planner.planning.solve import prepare, run, solve
@@ -48,6 +48,22 @@ CASES = {
     "halo-hold": (lambda: load_problem("halo-hold"), {}),
     "reshape": (lambda: load_problem("reshape"), {}),
 }
+
+
+def test_threaded_evaluation_gives_the_serial_values(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The interval derivatives mapped on threads equal the serial map's, bit for bit."""
+    prep = prepare(load_problem("bench-planar-deploy"), intervals=5, derivatives="flat")
+    tr = prep.transcription
+    x, lam = _point(tr, prep, 2)
+    serial, threaded = block_derivatives(tr, threads=1), block_derivatives(tr, threads=3)
+    for a, b in ((serial.jac_g(x, []), threaded.jac_g(x, [])),
+                 ((serial.hess_lag(x, [], 0.3, lam),), (threaded.hess_lag(x, [], 0.3, lam),))):
+        for u, v in zip(a, b, strict=True):
+            np.testing.assert_array_equal(np.asarray(u.full()), np.asarray(v.full()))
+    monkeypatch.setenv("TETHERPLAN_EVAL_THREADS", "1")
+    assert eval_threads() == 1
+    monkeypatch.setenv("TETHERPLAN_EVAL_THREADS", "")
+    assert 1 <= eval_threads() <= 4
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
