@@ -39,9 +39,11 @@ def eval_threads() -> int:
     this process may use, at most :data:`MAX_EVAL_THREADS`.
 
     The evaluations run between IPOPT's (single-threaded) factorizations, so on the 2-core machine
-    two threads use the idle core: bench-planar-deploy at 40 intervals 0.291 s against 0.357 s
-    plain, at 320 2.61 s against 3.29 s; compiled 0.198 against 0.196 s at 40, 1.68 against
-    1.86 s at 320 (median of 5 each, one run).
+    two threads use the idle core for CasADi's virtual machine: bench-planar-deploy at 40 intervals
+    0.291 s against 0.357 s, at 320 2.61 s against 3.29 s (median of 5 each). Compiled functions
+    are fast enough that the threads cost more than they save (results/benchmarks.md, same
+    table: halo-hold 0.358 s against 0.302 s, bench-planar-deploy at 160 intervals 0.86 s
+    against 0.76 s), so :func:`block_derivatives` maps those serially.
     """
     env = os.environ.get("TETHERPLAN_EVAL_THREADS", "").strip()
     if env:
@@ -179,9 +181,9 @@ def block_derivatives(tr: Transcription, codegen: bool = False, threads: int | N
     ``codegen`` compiles the per-interval derivative functions to C
     (:func:`planner.planning.codegen.compiled`) and maps the compiled ones (the terminal rows'
     derivatives stay in CasADi's virtual machine). ``threads`` evaluate the mapped functions
-    (default :func:`eval_threads`).
+    (default: :func:`eval_threads` for CasADi's virtual machine, one for compiled functions).
     """
-    threads = eval_threads() if threads is None else max(1, int(threads))
+    threads = (1 if codegen else eval_threads()) if threads is None else max(1, int(threads))
     if tr.explicit_starts or tr.graph != "sx" or not isinstance(tr.nlp["x"], ca.SX):
         return None
     kinds, tail_row = _kinds(tr)
