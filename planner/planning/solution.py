@@ -72,6 +72,13 @@ class Solution:
     """Check points per gap between nodes in each interval (``None``: not recorded)."""
     extra_checks: list[np.ndarray] | None = None
     """Further check-point positions of each interval in its unit time (``None``: not recorded)."""
+    explicit_starts: bool | None = None
+    """Whether every interval start was a variable of its own (the stage form fatrop is given);
+    ``None``: not recorded (then not)."""
+    reduced_states: bool | None = None
+    """Whether the NLP carried the node states in reduced coordinates (``x``, ``lam_g`` and
+    ``lam_x`` are in its layout; ``X`` is always the full state); ``None``: not recorded (then
+    the full state, as before the reduction existed)."""
     hull_checks: bool | None = None
     """Whether the control polynomials' hull was bounded (``mesh.hull_checks``, or switched on by
     :func:`planner.planning.verified_solve.solve_verified`); ``None``: not recorded (the problem's)."""

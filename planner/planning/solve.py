@@ -354,7 +354,7 @@ def package(tr: Transcription, x: np.ndarray, res: dict, stats: dict, status: st
         lbx=tr.lbx.copy(), ubx=tr.ubx.copy(), lbg=tr.lbg.copy(), ubg=tr.ubg.copy(),
         x_scale=lay.x_scale.copy(), u_scale=lay.u_scale.copy(), z_scale=lay.z_scale.copy(), history=hist,
         check_points=tr.check_counts.copy(), extra_checks=[e.copy() for e in tr.extra_checks],
-        hull_checks=tr.hull_checks,
+        hull_checks=tr.hull_checks, reduced_states=tr.reduced, explicit_starts=tr.explicit_starts,
     )
 
 

@@ -107,6 +107,8 @@ class Transcription:
                                           is_planar(problem, initial.r, initial.v, self.scales))
                           if reduce else full)
         """The node coordinates the NLP carries (:func:`state_reduction`; ``reduce=False``: all)."""
+        self.reduced = bool(reduce)
+        """Whether the node states are carried in reduced coordinates (the ``reduce`` argument)."""
         self.nxd = self.reduction.nxd
         """Decision coordinates per node state (``layout.nx`` is the full state)."""
         units = problem.units

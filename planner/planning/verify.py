@@ -419,7 +419,8 @@ def kkt_report(problem: Problem, solution: Solution) -> KKTReport:
     """The independent KKT check of ``solution`` on its own mesh (the transcription is rebuilt).
 
     The NLP is transcribed again on the solution's mesh (breaks normalised by the final
-    time, and its check points where it records them) and
+    time, and its check points, hull bounds, node coordinates and interval starts where it
+    records them) and
     :func:`planner.planning.kkt.kkt_check` evaluates its residuals at the saved
     primal point and multipliers; nothing is taken from the solver's own figures.
     """
@@ -428,7 +429,8 @@ def kkt_report(problem: Problem, solution: Solution) -> KKTReport:
     breaks = solution.breaks_hill / solution.breaks_hill[-1]
     tr = Transcription(problem, initial, reference, degree=solution.degree, breaks=breaks,
                        check_points=solution.check_points, extra_checks=solution.extra_checks,
-                       hull_checks=solution.hull_checks)
+                       hull_checks=solution.hull_checks, reduce=bool(solution.reduced_states),
+                       explicit_starts=bool(solution.explicit_starts))
     if tr.nw != solution.x.size or tr.ng != solution.lam_g.size:
         raise ValueError(f"the solution does not belong to problem {problem.name!r} on this mesh")
     return kkt_check(tr.nlp, solution.x, solution.lam_g, solution.lam_x, tr.lbx, tr.ubx, tr.lbg, tr.ubg)

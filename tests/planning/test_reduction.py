@@ -118,3 +118,16 @@ def test_planar_only_in_the_ecliptic_with_the_cm_at_l2() -> None:
         ref = reference_orbit(problem.orbit, problem.units)
         tr = Transcription(problem, initial_state(problem, ref), ref, intervals=2)
         assert (tr.nxd, tr.layout.nx - tr.nxd) == (nxd, 10 if nxd == 14 else 6)
+
+
+def test_the_kkt_recheck_rebuilds_the_layout_the_solution_was_solved_in() -> None:
+    """IPOPT solves in reduced coordinates, fatrop in the full state: the solution records which,
+    and the independent KKT check rebuilds that layout."""
+    from planner.planning.solve import solve
+    from planner.planning.verify import kkt_report
+
+    problem = load_problem("bench-planar-deploy")
+    for backend, reduced in (("ipopt", True), ("fatrop", False)):
+        sol = solve(problem, intervals=6, backend=backend)
+        assert sol.status == "optimal" and sol.reduced_states is reduced
+        assert kkt_report(problem, sol).passes(1e-6)
