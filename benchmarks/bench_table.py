@@ -9,7 +9,7 @@ Usage::
 For each case and backend (IPOPT + MUMPS; ``ipopt-codegen``, the same with the per-interval
 derivative functions compiled to C, the compile done once before the timed build, which then
 loads the cached library; and fatrop on the stage form of :mod:`planner.planning.stage_form`,
-fixed final time only, up to ``--fatrop-max-intervals``):
+up to ``--fatrop-max-intervals``):
 variables, constraints, build time (transcription and solver with its derivatives), solve time
 (median, min, max over the repeats from the same simulated guess), iterations, objective and
 the replay's fine-grid minimum tension over the floor (one verification). The machine (cores,
@@ -153,8 +153,7 @@ def main() -> None:
     rows: list[dict[str, object]] = []
     cases = [(name, None) for name in names] + [(BENCH, n) for n in args.intervals]
     for (name, n), backend in [(c, b) for c in cases for b in args.backends]:
-        fixed_time = not load_problem(name).horizon.free_final_time
-        if backend == "fatrop" and (not fixed_time or (n or 0) > args.fatrop_max_intervals):
+        if backend == "fatrop" and (n or 0) > args.fatrop_max_intervals:
             continue
         rows.append(bench_case(name, n, args.repeats, backend))
         print(markdown(rows[-1:]).splitlines()[-1], flush=True)

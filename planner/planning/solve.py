@@ -395,8 +395,8 @@ def solve(problem: Problem, *, intervals: int | None = None, degree: int | None 
         Non-uniform mesh: increasing breaks from 0 to 1 as fractions of the horizon
         (overrides ``intervals``).
     backend
-        ``ipopt`` or ``fatrop`` (default: the problem's ``[solver] backend``). Fatrop needs a
-        fixed final time and has no wall-clock limit.
+        ``ipopt`` or ``fatrop`` (default: the problem's ``[solver] backend``). Fatrop is given
+        a copy of a free final time in every stage and has no wall-clock limit.
 
     A request that violates a necessary condition (:mod:`planner.planning.precheck`) is
     reported ``infeasible`` without running IPOPT.

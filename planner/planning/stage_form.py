@@ -19,8 +19,10 @@ with stage ``N - 1``, where that state lives). The two forms have the same solut
 multiplier of the appended gap row is zero at a KKT point (``x_N`` appears nowhere else),
 so mapping a stage-form point back to the transcription is exact.
 
-A free final time is one variable shared by all stages, which this form cannot express
-(it would need a copy per stage): such problems are refused with an :class:`InputError`.
+A free final time would be one variable shared by all stages, which this form cannot hold: the
+transcription then gives every interval its own copy right after ``X[k, 0]``
+(:attr:`Transcription.itf_copies`), so ``x_k = (X[k, 0], tf_k)``, with the continuity row
+``tf_{k+1} - tf_k`` after the state's (one more gap row per stage).
 """
 
 from __future__ import annotations
@@ -79,10 +81,8 @@ def stage_form(tr: Transcription) -> StageForm:
     """Reorder ``tr`` (built with ``explicit_starts``) into fatrop's stage form; see the module docstring."""
     if not tr.explicit_starts:
         raise InputError("the stage form needs a transcription built with explicit_starts=True")
-    if tr.free_time:
-        raise InputError(f"problem {tr.problem.name!r} has a free final time, which the fatrop backend "
-                         "cannot express: use the ipopt backend")
-    N, d, nx = tr.N, tr.degree, tr.nxd
+    N, d = tr.N, tr.degree
+    nx = tr.nxd + tr.itf_copies.size // max(N, 1)  # a free final time: each stage's copy of it
     node = np.asarray(tr.g_node, int).reshape(-1, 2)
     gap = np.array([f.startswith("continuity of") for f in tr.g_family], bool)
     stage = node[:, 0] - gap  # the continuity into X[k+1, 0] closes stage k
@@ -92,7 +92,7 @@ def stage_form(tr: Transcription) -> StageForm:
     w = tr.nlp["x"]
     g = tr.nlp["g"]
     x_last = (ca.SX if isinstance(w, ca.SX) else ca.MX).sym("x_N", nx)
-    last_state = tr.ix[N - 1, d].copy()
+    last_state = np.concatenate([tr.ix[N - 1, d], tr.itf_copies[N - 1:]]).astype(int)
     ordered = g[order.tolist()]
     final_gap = x_last - w[last_state.tolist()]
     gs = ca.vertcat(ordered[:first_last], final_gap, ordered[first_last:])

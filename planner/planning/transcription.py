@@ -199,13 +199,21 @@ class Transcription:
         row = self.check_row
         pos = 0
         self.itf = None
-        if self.free_time:
+        staged_time = self.free_time and self.explicit_starts
+        self.itf_copies = np.zeros(N if staged_time else 0, dtype=int)
+        """With a free final time and explicit starts (the stage form), interval ``i``'s own copy of
+        the final time, right after ``X[i,0]`` (part of stage ``i``'s state), tied to the next by a
+        continuity row; :attr:`itf` is the first."""
+        if self.free_time and not staged_time:
             self.itf = 0
             pos = 1
         for i in range(N):
             if i == 0 or self.explicit_starts:
                 self.ix[i, 0] = np.arange(pos, pos + self.nxd)
                 pos += self.nxd
+                if staged_time:
+                    self.itf_copies[i] = pos
+                    pos += 1
             else:
                 self.ix[i, 0] = self.ix[i - 1, d]
             for j in range(d):
@@ -218,11 +226,15 @@ class Transcription:
                 self.ixc[row[i]][k] = np.arange(pos, pos + nxc)
                 self.izc[row[i]][k] = np.arange(pos + nxc, pos + nxc + lay.nz)
                 pos += nxc + lay.nz
+        if staged_time:
+            self.itf = int(self.itf_copies[0])
         self.nw = pos
         self.x_node = np.zeros((self.nw, 2), dtype=int)
         for i in range(N):
             for j in range(d + 1):
                 self.x_node[self.ix[i, j]] = (i, j)
+        for i, k in enumerate(self.itf_copies):
+            self.x_node[k] = (i, 0)
             for j in range(d):
                 self.x_node[self.iu[i, j]] = (i, j + 1)
                 self.x_node[self.iz[i, j]] = (i, j + 1)
@@ -292,6 +304,10 @@ class Transcription:
         sym = ca.MX if self.mx_graph else ca.SX
         w = sym.sym("w", self.nw)
         tau_f = self.tau_final(w)
+        if self.itf_copies.size:
+            if self.mx_graph:
+                raise InputError("the mapped graph does not support a free final time in stage form")
+            tau_f = [w[k] * self.tau_nominal for k in self.itf_copies]
         t_nodes, rref = self._times_and_reference(tau_f)
         self._g: list = []
         self._lbg: list = []
@@ -303,7 +319,7 @@ class Transcription:
             tmin = self.problem.units.force_n_to_rel(self.problem.bounds.tension_min_N) / self.scales.tension
             taut = self.model.taut_after_stop(self.reduction.expand(w[self.ix[N - 1, d]]), rref[N - 1][d])
             self._push(taut, tmin, np.inf, self.model.taut_after_stop_names(), (N - 1, d))
-        J = J + self.problem.objective.final_time * tau_f
+        J = J + self.problem.objective.final_time * (tau_f[-1] if isinstance(tau_f, list) else tau_f)
         self.nlp = {"x": w, "f": J, "g": ca.vertcat(*self._g)}
         self.lbg = np.concatenate(self._lbg)
         self.ubg = np.concatenate(self._ubg)
@@ -311,12 +327,14 @@ class Transcription:
         self.lbx, self.ubx, self.x_family = node_bounds(self)
         self.ng = self.lbg.size
 
-    def _times_and_reference(self, tau_f: float | ca.SX | ca.MX) -> tuple[list, list]:
-        """Node times (Hill) and reference CM positions, numeric unless the final time is free."""
+    def _times_and_reference(self, tau_f: float | ca.SX | ca.MX | list) -> tuple[list, list]:
+        """Node times (Hill) and reference CM positions, numeric unless the final time is free
+        (``tau_f`` a list: each interval's copy, :attr:`itf_copies`)."""
         N, d = self.N, self.degree
         frac = self.node_fractions()
         if self.free_time:
-            t_nodes = [[frac[i, j] * tau_f * self.scales.t_ref_hill for j in range(d + 1)] for i in range(N)]
+            tf = tau_f if isinstance(tau_f, list) else [tau_f] * N
+            t_nodes = [[frac[i, j] * tf[i] * self.scales.t_ref_hill for j in range(d + 1)] for i in range(N)]
             return t_nodes, [[self._r_ref(t_nodes[i][j]) for j in range(d + 1)] for i in range(N)]
         t_num = frac * tau_f * self.scales.t_ref_hill
         rr = self._r_ref(t_num.ravel()).reshape(N, d + 1, 3)
@@ -329,9 +347,10 @@ class Transcription:
         state_names = self._state_names()
         mapped = self._mapped_points(w, tau_f, t_nodes, rref) if self.graph == "map" else None
         rcheck = self._check_reference(tau_f)
+        tf = tau_f if isinstance(tau_f, list) else [tau_f] * N
         J = 0.0
         for i in range(N):
-            h = (self.breaks[i + 1] - self.breaks[i]) * tau_f
+            h = (self.breaks[i + 1] - self.breaks[i]) * tf[i]
             c, rc = rcheck.get(i, (None, []))
             points = (None if mapped is None
                       else [[out[:, i * d + j - 1] for out in mapped] for j in range(1, d + 1)])
@@ -344,6 +363,9 @@ class Transcription:
             if i < N - 1 and self.explicit_starts:
                 self._push(w[self.ix[i + 1, 0]] - w[self.ix[i, d]], 0.0, 0.0,
                            [f"continuity of {n}" for n in state_names], (i + 1, 0))
+                if self.itf_copies.size:  # after the state's rows: stage i+1's state is [X, tf]
+                    self._push(w[self.itf_copies[i + 1]] - w[self.itf_copies[i]], 0.0, 0.0,
+                               ["continuity of final time"], (i + 1, 0))
         return J
 
     def interval_variables(self, w: ca.SX | ca.MX, i: int) -> tuple[list, ...]:
@@ -392,14 +414,16 @@ class Transcription:
             self._check_rows(X, U, Zc, Xc, c, rcheck, push)
         return J
 
-    def _check_reference(self, tau_f: float | ca.SX | ca.MX) -> dict[int, tuple[int, list]]:
+    def _check_reference(self, tau_f: float | ca.SX | ca.MX | list) -> dict[int, tuple[int, list]]:
         """Interval -> (row in :attr:`checked`, reference CM positions at its check points)."""
         frac = self.check_fractions()
         if not frac:
             return {}
         t_ref = self.scales.t_ref_hill
         if self.free_time:
-            rr = [[self._r_ref(f * tau_f * t_ref) for f in row] for row in frac]
+            tf = tau_f if isinstance(tau_f, list) else [tau_f] * self.N
+            rr = [[self._r_ref(f * tf[i] * t_ref) for f in row]
+                  for row, i in zip(frac, self.checked, strict=True)]
         else:
             num = self._r_ref(np.concatenate(frac) * tau_f * t_ref)
             cut = np.cumsum([row.size for row in frac])[:-1]
@@ -502,6 +526,7 @@ class Transcription:
         w[self.iz] = np.asarray(Z) / lay.z_scale
         if self.free_time:
             w[self.itf] = (tau_f if tau_f is not None else self.tau_nominal) / self.tau_nominal
+            w[self.itf_copies] = w[self.itf]
         tau = tau_f if tau_f is not None else self.tau_nominal
         for c, i in enumerate(self.checked if self.check_copies else []):
             w[self.ixc[c]] = self.check_states[c] @ w[self.ix[i]]

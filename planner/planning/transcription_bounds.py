@@ -124,7 +124,7 @@ def node_bounds(tr: Transcription) -> tuple[np.ndarray, np.ndarray, list[str]]:
         t_ref_s = tr.problem.scales.time_ref_s
         lo = (h.duration_min_s if h.duration_min_s is not None else 0.0) / t_ref_s / tr.tau_nominal
         hi = (h.duration_max_s if h.duration_max_s is not None else np.inf) / t_ref_s / tr.tau_nominal
-        lbx[tr.itf], ubx[tr.itf] = max(lo, 1e-3), hi
+        lbx[tr.itf], ubx[tr.itf] = max(lo, 1e-3), hi  # the first copy only (the others are tied to it)
         fam[tr.itf] = "final time bounds"
     return lbx, ubx, fam
 

@@ -22,11 +22,13 @@ def _transcription(name: str, intervals: int, **kw: object) -> Transcription:
     return Transcription(p, initial_state(p, ref), ref, intervals=intervals, **kw)
 
 
-@pytest.mark.parametrize("name", ["bench-planar-deploy", "deploy"])
+@pytest.mark.parametrize("name", ["bench-planar-deploy", "deploy", "deploy-min-time"])
 def test_rows_touch_only_their_stage(name: str) -> None:
     """Every row depends on its own stage's x_k, u_k only, gap rows also on x_{k+1} with +I;
-    the Lagrangian Hessian is block diagonal by stage (what fatrop's Riccati recursion needs)."""
+    the Lagrangian Hessian is block diagonal by stage (what fatrop's Riccati recursion needs).
+    deploy-min-time: a free final time, carried as a copy in every stage's state."""
     tr = _transcription(name, 3, explicit_starts=True)
+    assert tr.itf_copies.size == (3 if tr.free_time else 0)
     sf = stage_form(tr)
     st = sf.structure
     N, nx, nu, ng = st["N"], st["nx"], st["nu"], st["ng"]
@@ -78,9 +80,7 @@ def test_maps_between_the_orderings_are_inverse() -> None:
     np.testing.assert_array_equal(gs[~keep], 0.0)
 
 
-def test_free_final_time_and_implicit_starts_are_refused() -> None:
-    with pytest.raises(InputError, match="free final time"):
-        stage_form(_transcription("deploy-min-time", 3, explicit_starts=True))
+def test_implicit_starts_and_a_time_limit_are_refused() -> None:
     with pytest.raises(InputError, match="explicit_starts"):
         stage_form(_transcription("bench-planar-deploy", 3))
     with pytest.raises(InputError, match="wall-clock"):
@@ -88,10 +88,8 @@ def test_free_final_time_and_implicit_starts_are_refused() -> None:
 
 
 FATROP_MESHES = {"bench-planar-deploy": 40, "reshape": 20, "deploy-fast-spin": 40, "deploy": 30,
-                 "retrieve": 30, "halo-hold": 40}
-"""Every named problem at its own mesh, compared between the backends (intervals), but
-deploy-min-time: its free final time is one variable shared by all stages, which fatrop's stage
-form cannot hold."""
+                 "retrieve": 30, "halo-hold": 40, "deploy-min-time": 30}
+"""Every named problem at its own mesh, compared between the backends (intervals)."""
 
 
 @pytest.mark.slow
@@ -106,7 +104,10 @@ def test_both_backends_reach_the_same_optimum(name: str) -> None:
     assert abs(a.objective - b.objective) <= 1e-6 * abs(a.objective)
     assert KKTReport(**b.kkt).passes(1e-6), b.kkt
     # Same point: the states agree to the solver tolerance in the NLP scales.
-    np.testing.assert_allclose(b.X / a.x_scale, a.X / a.x_scale, atol=1e-4)
+    # deploy-min-time: objectives equal to 7e-7 relative, its reel rates near the end of the
+    # coast 1.8e-4 of their scale apart (measured; a flat direction of the time-optimal plan).
+    tol = 1e-3 if problem.horizon.free_final_time else 1e-4
+    np.testing.assert_allclose(b.X / a.x_scale, a.X / a.x_scale, atol=tol)
 
 
 def test_a_fatrop_failure_names_fatrop() -> None:
