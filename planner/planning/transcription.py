@@ -9,7 +9,9 @@ acceleration-level tether constraint ``A T = b`` and the path constraints, then 
 continuity ``X[i+1,0] = X[i,d]``; the terminal constraints come last. The initial state is
 fixed through equal bounds on ``X[0,0]``. With ``explicit_starts`` (the form a
 structure-exploiting solver needs) every ``X[i,0]`` is a variable tied by continuity
-constraints; by default ``X[i+1,0]`` is the same variable as ``X[i,d]`` (Radau includes the
+constraints, and a free final time is carried as a copy ``tf_i`` right after each ``X[i,0]``
+(:attr:`Transcription.itf_copies`, tied by continuity rows; only the first is bounded); by
+default ``X[i+1,0]`` is the same variable as ``X[i,d]`` (Radau includes the
 right end, continuity coefficients ``e_d``), which keeps the stage-wise order and removes
 the trivial rows; tension, length, rate, acceleration, CM-box and
 terminal length/rate/acceleration conditions are simple bounds.
