@@ -17,6 +17,7 @@ from planner.planning.spec import Problem
 from planner.planning.verified_solve import (
     FALLBACK_IPOPT_OPTIONS,
     MIN_PASS_S,
+    Checked,
     _fallback,
     _split_extra,
     check,
@@ -163,6 +164,18 @@ def test_a_tension_dip_between_check_points_is_repaired_by_the_exchange() -> Non
     assert second.verification.tension_min.tension_N >= 0.99 * floor
 
 
+def _assert_floor_held_independently(problem: Problem, checked: Checked) -> None:
+    """The replay keeps 99.9 % of the floor and the independent re-simulation of the exported
+    plan (benchmarks/robustness.py) passes."""
+    floor = problem.bounds.tension_min_N
+    assert checked.verification.tension_min.tension_N >= 0.999 * floor
+    with tempfile.TemporaryDirectory() as tmp:
+        write_results(tmp, problem, checked.solution, checked.verification, checked.kkt, wall_time_s=0.0,
+                      figures=False)
+        independent = _robustness().resimulate(Path(tmp))
+    assert independent["passed"], independent
+
+
 @pytest.mark.slow
 def test_a_floor_riding_plan_is_verified_only_when_the_replay_holds() -> None:
     """Perturbed deploy-min-time (robustness case 44): a plan riding the floor that once passed the
@@ -174,13 +187,7 @@ def test_a_floor_riding_plan_is_verified_only_when_the_replay_holds() -> None:
     assert problem.mesh.hull_checks
     checked = solve_verified(problem)
     assert checked.verified, checked.solution.mesh_history
-    floor = problem.bounds.tension_min_N
-    assert checked.verification.tension_min.tension_N >= 0.999 * floor
-    with tempfile.TemporaryDirectory() as tmp:
-        write_results(tmp, problem, checked.solution, checked.verification, checked.kkt, wall_time_s=0.0,
-                      figures=False)
-        independent = _robustness().resimulate(Path(tmp))
-    assert independent["passed"], independent
+    _assert_floor_held_independently(problem, checked)
 
 
 @pytest.mark.slow
@@ -198,13 +205,7 @@ def test_a_reel_overshooting_its_limit_between_nodes_gets_the_hull_bounds() -> N
     assert any("bounded by their hull" in r for r in reasons), reasons
     assert checked.verified and checked.solution.hull_checks, history
     assert reel_overshoot(problem, checked.solution) <= 1.0 + 1e-6
-    floor = problem.bounds.tension_min_N
-    assert checked.verification.tension_min.tension_N >= 0.999 * floor
-    with tempfile.TemporaryDirectory() as tmp:
-        write_results(tmp, problem, checked.solution, checked.verification, checked.kkt, wall_time_s=0.0,
-                      figures=False)
-        independent = _robustness().resimulate(Path(tmp))
-    assert independent["passed"], independent
+    _assert_floor_held_independently(problem, checked)
 
 
 def test_reel_overshoot_reads_the_control_polynomials() -> None:
