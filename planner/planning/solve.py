@@ -129,14 +129,6 @@ limit (measured with ``fatrop.max_iter = 1``, tests/planning/test_stage_form.py)
 
 BACKENDS = ("ipopt", "fatrop")
 
-FATROP_FULL_STATE = True
-"""Fatrop is given the full node state, not the reduced coordinates IPOPT solves in. Measured
-(reduced against full, 40 intervals unless said): bench-planar-deploy 1.00 s against 2.52 s, 30
-iterations each; reshape (20) 0.39 s against 0.53 s; but halo-hold stops after 192 iterations
-without converging (full: 19 iterations, 3.2 s), and at 50 intervals after 335 (full: 105
-iterations); the cause was not found. Fatrop therefore keeps the full state (IPOPT converges on
-both forms to the same optimum, tests/planning/test_reduction.py)."""
-
 
 def solver_options(problem: Problem, extra: dict[str, object] | None = None,
                    backend: str = "ipopt") -> dict[str, object]:
@@ -232,7 +224,10 @@ def prepare(problem: Problem, *, intervals: int | None = None, degree: int | Non
     derivative functions to C (:mod:`planner.planning.codegen`; blocks only; default: the
     problem's ``[solver] codegen``). ``reduce`` carries the node states in the reduced
     coordinates of :func:`~planner.planning.transcription_model.state_reduction` (default: for
-    ipopt; fatrop keeps the full state, see :data:`FATROP_FULL_STATE`). ``hull_checks``
+    ipopt only). Fatrop keeps the full state: given the reduced form it solved
+    bench-planar-deploy at 40 intervals in 1.00 s instead of 2.52 s (30 iterations each), but
+    stopped without converging on halo-hold at 40 and 50 intervals (full state: 19 and 105
+    iterations); the cause was not found. ``hull_checks``
     overrides the problem's ``mesh.hull_checks``.
     """
     start = time.perf_counter()
@@ -244,7 +239,7 @@ def prepare(problem: Problem, *, intervals: int | None = None, degree: int | Non
     tr = Transcription(problem, initial, reference, intervals=intervals, degree=degree, breaks=breaks,
                        explicit_starts=explicit_starts or backend == "fatrop", graph=graph,
                        check_points=check_points, extra_checks=extra_checks, hull_checks=hull_checks,
-                       reduce=not (backend == "fatrop" and FATROP_FULL_STATE) if reduce is None else reduce)
+                       reduce=backend != "fatrop" if reduce is None else reduce)
     opts = solver_options(problem, options, backend)
     if backend == "fatrop":
         sf = stage_form(tr)

@@ -109,8 +109,6 @@ class Transcription:
                                           is_planar(problem, initial.r, initial.v, self.scales))
                           if reduce else full)
         """The node coordinates the NLP carries (:func:`state_reduction`; ``reduce=False``: all)."""
-        self.reduced = bool(reduce)
-        """Whether the node states are carried in reduced coordinates (the ``reduce`` argument)."""
         self.nxd = self.reduction.nxd
         """Decision coordinates per node state (``layout.nx`` is the full state)."""
         units = problem.units
@@ -245,6 +243,11 @@ class Transcription:
                 self.x_node[self.izc[c][k]] = (i, self._check_node(sk))
                 self.x_node[self.ixc[c][k]] = (i, self._check_node(sk))
 
+    @property
+    def reduced(self) -> bool:
+        """Whether the node states are carried in reduced coordinates (the ``reduce`` argument)."""
+        return self.nxd < self.layout.nx
+
     def node_slices(self) -> dict[str, slice]:
         """Named slices of a node's decision coordinates, for the blocks the reduction keeps whole
         (``l``, ``ldot`` and the CM deviation; see :meth:`Layout.slices` for the full state)."""
@@ -305,11 +308,11 @@ class Transcription:
         N, d = self.N, self.degree
         sym = ca.MX if self.mx_graph else ca.SX
         w = sym.sym("w", self.nw)
-        tau_f = self.tau_final(w)
-        if self.itf_copies.size:
-            if self.mx_graph:
-                raise InputError("the mapped graph does not support a free final time in stage form")
-            tau_f = [w[k] * self.tau_nominal for k in self.itf_copies]
+        if self.itf_copies.size and self.mx_graph:
+            raise InputError("the mapped graph does not support a free final time in stage form")
+        # Each interval's final time: its copy in the stage form (:attr:`itf_copies`), else the one.
+        tau_f = ([w[k] * self.tau_nominal for k in self.itf_copies] if self.itf_copies.size
+                 else [self.tau_final(w)] * N)
         t_nodes, rref = self._times_and_reference(tau_f)
         self._g: list = []
         self._lbg: list = []
@@ -321,7 +324,7 @@ class Transcription:
             tmin = self.problem.units.force_n_to_rel(self.problem.bounds.tension_min_N) / self.scales.tension
             taut = self.model.taut_after_stop(self.reduction.expand(w[self.ix[N - 1, d]]), rref[N - 1][d])
             self._push(taut, tmin, np.inf, self.model.taut_after_stop_names(), (N - 1, d))
-        J = J + self.problem.objective.final_time * (tau_f[-1] if isinstance(tau_f, list) else tau_f)
+        J = J + self.problem.objective.final_time * tau_f[-1]
         self.nlp = {"x": w, "f": J, "g": ca.vertcat(*self._g)}
         self.lbg = np.concatenate(self._lbg)
         self.ubg = np.concatenate(self._ubg)
@@ -329,30 +332,29 @@ class Transcription:
         self.lbx, self.ubx, self.x_family = node_bounds(self)
         self.ng = self.lbg.size
 
-    def _times_and_reference(self, tau_f: float | ca.SX | ca.MX | list) -> tuple[list, list]:
-        """Node times (Hill) and reference CM positions, numeric unless the final time is free
-        (``tau_f`` a list: each interval's copy, :attr:`itf_copies`)."""
+    def _times_and_reference(self, tau_f: list) -> tuple[list, list]:
+        """Node times (Hill) and reference CM positions, numeric unless the final time is free;
+        ``tau_f`` holds each interval's final time."""
         N, d = self.N, self.degree
         frac = self.node_fractions()
         if self.free_time:
-            tf = tau_f if isinstance(tau_f, list) else [tau_f] * N
-            t_nodes = [[frac[i, j] * tf[i] * self.scales.t_ref_hill for j in range(d + 1)] for i in range(N)]
+            t_ref = self.scales.t_ref_hill
+            t_nodes = [[frac[i, j] * tau_f[i] * t_ref for j in range(d + 1)] for i in range(N)]
             return t_nodes, [[self._r_ref(t_nodes[i][j]) for j in range(d + 1)] for i in range(N)]
-        t_num = frac * tau_f * self.scales.t_ref_hill
+        t_num = frac * np.asarray(tau_f, float)[:, None] * self.scales.t_ref_hill
         rr = self._r_ref(t_num.ravel()).reshape(N, d + 1, 3)
         return t_num.tolist(), [[ca.DM(rr[i, j]) for j in range(d + 1)] for i in range(N)]
 
-    def _collocation_rows(self, w: ca.SX | ca.MX, tau_f: float | ca.SX | ca.MX, t_nodes: list,
-                          rref: list) -> ca.SX | ca.MX:
-        """Push the rows of every interval (and continuity) stage by stage; return the quadrature cost."""
+    def _collocation_rows(self, w: ca.SX | ca.MX, tau_f: list, t_nodes: list, rref: list) -> ca.SX | ca.MX:
+        """Push the rows of every interval (and continuity) stage by stage; return the quadrature
+        cost. ``tau_f`` holds each interval's final time."""
         N, d = self.N, self.degree
         state_names = self._state_names()
         mapped = self._mapped_points(w, tau_f, t_nodes, rref) if self.graph == "map" else None
         rcheck = self._check_reference(tau_f)
-        tf = tau_f if isinstance(tau_f, list) else [tau_f] * N
         J = 0.0
         for i in range(N):
-            h = (self.breaks[i + 1] - self.breaks[i]) * tf[i]
+            h = (self.breaks[i + 1] - self.breaks[i]) * tau_f[i]
             c, rc = rcheck.get(i, (None, []))
             points = (None if mapped is None
                       else [[out[:, i * d + j - 1] for out in mapped] for j in range(1, d + 1)])
@@ -416,18 +418,19 @@ class Transcription:
             self._check_rows(X, U, Zc, Xc, c, rcheck, push)
         return J
 
-    def _check_reference(self, tau_f: float | ca.SX | ca.MX | list) -> dict[int, tuple[int, list]]:
-        """Interval -> (row in :attr:`checked`, reference CM positions at its check points)."""
+    def _check_reference(self, tau_f: list) -> dict[int, tuple[int, list]]:
+        """Interval -> (row in :attr:`checked`, reference CM positions at its check points);
+        ``tau_f`` holds each interval's final time."""
         frac = self.check_fractions()
         if not frac:
             return {}
         t_ref = self.scales.t_ref_hill
         if self.free_time:
-            tf = tau_f if isinstance(tau_f, list) else [tau_f] * self.N
-            rr = [[self._r_ref(f * tf[i] * t_ref) for f in row]
+            rr = [[self._r_ref(f * tau_f[i] * t_ref) for f in row]
                   for row, i in zip(frac, self.checked, strict=True)]
         else:
-            num = self._r_ref(np.concatenate(frac) * tau_f * t_ref)
+            rows = [row * tau_f[i] for row, i in zip(frac, self.checked, strict=True)]
+            num = self._r_ref(np.concatenate(rows) * t_ref)
             cut = np.cumsum([row.size for row in frac])[:-1]
             rr = [[ca.DM(v) for v in part] for part in np.split(num, cut)]
         return {int(i): (c, rr[c]) for c, i in enumerate(self.checked)}
@@ -468,7 +471,7 @@ class Transcription:
                     names = [f"{label} on tether {t + 1} between nodes" for t in range(K)]
                     push(expr, *limits[key], names, node)
 
-    def _mapped_points(self, w: ca.MX, tau_f: float | ca.MX, t_nodes: list, rref: list) -> list[ca.MX]:
+    def _mapped_points(self, w: ca.MX, tau_f: list, t_nodes: list, rref: list) -> list[ca.MX]:
         """All collocation points in one ``map`` call of the SX point function (``graph='map'``).
 
         Derivatives are then taken of the small point function once instead of the whole
@@ -489,7 +492,7 @@ class Transcription:
         DXJ = ca.mtimes(XA, Msp)
         UJ = ca.reshape(w[self.iu.reshape(-1).tolist()], lay.nu, P)
         ZJ = ca.reshape(w[self.iz.reshape(-1).tolist()], lay.nz, P)
-        H = ca.horzcat(*[(self.breaks[i + 1] - self.breaks[i]) * tau_f for i, _ in pts])
+        H = ca.horzcat(*[(self.breaks[i + 1] - self.breaks[i]) * tau_f[i] for i, _ in pts])
         T = ca.horzcat(*[t_nodes[i][j] for i, j in pts])
         R = ca.horzcat(*[rref[i][j] for i, j in pts])
         return list(self.model.point.map(P)(XJ, DXJ, UJ, ZJ, H, T, R))
