@@ -35,6 +35,24 @@ whose orbits come down to the Earth's surface."""
 AU_M = 1.495978707e11
 """Astronomical unit, m (IAU 2012 Resolution B2)."""
 
+GM_SUN_M3PS2 = 1.32712440018e20
+"""Sun's gravitational parameter, m^3/s^2 (JPL DE405 value, as in IERS conventions 2010 table 1.1)."""
+
+GM_EARTH_MOON_M3PS2 = 4.035032355e14
+"""Earth + Moon gravitational parameter, m^3/s^2 (JPL DE430: 398600.435436 + 4902.800066 km^3/s^2)."""
+
+EARTH_ECCENTRICITY = 0.0167086
+"""Eccentricity of the Earth-Moon barycentre's orbit about the Sun at J2000 (Simon et al. 1994)."""
+
+SOLAR_IRRADIANCE_WPM2 = 1361.0
+"""Total solar irradiance at 1 AU, W/m^2 (Kopp and Lean 2011, solar minimum)."""
+
+SPEED_OF_LIGHT_MPS = 299792458.0
+"""Speed of light, m/s (exact, SI)."""
+
+SOLAR_PRESSURE_1AU_NPM2 = SOLAR_IRRADIANCE_WPM2 / SPEED_OF_LIGHT_MPS
+"""Solar radiation pressure on a perfectly absorbing surface facing the Sun at 1 AU, N/m^2 (4.540e-6)."""
+
 
 Quantity = TypeVar("Quantity", float, np.ndarray)
 """A scalar or an array of values: every conversion keeps the kind it is given."""

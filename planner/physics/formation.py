@@ -6,8 +6,11 @@ axes; time is in Hill units, so velocities are metres per Hill time and tensions
 ``V`` are in Hill units. The equations of motion (Hill's problem, second-order expansion of the
 gravity about the CM, tethers as rheonomic constraints):
 
-    r_i'' + 2 z x r_i' = G(R) r_i + c_i + (1/m_i) sum_k T_k s_ik e_k + w_i
-    R''   + 2 z x R'   = grad Phi(R) + a_couple + u_sk
+    r_i'' + 2 z x r_i' = G(R) r_i + c_i + (1/m_i) sum_k T_k s_ik e_k + w_i + e_i
+    R''   + 2 z x R'   = grad Phi(R) + a_couple + u_sk + e_cm
+
+``e_i`` and ``e_cm`` are zero in the planning model; a formation whose :class:`ForceModel` adds
+forces (:mod:`planner.physics.forces`) gets them from :func:`environment_accelerations`.
 
 Every expression builder takes CasADi ``SX``/``MX``/``DM`` arguments; ``r`` and ``v`` are
 ``3 x S`` matrices, tensions and lengths are ``K``-vectors. ``docs/model.md`` (sections 4 to
@@ -21,8 +24,10 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from planner.physics import forces as fc
 from planner.physics import hill
 from planner.physics.constants import DEFAULT_UNITS, Units
+from planner.physics.forces import ForceModel
 from planner.physics.hill import Expr
 
 
@@ -77,17 +82,20 @@ class TetherGraph:
 
 @dataclass(frozen=True)
 class Formation:
-    """Masses, tether graph and unit system of a formation."""
+    """Masses, tether graph, unit system and the forces acting (the planning model by default)."""
 
     masses_kg: tuple[float, ...]
     graph: TetherGraph
     units: Units = DEFAULT_UNITS
+    forces: ForceModel = ForceModel()
 
     def __post_init__(self) -> None:
         if len(self.masses_kg) != self.graph.n_satellites:
             raise ValueError("one mass per satellite is required")
         if any(not np.isfinite(m) or m <= 0.0 for m in self.masses_kg):
             raise ValueError("masses must be positive and finite")
+        if self.forces.srp is not None and len(self.forces.srp.area_m2) != self.graph.n_satellites:
+            raise ValueError("solar pressure needs one area per satellite")
 
     @property
     def n_satellites(self) -> int:
@@ -132,12 +140,62 @@ def second_order_terms(formation: Formation, R: Expr, r: Expr) -> tuple[Expr, Ex
     return c, 0.5 * mean_q
 
 
-def free_accelerations(formation: Formation, R: Expr, r: Expr, v: Expr, w: Expr | None = None) -> Expr:
-    """Relative accelerations without tether forces: ``G r_i - 2 z x v_i + c_i + w_i``."""
+def environment_accelerations(formation: Formation, R: Expr, r: Expr, t: Expr | float | None) -> tuple[Expr, Expr]:
+    """What the formation's :class:`ForceModel` adds to the planning model: ``(e, e_cm)``.
+
+    ``e`` (``3 x S``, metres per Hill time squared) adds to the relative accelerations and ``e_cm``
+    (Hill units) to the CM's; both are zero for the planning model. With ``rho_i = r_i / L_H``:
+
+    - gravity: ``delta_i = g(R + rho_i, t) - g(R, t)`` (exact, :func:`planner.physics.forces.gravity_difference`)
+      replaces Hill's ``G r_i + c_i`` by ``L_H (delta_i - sum_j m_j delta_j / M)``, and the CM gets
+      ``g(R, t) - grad Phi(R) + sum_j m_j delta_j / M - a_couple``. For the elliptic Hill problem this is
+      exactly ``(Q(t) - Q_0) r_i`` and ``(Q(t) - Q_0) R`` (the tidal field is linear and the Earth's
+      terms are unchanged), which is what is evaluated.
+    - solar pressure: forces ``F_i`` (:func:`planner.physics.forces.srp_forces`) give
+      ``e_i += (F_i / m_i - sum_j F_j / M) / n^2`` and ``e_cm += sum_j F_j / (M L_H n^2)``.
+
+    Both parts have a zero mass-weighted sum over the satellites, so the CM stays the CM.
+    """
+    model = formation.forces
+    S = formation.n_satellites
+    zeros = ca.horzcat(*[0.0 * r[:, i] for i in range(S)])
+    rel, cm = zeros, 0.0 * R
+    units = formation.units
+    m = formation.masses_kg
+    M = formation.total_mass_kg
+    if model.gravity == "hill" and model.eccentricity > 0.0:
+        dQ = fc.tidal_matrix(model, t) - ca.DM(np.diag([2.0, -1.0, -1.0]))
+        rel = ca.horzcat(*[dQ @ r[:, i] for i in range(S)])
+        cm = dQ @ R
+    elif model.gravity == "cr3bp":
+        L = units.length_m
+        delta = [fc.gravity_difference(model, units, t, R, r[:, i] / L) for i in range(S)]
+        mean = sum(m[i] * delta[i] for i in range(S)) / M
+        G = hill.hessian_phi(R)
+        c, a_couple = second_order_terms(formation, R, r)
+        rel = ca.horzcat(*[L * (delta[i] - mean) - (G @ r[:, i] + c[:, i]) for i in range(S)])
+        cm = fc.gravity_acceleration(model, units, t, R) - hill.grad_phi(R) + mean - a_couple
+    if model.srp is not None:
+        F = fc.srp_forces(model, units, t, R, r, formation.graph.edges)
+        mean_a = sum(F[:, i] for i in range(S)) / M
+        n2 = units.n_radps**2
+        rel = rel + ca.horzcat(*[(F[:, i] / m[i] - mean_a) / n2 for i in range(S)])
+        cm = cm + mean_a / units.acceleration_mps2
+    return rel, cm
+
+
+def free_accelerations(formation: Formation, R: Expr, r: Expr, v: Expr, w: Expr | None = None,
+                       t: Expr | float | None = None) -> Expr:
+    """Relative accelerations without tether forces: ``G r_i - 2 z x v_i + c_i + w_i + e_i``.
+
+    ``t`` (Hill time) is needed only when the formation's forces depend on time.
+    """
     G = hill.hessian_phi(R)
     c, _ = second_order_terms(formation, R, r)
     cols = [G @ r[:, i] - hill.coriolis(v[:, i]) + c[:, i] for i in range(formation.n_satellites)]
     acc = ca.horzcat(*cols)
+    if not formation.forces.is_planning_model:
+        acc = acc + environment_accelerations(formation, R, r, t)[0]
     return acc if w is None else acc + w
 
 
@@ -156,15 +214,19 @@ def tether_accelerations(formation: Formation, r: Expr, T: Expr) -> Expr:
 
 
 def relative_accelerations(
-    formation: Formation, R: Expr, r: Expr, v: Expr, T: Expr, w: Expr | None = None
+    formation: Formation, R: Expr, r: Expr, v: Expr, T: Expr, w: Expr | None = None,
+    t: Expr | float | None = None,
 ) -> Expr:
     """Relative accelerations ``r_i''`` of all satellites (``3 x S``)."""
-    return free_accelerations(formation, R, r, v, w) + tether_accelerations(formation, r, T)
+    return free_accelerations(formation, R, r, v, w, t) + tether_accelerations(formation, r, T)
 
 
-def cm_acceleration(formation: Formation, R: Expr, V: Expr, r: Expr, u_sk: Expr | float = 0.0) -> Expr:
-    """CM acceleration ``grad Phi(R) - 2 z x V + a_couple + u_sk`` (Hill units)."""
+def cm_acceleration(formation: Formation, R: Expr, V: Expr, r: Expr, u_sk: Expr | float = 0.0,
+                    t: Expr | float | None = None) -> Expr:
+    """CM acceleration ``grad Phi(R) - 2 z x V + a_couple + u_sk + e_cm`` (Hill units)."""
     _, a_couple = second_order_terms(formation, R, r)
+    if not formation.forces.is_planning_model:
+        a_couple = a_couple + environment_accelerations(formation, R, r, t)[1]
     return hill.hill_acceleration(R, V, a_couple + u_sk)
 
 
@@ -177,6 +239,7 @@ def tension_system(
     ldot: Expr,
     lddot: Expr,
     w: Expr | None = None,
+    t: Expr | float | None = None,
 ) -> tuple[Expr, Expr]:
     """Acceleration-level tether constraints as the linear system ``A T = b``.
 
@@ -187,7 +250,7 @@ def tension_system(
     accelerations.
     """
     d = tether_vectors(formation, r)
-    f = free_accelerations(formation, R, r, v, w)
+    f = free_accelerations(formation, R, r, v, w, t)
     s = formation.graph.incidence()
     m = formation.masses_kg
     K = formation.n_tethers

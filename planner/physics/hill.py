@@ -62,18 +62,25 @@ def coriolis(V: Expr) -> Expr:
 def grad_phi_difference(R: Expr, d: Expr) -> Expr:
     """``grad Phi(R + d) - grad Phi(R)`` without cancellation for small ``d``.
 
-    The quadratic part is exactly linear; for the Kepler part the difference of
-    ``-x / |x|^3`` is rewritten as ``-d / r1^3 + R (r1^3 - r0^3) / (r0^3 r1^3)`` with
-    ``r1 - r0 = (2 R.d + d.d) / (r1 + r0)``, so no two O(1) numbers are subtracted.
+    The quadratic part is exactly linear; the Kepler part is :func:`kepler_difference`.
     """
-    r0 = ca.norm_2(R)
-    r1 = ca.norm_2(R + d)
-    dr = (2.0 * ca.dot(R, d) + ca.dot(d, d)) / (r1 + r0)
+    return ca.vertcat(3.0 * d[0], 0.0 * d[1], -d[2]) + kepler_difference(R, d)
+
+
+def kepler_difference(x: Expr, d: Expr) -> Expr:
+    """``k(x + d) - k(x)`` of the Kepler field ``k(x) = -x / |x|^3``, without cancellation.
+
+    Rewritten as ``-d / r1^3 + x (r1^3 - r0^3) / (r0^3 r1^3)`` with
+    ``r1 - r0 = (2 x.d + d.d) / (r1 + r0)`` and ``r1^3 - r0^3 = (r1 - r0)(r1^2 + r1 r0 + r0^2)``,
+    so no two O(1) numbers are subtracted when ``|d| << |x|``.
+    """
+    r0 = ca.norm_2(x)
+    r1 = ca.norm_2(x + d)
+    dr = (2.0 * ca.dot(x, d) + ca.dot(d, d)) / (r1 + r0)
     dr3 = dr * (r1 * r1 + r1 * r0 + r0 * r0)
     r03 = r0**3
     r13 = r1**3
-    kepler = -d / r13 + R * dr3 / (r03 * r13)
-    return ca.vertcat(3.0 * d[0], 0.0 * d[1], -d[2]) + kepler
+    return -d / r13 + x * dr3 / (r03 * r13)
 
 
 def hill_acceleration(R: Expr, V: Expr, a_extra: Expr | float = 0.0) -> Expr:

@@ -3,17 +3,19 @@
 State vector layout (Hill time ``t``): ``y = (R, V, r_1, ..., r_S, v_1, ..., v_S)`` with ``R, V``
 in Hill units and ``r_i, v_i`` in metres and metres per Hill time (``6 + 6 S`` entries).
 
-The compiled function takes ``p = (y, l, ldot, lddot, u_sk, vec(w))`` and returns, in one
+The compiled function takes ``p = (y, l, ldot, lddot, u_sk, vec(w), t)`` and returns, in one
 vector, the tension-free derivative ``(V, R'', v, f)`` (``f`` the free relative
 accelerations), the tension system ``A, b`` of :func:`planner.physics.formation.tension_system`,
 the map ``B`` with ``r'' = f + B T`` (the Jacobian of the tether accelerations, which are
-linear in ``T``), and the current tether lengths and length rates.
+linear in ``T``), and the current tether lengths and length rates. The time ``t`` enters only
+through the formation's force model (the elliptic orbit's Sun); the planning model ignores it.
 """
 
 from __future__ import annotations
 
 import functools
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
@@ -30,35 +32,57 @@ WFn = Callable[[float], np.ndarray]
 def rhs_function(formation: fm.Formation) -> ca.Function:
     """The compiled per-sample function described in the module docstring."""
     S, K = formation.n_satellites, formation.n_tethers
-    p = ca.SX.sym("p", 6 + 6 * S + 3 * K + 3 + 3 * S)
+    p = ca.SX.sym("p", 6 + 6 * S + 3 * K + 3 + 3 * S + 1)
     R, V = p[0:3], p[3:6]
     r = ca.reshape(p[6:6 + 3 * S], 3, S)
     v = ca.reshape(p[6 + 3 * S:6 + 6 * S], 3, S)
     o = 6 + 6 * S
     length, ldot, lddot = p[o:o + K], p[o + K:o + 2 * K], p[o + 2 * K:o + 3 * K]
     usk = p[o + 3 * K:o + 3 * K + 3]
-    w = ca.reshape(p[o + 3 * K + 3:], 3, S)
-    A, b = fm.tension_system(formation, R, r, v, length, ldot, lddot, w)
+    w = ca.reshape(p[o + 3 * K + 3:o + 3 * K + 3 + 3 * S], 3, S)
+    t = p[-1]
+    A, b = fm.tension_system(formation, R, r, v, length, ldot, lddot, w, t)
     T = ca.SX.sym("T", K)
     B = ca.jacobian(ca.vec(fm.tether_accelerations(formation, r, T)), T)
     dist = fm.tether_lengths(formation, r)
     rates = ca.jtimes(dist, p[6:6 + 3 * S], p[6 + 3 * S:6 + 6 * S])
-    free = fm.free_accelerations(formation, R, r, v, w)
-    out = ca.vertcat(V, fm.cm_acceleration(formation, R, V, r, usk), ca.vec(v), ca.vec(free),
+    free = fm.free_accelerations(formation, R, r, v, w, t)
+    out = ca.vertcat(V, fm.cm_acceleration(formation, R, V, r, usk, t), ca.vec(v), ca.vec(free),
                      ca.vec(A), b, ca.vec(B), dist, rates)
     return ca.Function("formation_rhs", [p], [ca.densify(out)], {"cse": True})
+
+
+@dataclass(frozen=True)
+class CmHold:
+    """Station keeping that holds the CM on a path: ``u = k^2 (R_p - R) + 2 k (V_p - V)``.
+
+    A critically damped linear feedback at rate ``k`` (multiples of n) towards the path
+    ``path(t) -> (R_p, V_p)`` (Hill units). With ``k`` well above the fastest rate of the motion about
+    L2 (about 2.5 n) the CM stays on the path to ``|a_dist| / k^2`` for a disturbing acceleration
+    ``a_dist``, and ``integral |u| dt`` is the delta-v that holding it costs.
+    """
+
+    path: Callable[[float], tuple[np.ndarray, np.ndarray]]
+    rate: float = 30.0
+
+    def feedback(self, t: float, R: np.ndarray, V: np.ndarray) -> np.ndarray:
+        """Feedback acceleration (Hill units) at ``(t, R, V)``."""
+        Rp, Vp = self.path(t)
+        k = self.rate
+        return k * k * (np.ravel(Rp) - R) + 2.0 * k * (np.ravel(Vp) - V)
 
 
 class Evaluator:
     """Buffered evaluation of :func:`rhs_function` for one simulation (not thread safe)."""
 
     def __init__(self, formation: fm.Formation, reel: ReelProfile, usk: UskFn | None, w: WFn | None,
-                 max_condition: float) -> None:
+                 max_condition: float, cm_hold: CmHold | None = None) -> None:
         S, K = formation.n_satellites, formation.n_tethers
         if reel.n_tethers != K:
             raise ValueError(f"the reel drives {reel.n_tethers} tethers but the formation has {K}")
         self.formation, self.reel, self.usk, self.w = formation, reel, usk, w
         self.max_condition = max_condition
+        self.cm_hold = cm_hold
         self.n_state, self.S, self.K = 6 + 6 * S, S, K
         fn = rhs_function(formation)
         self.inp = np.zeros(fn.size1_in(0))
@@ -84,8 +108,13 @@ class Evaluator:
         # The thrust inputs are sampled on the same side of a breakpoint as the reel.
         if self.usk is not None:
             inp[n + 3 * K:n + 3 * K + 3] = np.ravel(self.usk(t_reel))
+        if self.cm_hold is not None:
+            base = inp[n + 3 * K:n + 3 * K + 3] if self.usk is not None else 0.0
+            inp[n + 3 * K:n + 3 * K + 3] = base + self.cm_hold.feedback(t, y[0:3], y[3:6])
         if self.w is not None:
-            inp[n + 3 * K + 3:] = np.asarray(self.w(t_reel), float).reshape(3, self.S).ravel(order="F")
+            inp[n + 3 * K + 3:n + 3 * K + 3 + 3 * self.S] = np.asarray(self.w(t_reel), float).reshape(
+                3, self.S).ravel(order="F")
+        inp[-1] = t
         self._eval()
         self.calls += 1
 
@@ -154,15 +183,19 @@ class Evaluator:
 
 
 def mapped_tensions(formation: fm.Formation, y: np.ndarray, length: np.ndarray, ldot: np.ndarray,
-                    lddot: np.ndarray, usk: np.ndarray, w: np.ndarray) -> np.ndarray:
+                    lddot: np.ndarray, usk: np.ndarray, w: np.ndarray, t: np.ndarray | None = None) -> np.ndarray:
     """Tensions (kg m n^2, ``(N, K)``) at ``N`` samples with one mapped call and a batched solve.
 
     ``y`` is ``(N, 6 + 6 S)``, reel values ``(N, K)``, ``usk`` ``(N, 3)``, ``w`` ``(N, 3 S)``
-    (satellite-major).
+    (satellite-major), ``t`` ``(N,)`` Hill times (needed only by a time-dependent force model).
     """
     N = y.shape[0]
     K = formation.n_tethers
-    p = np.hstack([y, length, ldot, lddot, usk, w])
+    if t is None:
+        if formation.forces.time_dependent:
+            raise ValueError("a time-dependent force model needs the sample times")
+        t = np.zeros(N)
+    p = np.hstack([y, length, ldot, lddot, usk, w, np.reshape(t, (N, 1))])
     out = np.asarray(rhs_function(formation).map(N)(p.T)).T
     i0 = y.shape[1]
     A = out[:, i0:i0 + K * K].reshape(N, K, K).transpose(0, 2, 1)

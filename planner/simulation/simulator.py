@@ -28,7 +28,7 @@ from planner.physics.derived import DerivedQuantities, derived_quantities
 from planner.problem.initial import InitialState
 from planner.problem.reels import ReelProfile
 from planner.simulation.dense import DenseState, StateSample, pack_state, unpack_states
-from planner.simulation.rhs import Evaluator, UskFn, WFn, mapped_tensions
+from planner.simulation.rhs import CmHold, Evaluator, UskFn, WFn, mapped_tensions
 
 EventFn = Callable[[float, np.ndarray], float]
 
@@ -203,7 +203,8 @@ def simulate(formation: fm.Formation, state0: InitialState, reel: ReelProfile, d
              usk: UskFn | None = None, w: WFn | None = None, rtol: float = 1e-10,
              atol: float | np.ndarray | None = None, method: str = "DOP853", t_eval: np.ndarray | None = None,
              max_step: float | None = None, events: Sequence[EventFn] = (), n_ref0: np.ndarray | None = None,
-             max_condition: float = 1e10, breakpoints: Sequence[float] = ()) -> Trajectory:
+             max_condition: float = 1e10, breakpoints: Sequence[float] = (),
+             cm_hold: CmHold | None = None) -> Trajectory:
     """Integrate the formation from ``state0`` for ``duration_hill`` under the reel profile ``reel``.
 
     Parameters
@@ -239,10 +240,13 @@ def simulate(formation: fm.Formation, state0: InitialState, reel: ReelProfile, d
         Extra Hill times where the integration stops and restarts (discontinuities of
         ``usk`` or ``w``); the reel's own breakpoints are always used. In every segment
         ``[a, b]`` the reel, ``usk`` and ``w`` are sampled one ulp before ``b`` at ``b``.
+    cm_hold
+        Optional feedback that holds the CM on a given path (:class:`~planner.simulation.rhs.CmHold`),
+        added to ``usk``; ``Trajectory.usk`` records ``usk`` alone, :meth:`CmHold.feedback` the rest.
     """
     if not (np.isfinite(duration_hill) and duration_hill > 0.0):
         raise ValueError(f"the simulated duration must be positive, got {duration_hill!r}")
-    run = _Run(Evaluator(formation, reel, usk, w, max_condition))
+    run = _Run(Evaluator(formation, reel, usk, w, max_condition, cm_hold))
     y = pack_state(state0.R, state0.V, state0.r, state0.v)
     opts: dict[str, object] = {"method": method, "rtol": rtol,
                                "atol": _default_atol(state0, rtol) if atol is None else atol,
@@ -281,7 +285,7 @@ def _least_tension(run: _Run, dense: DenseState, t: np.ndarray, T_N: np.ndarray)
         length, ldot, lddot = ev.reel.profile(tf)
         usk = _inputs_on(ev.usk, tf, 3)
         w = _inputs_on(_w_fn_flat(ev.w, ev.S), tf, 3 * ev.S)
-        Tf = ev.formation.units.force_rel_to_n(mapped_tensions(ev.formation, y, length, ldot, lddot, usk, w))
+        Tf = ev.formation.units.force_rel_to_n(mapped_tensions(ev.formation, y, length, ldot, lddot, usk, w, tf))
         j, kf = np.unravel_index(int(np.argmin(Tf)), Tf.shape)
         if Tf[j, kf] < best[2]:
             best = (float(tf[j]), int(kf), float(Tf[j, kf]))
@@ -295,7 +299,7 @@ def _assemble(run: _Run, dense: DenseState, t: np.ndarray, ys: np.ndarray, t_ree
     length, ldot, lddot = ev.reel.profile(t_reel)
     usk = _inputs_on(ev.usk, t_reel, 3)
     w = _inputs_on(_w_fn_flat(ev.w, S), t_reel, 3 * S)
-    T_N = formation.units.force_rel_to_n(mapped_tensions(formation, ys, length, ldot, lddot, usk, w))
+    T_N = formation.units.force_rel_to_n(mapped_tensions(formation, ys, length, ldot, lddot, usk, w, t))
     R, V, r, v = unpack_states(ys, S)
     t_min, k_min, T_min = _least_tension(run, dense, t, T_N)
     user_events = tuple(np.concatenate(col) if col else np.array([])
@@ -322,5 +326,5 @@ def tension_on_grid(trajectory: Trajectory, t_grid: np.ndarray) -> np.ndarray:
     S = trajectory.formation.n_satellites
     usk = _inputs_on(trajectory.usk_fn, t_reel, 3)
     w = _inputs_on(_w_fn_flat(trajectory.w_fn, S), t_reel, 3 * S)
-    T = mapped_tensions(trajectory.formation, ys, length, ldot, lddot, usk, w)
+    T = mapped_tensions(trajectory.formation, ys, length, ldot, lddot, usk, w, t)
     return trajectory.formation.units.force_rel_to_n(T)

@@ -124,10 +124,11 @@ def _template(tr: Transcription, i: int) -> tuple[ca.Function, int]:
     t = [None] + [p[1 + j] * tau_f * tr.scales.t_ref_hill for j in range(d)]
     rref = [None] + [p[1 + d + 3 * j:1 + d + 3 * j + 3] for j in range(d)]
     rcheck = [p[1 + 4 * d + 3 * k:1 + 4 * d + 3 * k + 3] for k in range(m)]
+    t_check = [p[1 + 4 * d + 3 * m + k] * tau_f * tr.scales.t_ref_hill for k in range(m)]
     if tr.free_time and tr.layout.cm_states:  # the reference at the symbolic times, as the flat graph
-        t_check = [p[1 + 4 * d + 3 * m + k] * tau_f * tr.scales.t_ref_hill for k in range(m)]
         rref = [None] + [tr._r_ref(t[j]) for j in range(1, d + 1)]
         rcheck = [tr._r_ref(tc) for tc in t_check]
+    rcheck = list(zip(rcheck, t_check, strict=True))
     rows: list = []
 
     def push(expr: ca.SX, lo: object, hi: object, names: list[str], j: int) -> None:

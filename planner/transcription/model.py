@@ -196,13 +196,15 @@ class PointModel:
         out["R"] = R_ref + out["dR"]
         return out
 
-    def rhs(self, q: dict[str, ca.SX], R_ref: ca.SX) -> ca.SX:
-        """State derivative with respect to Hill time."""
+    def rhs(self, q: dict[str, ca.SX], R_ref: ca.SX, t: ca.SX) -> ca.SX:
+        """State derivative with respect to Hill time (``t`` is Hill time, used by time-dependent forces)."""
         f = self.formation
-        acc = fm.relative_accelerations(f, q["R"], q["r"], q["v"], q["T"])
+        acc = fm.relative_accelerations(f, q["R"], q["r"], q["v"], q["T"], t=t)
         parts = [ca.vec(q["v"]), ca.vec(acc), q["ldot"], q["lddot"]]
         if self.layout.cm_states:
             _, a_couple = fm.second_order_terms(f, q["R"], q["r"])
+            if not f.forces.is_planning_model:
+                a_couple = a_couple + fm.environment_accelerations(f, q["R"], q["r"], t)[1]
             ddV = hill.grad_phi_difference(R_ref, q["dR"]) - hill.coriolis(q["dV"]) + a_couple + q["usk"]
             parts += [q["dV"], ddV]
         return ca.vertcat(*parts)
@@ -258,8 +260,8 @@ class PointModel:
         us, zs = ca.SX.sym("us", lay.nu), ca.SX.sym("zs", lay.nz)
         h, t, R_ref = ca.SX.sym("h"), ca.SX.sym("t"), ca.SX.sym("R_ref", 3)
         q = self.unpack(xs, us, zs, R_ref)
-        dyn = dxs - h * self.scales.t_ref_hill * self.rhs(q, R_ref) / lay.x_scale
-        A, bvec = fm.tension_system(self.formation, q["R"], q["r"], q["v"], q["l"], q["ldot"], q["lddot"])
+        dyn = dxs - h * self.scales.t_ref_hill * self.rhs(q, R_ref, t) / lay.x_scale
+        A, bvec = fm.tension_system(self.formation, q["R"], q["r"], q["v"], q["l"], q["ldot"], q["lddot"], t=t)
         ten = (A @ q["T"] - bvec) / self.scales.tension_equation
         path, self.path_lb, self.path_ub, self.path_names = self.path_constraints(q)
         # Common subexpressions (tether vectors, free accelerations shared by the dynamics and
@@ -269,7 +271,7 @@ class PointModel:
                            ["xs", "dxs", "us", "zs", "h", "t", "R_ref"], ["dyn", "ten", "path", "L"])
 
     def _check_function(self) -> ca.Function:
-        """``(xs, us, R_ref) -> T`` (tension scale units) at a check point between the nodes.
+        """``(xs, us, R_ref, t) -> T`` (tension scale units) at a check point between the nodes.
 
         The tensions of the state and controls given, from the acceleration-level tether
         constraint ``A(r) T = b(r, v, l, ldot, lddot)`` of
@@ -277,15 +279,16 @@ class PointModel:
         """
         lay = self.layout
         xs, us, R_ref = ca.SX.sym("xs", lay.nx), ca.SX.sym("us", lay.nu), ca.SX.sym("R_ref", 3)
+        t = ca.SX.sym("t")
         q = self.unpack(xs, us, ca.DM.zeros(lay.nz), R_ref)
-        A, bvec = fm.tension_system(self.formation, q["R"], q["r"], q["v"], q["l"], q["ldot"], q["lddot"])
+        A, bvec = fm.tension_system(self.formation, q["R"], q["r"], q["v"], q["l"], q["ldot"], q["lddot"], t=t)
         T = ca.cse(ca.solve(A, bvec) / self.scales.tension)
-        return ca.Function("check_point", [xs, us, R_ref], [T], ["xs", "us", "R_ref"], ["T"])
+        return ca.Function("check_point", [xs, us, R_ref, t], [T], ["xs", "us", "R_ref", "t"], ["T"])
 
-    def check_residual(self, xs: ca.SX, us: ca.SX, zs: ca.SX, R_ref: ca.SX) -> ca.SX:
-        """``(A T - b) / (l_ref^2 w_ref^2)`` of scaled state, control and tensions (a check point)."""
+    def check_residual(self, xs: ca.SX, us: ca.SX, zs: ca.SX, R_ref: ca.SX, t: ca.SX | float) -> ca.SX:
+        """``(A T - b) / (l_ref^2 w_ref^2)`` of scaled state, control and tensions (a check point at Hill time ``t``)."""
         q = self.unpack(xs, us, zs, R_ref)
-        A, bvec = fm.tension_system(self.formation, q["R"], q["r"], q["v"], q["l"], q["ldot"], q["lddot"])
+        A, bvec = fm.tension_system(self.formation, q["R"], q["r"], q["v"], q["l"], q["ldot"], q["lddot"], t=t)
         return (A @ q["T"] - bvec) / self.scales.tension_equation
 
     def taut_after_stop(self, xs: ca.SX, R_ref: ca.SX) -> ca.SX:

@@ -395,21 +395,21 @@ class Transcription:
         return J
 
     def _check_reference(self, tau_f: list) -> dict[int, tuple[int, list]]:
-        """Interval -> (row in :attr:`checked`, reference CM positions at its check points);
+        """Interval -> (row in :attr:`checked`, ``(reference CM position, Hill time)`` of its check points);
         ``tau_f`` holds each interval's final time."""
         frac = self.check_fractions()
         if not frac:
             return {}
         t_ref = self.scales.t_ref_hill
+        tt = [[f * tau_f[i] * t_ref for f in row] for row, i in zip(frac, self.checked, strict=True)]
         if self.free_time:
-            rr = [[self._r_ref(f * tau_f[i] * t_ref) for f in row]
-                  for row, i in zip(frac, self.checked, strict=True)]
+            rr = [[self._r_ref(t) for t in row] for row in tt]
         else:
             rows = [row * tau_f[i] for row, i in zip(frac, self.checked, strict=True)]
             num = self._r_ref(np.concatenate(rows) * t_ref)
             cut = np.cumsum([row.size for row in frac])[:-1]
             rr = [[ca.DM(v) for v in part] for part in np.split(num, cut)]
-        return {int(i): (c, rr[c]) for c, i in enumerate(self.checked)}
+        return {int(i): (c, list(zip(rr[c], tt[c], strict=True))) for c, i in enumerate(self.checked)}
 
     def _check_node(self, s: float) -> int:
         """Node label of a check point: the next collocation point (messages, stage order)."""
@@ -439,7 +439,7 @@ class Transcription:
                 names = [f"state polynomial at a check point: {n}" for n in self._state_names()]
                 push((Xc[k] - xs)[self.reduction.keep.tolist()], 0.0, 0.0, names, node)
                 xs = Xc[k]
-            push(self.model.check_residual(xs, us, Zc[k], rref[k]), 0.0, 0.0,
+            push(self.model.check_residual(xs, us, Zc[k], *rref[k]), 0.0, 0.0,
                  [f"tether constraint A T = b on tether {t + 1} between nodes" for t in range(K)], node)
             rows = {"rate": (xs[ldot], "reel rate bound"), "accel": (us[0:K], "reel acceleration bound")}
             for key, (expr, label) in rows.items():
@@ -532,7 +532,8 @@ class Transcription:
         """Scaled tensions ``A^-1 b`` ``(n, nz)`` of scaled states ``(n, nx)`` and controls ``(n, nu)``
         at Hill times ``t_hill`` (the residual of :meth:`PointModel.check_residual` solved)."""
         rr = self._r_ref(np.asarray(t_hill, float))
-        return np.asarray(self.model.check.map(xs.shape[0])(xs.T, us.T, rr.T)).T
+        t = np.asarray(t_hill, float).reshape(1, -1)
+        return np.asarray(self.model.check.map(xs.shape[0])(xs.T, us.T, rr.T, t)).T
 
     def unpack(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Internal-unit ``X (N, d+1, nx)``, ``U (N, d, nu)``, ``Z (N, d, nz)`` of a decision vector."""

@@ -99,7 +99,7 @@ def test_collocation_residual_is_exact_for_polynomial_states(reduce: bool) -> No
     g = np.asarray(_residual_function(tr)(w)).ravel()
     q_sym = [ca.SX.sym(s, k) for s, k in (("x", nx), ("u", tr.layout.nu), ("z", tr.layout.nz), ("R", 3))]
     q = tr.model.unpack(q_sym[0], q_sym[1], q_sym[2], q_sym[3])
-    rhs = ca.Function("f", q_sym, [tr.model.rhs(q, q_sym[3])])
+    rhs = ca.Function("f", q_sym, [tr.model.rhs(q, q_sym[3], 0.0)])
     R_l2 = tr.reference.state(0.0)[0:3]
     h = tau_f / n
     keep, nxd = tr.reduction.keep, tr.nxd
