@@ -74,7 +74,7 @@ class SolarPressure:
     area_m2: tuple[float, ...]
     """Sun-facing area of each satellite, m^2."""
     reflectivity: tuple[float, ...]
-    """Radiation-pressure coefficient ``Cr = 1 + reflectivity`` of each satellite (1 absorbs, 2 mirrors)."""
+    """Radiation-pressure coefficient ``Cr`` of each satellite, in [1, 2] (1 absorbs, 2 mirrors)."""
     tether_diameter_m: float = 0.0
     """Tether diameter, m (0: no tether load)."""
     tether_reflectivity: float = 1.0

@@ -66,9 +66,9 @@ from typing import Any
 
 from planner.errors import InputError, ProblemFileError
 from planner.physics.constants import Units
-from planner.problem import sections
+from planner.problem import model_files, sections
 from planner.problem.reader import Table, parse_toml
-from planner.problem.spec import OrbitSpec, Problem
+from planner.problem.spec import ModelSpec, OrbitSpec, Problem
 
 NAME_PATTERN = re.compile(r"^[a-z0-9][a-z0-9-]{0,63}$")
 """Problem names: lower-case letters, digits and hyphens."""
@@ -147,6 +147,8 @@ def _build(top: Table, source: str) -> Problem:
     mesh = sections.mesh_section(top.table("mesh"))
     guess = sections.guess_section(top.table("guess"))
     solver = sections.solver_section(top.table("solver"))
+    model = model_files.model_section(top.table("model"), len(formation.masses_kg), "problem")
+    model_files.check_plannable(model, source)
     top.finish()
     sections.check_consistency(source, formation, bounds, final)
     if objective.station_keeping > 0.0 and not bounds.station_keeping:
@@ -155,7 +157,7 @@ def _build(top: Table, source: str) -> Problem:
         raise ProblemFileError(source, "objective.final_time", "needs horizon.free_final_time = true")
     return Problem(name=name, description=description, formation=formation, horizon=horizon, bounds=bounds,
                    scales=scales, orbit=orbit, final=final, objective=objective, mesh=mesh, guess=guess,
-                   solver=solver, units=units, source=source)
+                   solver=solver, units=units, source=source, model=model)
 
 
 def _read(path: Path | Any, shown: str) -> str:
@@ -209,6 +211,23 @@ def load_problem(name_or_path: str, check_orbit: bool = False) -> Problem:
     shown = problem_path(name_or_path)
     resource = _packaged(name_or_path)
     return parse_problem(_read(resource, shown), shown, check_orbit)
+
+
+def load_model(name_or_path: str, n_satellites: int) -> ModelSpec:
+    """Load a model file: a shipped model by name (:data:`~planner.problem.model_files.SHIPPED_MODELS`) or a path.
+
+    ``n_satellites`` broadcasts and checks the per-satellite solar-pressure values.
+    """
+    if name_or_path in model_files.SHIPPED_MODELS:
+        resource = _packaged(f"models/{name_or_path}")
+        if resource is None:
+            raise InputError(f"the shipped model {name_or_path!r} is missing from the installation")
+        return model_files.parse_model(_read(resource, str(resource)), str(resource), n_satellites, name_or_path)
+    path = Path(name_or_path)
+    if not path.is_file():
+        known = ", ".join(model_files.SHIPPED_MODELS)
+        raise InputError(f"{name_or_path[:60]!r} is neither a model file nor a shipped model ({known})")
+    return model_files.parse_model(_read(path, name_or_path), name_or_path, n_satellites, safe_name(path.name))
 
 
 def list_problems() -> list[tuple[str, str]]:

@@ -15,6 +15,7 @@ from typing import Literal
 import numpy as np
 
 from planner.physics.constants import DEFAULT_UNITS, Units
+from planner.physics.forces import ForceModel, SolarPressure
 from planner.physics.formation import Formation, TetherGraph
 
 OrbitFamily = Literal["l2", "lyapunov", "halo", "vertical"]
@@ -45,9 +46,59 @@ class FormationSpec:
         """The tether graph."""
         return TetherGraph(len(self.masses_kg), self.tethers)
 
-    def formation(self, units: Units = DEFAULT_UNITS) -> Formation:
-        """The physics-layer formation (masses, graph, units)."""
-        return Formation(self.masses_kg, self.graph(), units)
+    def formation(self, units: Units = DEFAULT_UNITS, forces: ForceModel | None = None) -> Formation:
+        """The physics-layer formation (masses, graph, units; the planning model's forces by default)."""
+        return Formation(self.masses_kg, self.graph(), units, forces if forces is not None else ForceModel())
+
+
+TetherModel = Literal["rigid", "unilateral"]
+
+
+@dataclass(frozen=True)
+class ModelSpec:
+    """The physical model a plan is made or judged in (``[model]``); the default is the planning model.
+
+    ``gravity``, ``primary``, ``eccentricity``, ``true_anomaly_deg`` and the solar-pressure fields
+    select the forces of :class:`~planner.physics.forces.ForceModel`; ``area_m2`` and
+    ``reflectivity`` hold one value per satellite. ``tethers = "unilateral"`` (with the impact
+    law's ``restitution``) lets tethers go slack; it is for replays only, a plan is made with
+    rigid tethers (it keeps every tension above its floor).
+    """
+
+    gravity: str = "hill"
+    primary: str = "earth"
+    eccentricity: float = 0.0
+    true_anomaly_deg: float = 0.0
+    srp: bool = False
+    area_m2: tuple[float, ...] = ()
+    reflectivity: tuple[float, ...] = ()
+    tether_diameter_m: float = 0.0
+    tether_reflectivity: float = 1.0
+    tethers: TetherModel = "rigid"
+    restitution: float = 0.0
+    name: str = "planning"
+
+    def forces(self) -> ForceModel:
+        """The force model of these settings."""
+        srp = (SolarPressure(self.area_m2, self.reflectivity, self.tether_diameter_m, self.tether_reflectivity)
+               if self.srp else None)
+        return ForceModel(gravity=self.gravity, primary=self.primary, eccentricity=self.eccentricity,
+                          true_anomaly_deg=self.true_anomaly_deg, srp=srp)
+
+    @property
+    def is_planning_model(self) -> bool:
+        """Hill's problem, circular orbit, no solar pressure, rigid tethers."""
+        return self.forces().is_planning_model and self.tethers == "rigid"
+
+    def as_dict(self) -> dict[str, object]:
+        """The settings in the keys of a ``[model]`` section (for exports)."""
+        out: dict[str, object] = {"gravity": self.gravity, "primary": self.primary,
+                                  "eccentricity": self.eccentricity, "true_anomaly_deg": self.true_anomaly_deg,
+                                  "srp": self.srp, "tethers": self.tethers, "restitution": self.restitution}
+        if self.srp:
+            out.update(area_m2=list(self.area_m2), reflectivity=list(self.reflectivity),
+                       tether_diameter_m=self.tether_diameter_m, tether_reflectivity=self.tether_reflectivity)
+        return out
 
 
 @dataclass(frozen=True)
@@ -207,11 +258,16 @@ class Problem:
     solver: SolverSpec = field(default_factory=SolverSpec)
     units: Units = DEFAULT_UNITS
     source: str = "<memory>"
+    model: ModelSpec = field(default_factory=ModelSpec)
 
     @property
     def n_tethers(self) -> int:
         """Number of tethers."""
         return len(self.formation.tethers)
+
+    def formation_model(self) -> Formation:
+        """The physics-layer formation with the forces of :attr:`model`."""
+        return self.formation.formation(self.units, self.model.forces())
 
 
 def tilt_azimuth_normal(tilt_deg: float, azimuth_deg: float) -> tuple[float, float, float]:

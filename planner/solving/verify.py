@@ -31,6 +31,7 @@ the fine-grid maximum tension is at most ``(1 + TENSION_MARGIN)`` times the ceil
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.polynomial import legendre
@@ -38,6 +39,7 @@ from scipy.interpolate import PPoly
 
 from planner.physics.constants import Units
 from planner.physics.derived import derived_quantities
+from planner.physics.formation import Formation
 from planner.problem.initial import InitialState, initial_state
 from planner.problem.reels import PiecewisePolynomialReel
 from planner.problem.reference import reference_orbit
@@ -102,13 +104,21 @@ def initial_node_state(solution: Solution) -> InitialState:
 
 
 def replay(problem: Problem, solution: Solution, rtol: float = SIM_RTOL) -> Trajectory:
-    """Forward-simulate the solution's collocated controls from its initial node.
+    """Forward-simulate the solution's collocated controls from its initial node, in the problem's model.
 
     The integration restarts at every mesh break (the reel's breakpoints), where the
     simulator samples the reel and ``u_sk`` from the left at a segment's end.
     """
+    return replay_commands(problem.formation_model(), solution, rtol)
+
+
+def replay_commands(formation: Formation, solution: Solution, rtol: float = SIM_RTOL,
+                    **options: Any) -> Trajectory:
+    """The solution's reel and station-keeping commands replayed through ``formation``'s forces.
+
+    ``options`` go to :func:`~planner.simulation.simulator.simulate` (``cm_hold``, the tether law).
+    """
     reel, usk = replay_inputs(solution)
-    formation = problem.formation.formation(problem.units)
     usk_fn = None
     if usk is not None:
         lo, hi = float(usk.x[0]), float(usk.x[-1])
@@ -117,7 +127,8 @@ def replay(problem: Problem, solution: Solution, rtol: float = SIM_RTOL) -> Traj
             return np.asarray(usk(min(max(float(t), lo), hi)), float).reshape(3)
 
     return simulate(formation, initial_node_state(solution), reel, float(solution.breaks_hill[-1]),
-                    usk=usk_fn, rtol=rtol, breakpoints=tuple(float(b) for b in solution.breaks_hill[1:-1]))
+                    usk=usk_fn, rtol=rtol, breakpoints=tuple(float(b) for b in solution.breaks_hill[1:-1]),
+                    **options)
 
 
 def node_times(solution: Solution) -> np.ndarray:

@@ -69,8 +69,10 @@ class Layout:
 
 
 def cm_is_state(problem: Problem) -> bool:
-    """The CM is a decision variable unless the orbit is L2 itself without station keeping."""
-    return not (problem.orbit.family == "l2" and not problem.bounds.station_keeping)
+    """The CM is a decision variable unless the orbit is L2 itself without station keeping in the
+    planning model (where the CM stays at L2); any other force model moves it."""
+    return not (problem.orbit.family == "l2" and not problem.bounds.station_keeping
+                and problem.model.is_planning_model)
 
 
 def make_layout(problem: Problem, scales: Scales) -> Layout:
@@ -173,7 +175,7 @@ class PointModel:
         self.problem = problem
         self.scales = problem_scales(problem)
         self.layout = make_layout(problem, self.scales)
-        self.formation = problem.formation.formation(problem.units)
+        self.formation = problem.formation_model()
         if problem.objective.libration > 0 and not self.formation.graph.is_triangle():
             raise InputError("the libration objective needs a triangle formation: set libration = 0")
         self.n_ref0 = np.asarray(n_ref0, dtype=float)
