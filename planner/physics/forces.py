@@ -118,7 +118,7 @@ class ForceModel:
 
     @property
     def is_planning_model(self) -> bool:
-        """Hill's problem, circular orbit, no solar pressure: the equations of :mod:`planner.physics.formation`."""
+        """Hill's problem, circular orbit, no solar pressure (as in :mod:`planner.physics.formation`)."""
         return self.gravity == "hill" and self.eccentricity == 0.0 and self.srp is None
 
     @property
@@ -187,7 +187,8 @@ def gravity_difference(model: ForceModel, units: Units, t: Expr | float | None, 
     return _centrifugal(d) + k_p * hill.kepler_difference(R, d) + k_s * hill.kepler_difference(R - s, d)
 
 
-def solar_flux_direction(model: ForceModel, units: Units, t: Expr | float | None, R: Expr) -> tuple[Expr, Expr]:
+def solar_flux_direction(model: ForceModel, units: Units, t: Expr | float | None,
+                         R: Expr) -> tuple[Expr, Expr]:
     """Unit vector away from the Sun at the CM ``R`` and the pressure factor ``(AU / d)^2``."""
     x = R - sun_position(model, units, t)
     dist = ca.norm_2(x)

@@ -140,13 +140,15 @@ def second_order_terms(formation: Formation, R: Expr, r: Expr) -> tuple[Expr, Ex
     return c, 0.5 * mean_q
 
 
-def environment_accelerations(formation: Formation, R: Expr, r: Expr, t: Expr | float | None) -> tuple[Expr, Expr]:
+def environment_accelerations(formation: Formation, R: Expr, r: Expr,
+                             t: Expr | float | None) -> tuple[Expr, Expr]:
     """What the formation's :class:`ForceModel` adds to the planning model: ``(e, e_cm)``.
 
     ``e`` (``3 x S``, metres per Hill time squared) adds to the relative accelerations and ``e_cm``
     (Hill units) to the CM's; both are zero for the planning model. With ``rho_i = r_i / L_H``:
 
-    - gravity: ``delta_i = g(R + rho_i, t) - g(R, t)`` (exact, :func:`planner.physics.forces.gravity_difference`)
+    - gravity: ``delta_i = g(R + rho_i, t) - g(R, t)`` (exact:
+      :func:`planner.physics.forces.gravity_difference`)
       replaces Hill's ``G r_i + c_i`` by ``L_H (delta_i - sum_j m_j delta_j / M)``, and the CM gets
       ``g(R, t) - grad Phi(R) + sum_j m_j delta_j / M - a_couple``. For the elliptic Hill problem this is
       exactly ``(Q(t) - Q_0) r_i`` and ``(Q(t) - Q_0) R`` (the tidal field is linear and the Earth's

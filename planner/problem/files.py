@@ -214,7 +214,8 @@ def load_problem(name_or_path: str, check_orbit: bool = False) -> Problem:
 
 
 def load_model(name_or_path: str, n_satellites: int) -> ModelSpec:
-    """Load a model file: a shipped model by name (:data:`~planner.problem.model_files.SHIPPED_MODELS`) or a path.
+    """Load a model file: a shipped model by name (:data:`~planner.problem.model_files.SHIPPED_MODELS`)
+    or a path.
 
     ``n_satellites`` broadcasts and checks the per-satellite solar-pressure values.
     """
@@ -222,12 +223,14 @@ def load_model(name_or_path: str, n_satellites: int) -> ModelSpec:
         resource = _packaged(f"models/{name_or_path}")
         if resource is None:
             raise InputError(f"the shipped model {name_or_path!r} is missing from the installation")
-        return model_files.parse_model(_read(resource, str(resource)), str(resource), n_satellites, name_or_path)
+        shown = str(resource)
+        return model_files.parse_model(_read(resource, shown), shown, n_satellites, name_or_path)
     path = Path(name_or_path)
     if not path.is_file():
         known = ", ".join(model_files.SHIPPED_MODELS)
         raise InputError(f"{name_or_path[:60]!r} is neither a model file nor a shipped model ({known})")
-    return model_files.parse_model(_read(path, name_or_path), name_or_path, n_satellites, safe_name(path.name))
+    text = _read(path, name_or_path)
+    return model_files.parse_model(text, name_or_path, n_satellites, safe_name(path.name))
 
 
 def list_problems() -> list[tuple[str, str]]:

@@ -10,7 +10,7 @@ solar pressure, rigid tethers)::
     true_anomaly_deg = 0.0      # the primary's true anomaly at t = 0 (0: perihelion)
     srp = false                 # solar radiation pressure on Sun-facing flat plates
     area_m2 = 1.0               # Sun-facing area, one per satellite or one for all (srp)
-    reflectivity = 1.3          # radiation-pressure coefficient Cr in [1, 2] (1 absorbs, 2 mirrors), per satellite or one
+    reflectivity = 1.3          # coefficient Cr in [1, 2] (1 absorbs, 2 mirrors), per satellite or one
     tether_diameter_m = 0.0     # tether SRP (0: none)
     tether_reflectivity = 1.0   # Cr of the tethers
     tethers = "rigid"           # or "unilateral" (replays only): slack tethers fly free

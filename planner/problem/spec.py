@@ -80,7 +80,8 @@ class ModelSpec:
 
     def forces(self) -> ForceModel:
         """The force model of these settings."""
-        srp = (SolarPressure(self.area_m2, self.reflectivity, self.tether_diameter_m, self.tether_reflectivity)
+        srp = (SolarPressure(self.area_m2, self.reflectivity, self.tether_diameter_m,
+                             self.tether_reflectivity)
                if self.srp else None)
         return ForceModel(gravity=self.gravity, primary=self.primary, eccentricity=self.eccentricity,
                           true_anomaly_deg=self.true_anomaly_deg, srp=srp)
@@ -93,7 +94,8 @@ class ModelSpec:
     def as_dict(self) -> dict[str, object]:
         """The settings in the keys of a ``[model]`` section (for exports)."""
         out: dict[str, object] = {"gravity": self.gravity, "primary": self.primary,
-                                  "eccentricity": self.eccentricity, "true_anomaly_deg": self.true_anomaly_deg,
+                                  "eccentricity": self.eccentricity,
+                                  "true_anomaly_deg": self.true_anomaly_deg,
                                   "srp": self.srp, "tethers": self.tethers, "restitution": self.restitution}
         if self.srp:
             out.update(area_m2=list(self.area_m2), reflectivity=list(self.reflectivity),

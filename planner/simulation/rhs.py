@@ -183,7 +183,8 @@ class Evaluator:
 
 
 def mapped_tensions(formation: fm.Formation, y: np.ndarray, length: np.ndarray, ldot: np.ndarray,
-                    lddot: np.ndarray, usk: np.ndarray, w: np.ndarray, t: np.ndarray | None = None) -> np.ndarray:
+                    lddot: np.ndarray, usk: np.ndarray, w: np.ndarray,
+                    t: np.ndarray | None = None) -> np.ndarray:
     """Tensions (kg m n^2, ``(N, K)``) at ``N`` samples with one mapped call and a batched solve.
 
     ``y`` is ``(N, 6 + 6 S)``, reel values ``(N, K)``, ``usk`` ``(N, 3)``, ``w`` ``(N, 3 S)``

@@ -285,7 +285,8 @@ def _least_tension(run: _Run, dense: DenseState, t: np.ndarray, T_N: np.ndarray)
         length, ldot, lddot = ev.reel.profile(tf)
         usk = _inputs_on(ev.usk, tf, 3)
         w = _inputs_on(_w_fn_flat(ev.w, ev.S), tf, 3 * ev.S)
-        Tf = ev.formation.units.force_rel_to_n(mapped_tensions(ev.formation, y, length, ldot, lddot, usk, w, tf))
+        Tf = ev.formation.units.force_rel_to_n(
+            mapped_tensions(ev.formation, y, length, ldot, lddot, usk, w, tf))
         j, kf = np.unravel_index(int(np.argmin(Tf)), Tf.shape)
         if Tf[j, kf] < best[2]:
             best = (float(tf[j]), int(kf), float(Tf[j, kf]))

@@ -132,7 +132,7 @@ def _path_of(traj: Trajectory) -> Any:
 
 
 def _sag(formation: Formation, traj: Trajectory, t: np.ndarray, T_N: np.ndarray) -> np.ndarray | None:
-    """Sag over length ``w L^2 / (8 T L)`` ``(len(t), K)`` (``inf`` where ``T <= 0``), or None without tether SRP."""
+    """Sag over length ``w L^2 / (8 T L)`` (``inf`` where ``T <= 0``); None without tether SRP."""
     model = formation.forces
     srp = model.srp
     if srp is None or srp.tether_diameter_m <= 0.0:
@@ -147,7 +147,8 @@ def _sag(formation: Formation, traj: Trajectory, t: np.ndarray, T_N: np.ndarray)
         d = s.r[:, :, b] - s.r[:, :, a]
         L = np.linalg.norm(d, axis=1)
         cos = np.einsum("ni,in->n", d, u_all) / L
-        w = srp.pressure_npm2 * flux_all.ravel() * srp.tether_reflectivity * srp.tether_diameter_m * (1 - cos**2)
+        load = srp.pressure_npm2 * flux_all.ravel() * srp.tether_reflectivity * srp.tether_diameter_m
+        w = load * (1 - cos**2)
         T = T_N[:, k]
         with np.errstate(divide="ignore"):
             out[:, k] = np.where(T > 0.0, w * L / (8.0 * np.where(T > 0.0, T, 1.0)), np.inf)
@@ -210,7 +211,8 @@ def replay_in_model(solution: Solution, summary: dict[str, Any], model: ModelSpe
             sag_max = float(finite.max()) if finite.size else None
             invalid = _spans(t_days, np.isfinite(sag[:, k]) & (sag[:, k] > SAG_LIMIT))
         tethers.append(TetherReplay(k + 1, float(T_all[i, k]), float(T_all[i, k] / floor), float(t_days[i]),
-                                    None if first is None else float(units.hill_to_days(first)), sag_max, invalid))
+                                    None if first is None else float(units.hill_to_days(first)),
+                                    sag_max, invalid))
     firsts = [x.first_slack_days for x in tethers if x.first_slack_days is not None]
     if traj.first_slack_time is not None:
         firsts.append(float(units.hill_to_days(traj.first_slack_time)))

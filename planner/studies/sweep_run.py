@@ -244,7 +244,8 @@ def simulate_run(spec: SweepSpec, run: RunSpec) -> tuple[dict[str, Any], Traject
     spin_n = units.rate_to_hill(problem.formation.spin_rate_radps)
     grid = metric_grid(total, spin_n, l0, l1, settings.samples_per_spin)
     rtol = run.value("rtol") or settings.rtol
-    traj = simulate(problem.formation.formation(units, problem.model.forces()), state0, reel, total, rtol=rtol, t_eval=grid)
+    formation = problem.formation.formation(units, problem.model.forces())
+    traj = simulate(formation, state0, reel, total, rtol=rtol, t_eval=grid)
     metrics = trajectory_metrics(traj, reference, units.days_to_hill(settings.cm_sample_days))
     return {**resolved_parameters(problem, duration_s, l0, l1), **metrics}, traj
 
@@ -342,7 +343,8 @@ def _replay_over_window(problem: Problem, solution: Any, horizon_days: float, pe
 
     l0, l1 = end_lengths_m(problem)
     grid = metric_grid(total, units.rate_to_hill(problem.formation.spin_rate_radps), l0, l1, per_spin)
-    return simulate(problem.formation.formation(units, problem.model.forces()), initial_node_state(solution), reel, total, usk=usk_fn,
+    formation = problem.formation.formation(units, problem.model.forces())
+    return simulate(formation, initial_node_state(solution), reel, total, usk=usk_fn,
                     rtol=1e-10, t_eval=grid, breakpoints=tuple(float(b) for b in solution.breaks_hill[1:]))
 
 

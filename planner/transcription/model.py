@@ -263,7 +263,8 @@ class PointModel:
         h, t, R_ref = ca.SX.sym("h"), ca.SX.sym("t"), ca.SX.sym("R_ref", 3)
         q = self.unpack(xs, us, zs, R_ref)
         dyn = dxs - h * self.scales.t_ref_hill * self.rhs(q, R_ref, t) / lay.x_scale
-        A, bvec = fm.tension_system(self.formation, q["R"], q["r"], q["v"], q["l"], q["ldot"], q["lddot"], t=t)
+        A, bvec = fm.tension_system(self.formation, q["R"], q["r"], q["v"], q["l"], q["ldot"], q["lddot"],
+                                    t=t)
         ten = (A @ q["T"] - bvec) / self.scales.tension_equation
         path, self.path_lb, self.path_ub, self.path_names = self.path_constraints(q)
         # Common subexpressions (tether vectors, free accelerations shared by the dynamics and
@@ -283,14 +284,16 @@ class PointModel:
         xs, us, R_ref = ca.SX.sym("xs", lay.nx), ca.SX.sym("us", lay.nu), ca.SX.sym("R_ref", 3)
         t = ca.SX.sym("t")
         q = self.unpack(xs, us, ca.DM.zeros(lay.nz), R_ref)
-        A, bvec = fm.tension_system(self.formation, q["R"], q["r"], q["v"], q["l"], q["ldot"], q["lddot"], t=t)
+        A, bvec = fm.tension_system(self.formation, q["R"], q["r"], q["v"], q["l"], q["ldot"], q["lddot"],
+                                    t=t)
         T = ca.cse(ca.solve(A, bvec) / self.scales.tension)
         return ca.Function("check_point", [xs, us, R_ref, t], [T], ["xs", "us", "R_ref", "t"], ["T"])
 
     def check_residual(self, xs: ca.SX, us: ca.SX, zs: ca.SX, R_ref: ca.SX, t: ca.SX | float) -> ca.SX:
-        """``(A T - b) / (l_ref^2 w_ref^2)`` of scaled state, control and tensions (a check point at Hill time ``t``)."""
+        """``(A T - b) / (l_ref^2 w_ref^2)`` of scaled variables at a check point (Hill time ``t``)."""
         q = self.unpack(xs, us, zs, R_ref)
-        A, bvec = fm.tension_system(self.formation, q["R"], q["r"], q["v"], q["l"], q["ldot"], q["lddot"], t=t)
+        A, bvec = fm.tension_system(self.formation, q["R"], q["r"], q["v"], q["l"], q["ldot"], q["lddot"],
+                                    t=t)
         return (A @ q["T"] - bvec) / self.scales.tension_equation
 
     def taut_after_stop(self, xs: ca.SX, R_ref: ca.SX) -> ca.SX:

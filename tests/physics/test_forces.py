@@ -28,7 +28,8 @@ def _np(x: object) -> np.ndarray:
 
 def test_mass_ratios_are_the_quoted_values() -> None:
     assert fc.ForceModel(gravity="cr3bp").mass_ratio() == pytest.approx(3.0035e-6, rel=1e-4)
-    assert fc.ForceModel(gravity="cr3bp", primary="earth-moon").mass_ratio() == pytest.approx(3.0404e-6, rel=1e-4)
+    emb = fc.ForceModel(gravity="cr3bp", primary="earth-moon")
+    assert emb.mass_ratio() == pytest.approx(3.0404e-6, rel=1e-4)
 
 
 @pytest.mark.parametrize("f0_deg", [0.0, 30.0, 200.0])
@@ -188,7 +189,8 @@ def test_solar_pressure_spread_and_tether_loads() -> None:
         np.testing.assert_allclose(F[:, i], (p * srp.area_m2[i] + load) * u, rtol=1e-9)
     # Without the tethers, the differential acceleration of satellites 1 and 3 is
     # P (A_1 - A_3) / m = 2 % of P / m: about 9e-10 m/s^2, against 2e-11 m/s^2 of a 2 nN floor.
-    bare = _triangle(forces=fc.ForceModel(srp=fc.SolarPressure(area_m2=srp.area_m2, reflectivity=srp.reflectivity)))
+    plates = fc.SolarPressure(area_m2=srp.area_m2, reflectivity=srp.reflectivity)
+    bare = _triangle(forces=fc.ForceModel(srp=plates))
     e_bare = _np(fm.environment_accelerations(bare, R, ca.DM(r), None)[0])
     diff_mps2 = units.accel_rel_to_mps2(e_bare[0, 0] - e_bare[0, 2])
     assert diff_mps2 == pytest.approx(p * 0.02 / 100.0, rel=1e-9)

@@ -27,7 +27,8 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--rtol must lie in [1e-13, 1e-4], got {args.rtol!r}")
     solution, summary = load_results(args.dir)
     if not summary.get("verified"):
-        raise InputError(f"{args.dir} holds no verified plan (status {summary.get('status')}); solve it first")
+        status = summary.get("status")
+        raise InputError(f"{args.dir} holds no verified plan (status {status}); solve it first")
     model = load_model(args.model, len(summary["masses_kg"]))
     report, traj, planned = replay_in_model(solution, summary, model, hold_cm=args.hold_cm, rtol=args.rtol)
     out = args.out or f"{args.dir.rstrip('/')}/replay-{safe_name(model.name)}"
@@ -51,7 +52,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "much for the straight-tether model; 2: bad input.")
     p.add_argument("dir", metavar="DIR", help="results folder written by tetherplan solve")
     p.add_argument("--model", required=True, metavar="FILE",
-                   help="model file with a [model] section, or a shipped model: planning, srp, eccentric, full")
+                   help="model file with a [model] section, or a shipped model: "
+                        "planning, srp, eccentric, full")
     p.add_argument("--hold-cm", action="store_true",
                    help="hold the CM on the planned path by feedback and report its delta-v")
     p.add_argument("--out", metavar="OUT", help="output folder (default DIR/replay-NAME/)")
