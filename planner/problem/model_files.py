@@ -86,6 +86,17 @@ def parse_model(text: str, source: str, n_satellites: int, name: str) -> ModelSp
     return model_section(table, n_satellites, name)
 
 
+def model_of_plan(summary: dict[str, object], n_satellites: int) -> ModelSpec:
+    """The model a plan was made in, from its ``summary.json`` (``parameters.model``; absent: planning)."""
+    params = summary.get("parameters")
+    record = params.get("model") if isinstance(params, dict) else None
+    if record is None:
+        return ModelSpec()
+    if not isinstance(record, dict):
+        raise ProblemFileError("summary.json", "parameters.model", "expected a table of model settings")
+    return model_section(Table(dict(record), "summary.json", "parameters.model"), n_satellites, "plan")
+
+
 def check_plannable(model: ModelSpec, source: str) -> None:
     """A plan is made with rigid tethers: refuse ``tethers = "unilateral"`` in a problem file."""
     if model.tethers != "rigid":

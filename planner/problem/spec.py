@@ -96,7 +96,9 @@ class ModelSpec:
         out: dict[str, object] = {"gravity": self.gravity, "primary": self.primary,
                                   "eccentricity": self.eccentricity,
                                   "true_anomaly_deg": self.true_anomaly_deg,
-                                  "srp": self.srp, "tethers": self.tethers, "restitution": self.restitution}
+                                  "srp": self.srp, "tethers": self.tethers}
+        if self.tethers == "unilateral":
+            out["restitution"] = self.restitution
         if self.srp:
             out.update(area_m2=list(self.area_m2), reflectivity=list(self.reflectivity),
                        tether_diameter_m=self.tether_diameter_m, tether_reflectivity=self.tether_reflectivity)

@@ -34,6 +34,7 @@ import numpy as np
 from planner.physics import forces as fc
 from planner.physics.constants import Units
 from planner.physics.formation import Formation, TetherGraph
+from planner.problem.model_files import model_of_plan
 from planner.problem.spec import ModelSpec
 from planner.simulation.rhs import CmHold
 from planner.simulation.simulator import Trajectory, tension_on_grid
@@ -175,9 +176,9 @@ def replay_in_model(solution: Solution, summary: dict[str, Any], model: ModelSpe
     """Replay a solved plan in ``model``: ``(report, replayed trajectory, planned trajectory)``.
 
     ``summary`` is the plan's ``summary.json`` (masses, tethers, units and the floor). The planned
-    trajectory is the plan replayed in the planning model (its verification replay).
+    trajectory is the plan replayed in the model it was made in (its verification replay).
     """
-    planning = solution_formation(summary, ModelSpec())
+    planning = solution_formation(summary, model_of_plan(summary, len(summary["masses_kg"])))
     formation = solution_formation(summary, model)
     units = formation.units
     floor = float(summary["tension_min_N"])

@@ -78,6 +78,8 @@ def parameters(problem: Problem) -> dict[str, Any]:
                      "codegen": problem.solver.codegen}
     out["description"] = problem.description
     out["source"] = _shown_source(problem.source)
+    if not problem.model.is_planning_model:
+        out["model"] = problem.model.as_dict()
     return out
 
 

@@ -306,7 +306,11 @@ class PointModel:
         """
         q = self.unpack(xs, ca.DM.zeros(self.layout.nu), ca.DM.zeros(self.layout.nz), R_ref)
         cms = [q["R"], *self._taut_orbit_positions()]
-        return rigid_spin_min_tensions(self.formation, q["r"], q["v"], cms) / self.scales.tension
+        # The rigid-spin law is the planning model's (Hill's tide, no solar pressure): the stopped
+        # formation's future under other forces is what a replay in that model judges.
+        f = self.formation
+        planning = fm.Formation(f.masses_kg, f.graph, f.units)
+        return rigid_spin_min_tensions(planning, q["r"], q["v"], cms) / self.scales.tension
 
     def taut_after_stop_names(self) -> list[str]:
         """Constraint family names of the rows of :meth:`taut_after_stop`."""

@@ -30,7 +30,8 @@ def test_shipped_models_load_and_say_what_they_switch_on() -> None:
 
 
 def test_a_problem_file_can_plan_with_solar_pressure_and_eccentricity() -> None:
-    text = MINIMAL + '\n[model]\nsrp = true\narea_m2 = 1.0\nreflectivity = [1.2, 1.3, 1.4]\neccentricity = 0.0167\n'
+    text = MINIMAL + ('\n[model]\nsrp = true\narea_m2 = 1.0\nreflectivity = [1.2, 1.3, 1.4]\n'
+                      'eccentricity = 0.0167\n')
     p = parse_problem(text)
     assert p.model.area_m2 == (1.0, 1.0, 1.0) and p.model.reflectivity == (1.2, 1.3, 1.4)
     assert p.formation_model().forces.time_dependent

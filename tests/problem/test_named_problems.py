@@ -21,7 +21,7 @@ from planner.problem.spec import Problem
 
 ROOT = Path(__file__).resolve().parents[2]
 NAMED = ("deploy", "retrieve", "deploy-min-time", "reshape", "halo-hold", "deploy-fast-spin",
-         "bench-planar-deploy")
+         "bench-planar-deploy", "deploy-robust-spin")
 
 
 def rigid_tension_range(problem: Problem, side_m: float, spin_n: float) -> tuple[float, float, float]:

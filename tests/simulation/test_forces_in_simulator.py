@@ -57,7 +57,8 @@ def test_identical_satellites_under_solar_pressure_keep_their_tensions_and_the_c
     y = np.concatenate([s0.R, s0.V, s0.r.T.ravel(), s0.v.T.ravel()])[None, :]
     zeros = np.zeros((1, 3))
     args = (y, np.full((1, 3), 500.0), zeros, zeros, zeros, np.zeros((1, 9)))
-    np.testing.assert_allclose(mapped_tensions(f_srp, *args), mapped_tensions(_formation(), *args), rtol=1e-12)
+    planning = mapped_tensions(_formation(), *args)
+    np.testing.assert_allclose(mapped_tensions(f_srp, *args), planning, rtol=1e-12)
     # ... and along a short run the tensions differ only through the CM's drift in the tidal field
     # (relative 4 |dR| / |R| ~ 1e-10 after 0.005 / n).
     short = _run(_formation(), 0.005)
@@ -132,7 +133,7 @@ def test_cr3bp_cm_motion_matches_the_barycentric_restricted_problem() -> None:
 
 @pytest.mark.parametrize("model", [fc.ForceModel(eccentricity=0.0167, true_anomaly_deg=70.0),
                                    fc.ForceModel(gravity="cr3bp"),
-                                   fc.ForceModel(srp=fc.SolarPressure((1.0, 1.2, 0.8), (1.3, 1.3, 1.3), 1e-3))])
+                                   fc.ForceModel(srp=fc.SolarPressure((1.0, 1.2, 0.8), (1.3,) * 3, 1e-3))])
 def test_cm_stays_the_cm_and_lengths_are_held(model: fc.ForceModel) -> None:
     f = _formation(model, masses=(80.0, 100.0, 120.0))
     sim = _run(f, 0.5)

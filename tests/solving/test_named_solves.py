@@ -24,6 +24,7 @@ COARSE = {
     "reshape": 20,
     "halo-hold": 30,
     "deploy-fast-spin": 40,
+    "deploy-robust-spin": 40,
 }
 """Coarse meshes (intervals, Radau degree 3). Spin phase dominates the node error, which falls as
 h^5: deploy (5 revolutions), retrieve and halo-hold (one 179-day halo period at 10 n: scaled error
@@ -32,7 +33,7 @@ deploy-min-time pass at 20. bench-planar-deploy starts from its own 40 intervals
 dips to 0.86 of the floor near the end; check points at 40 intervals give 0.9955, so the verified
 solve goes on to 80.
 deploy-fast-spin spins fastest while it is short (W L^2 conserved) and keeps its default 40
-(scaled error 0.11)."""
+(scaled error 0.11), as does deploy-robust-spin (scaled error 0.01)."""
 
 MAX_ITER = 200
 """Iteration cap for the test: the named problems that converge at these meshes need <= 140 iterations
