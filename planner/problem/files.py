@@ -56,9 +56,11 @@ check_orbit=True)``.
 
 from __future__ import annotations
 
+import copy
 import functools
 import importlib
 import importlib.resources
+import os
 import re
 import tomllib
 from pathlib import Path
@@ -114,8 +116,16 @@ def parse_problem(text: str, source: str = "<string>", check_orbit: bool = False
     ProblemFileError
         On any syntax error, unknown, missing or mistyped key or non-physical value.
     """
-    data = parse_toml(text, source, "problem file")
-    problem = _build(Table(data, source), source)
+    return problem_from_data(parse_toml(text, source, "problem file"), source, check_orbit)
+
+
+def problem_from_data(data: dict[str, Any], source: str = "<data>", check_orbit: bool = False) -> Problem:
+    """Validate the tables of a parsed problem file (as :mod:`tomllib` returns them).
+
+    The same checks and errors as :func:`parse_problem`, which parses the text first; ``data``
+    is not modified.
+    """
+    problem = _build(Table(copy.deepcopy(data), source), source)
     if check_orbit:
         check_orbit_parameters(problem)
     return problem
@@ -192,12 +202,12 @@ def problem_path(name: str) -> str:
     return str(resource)
 
 
-def load_problem(name_or_path: str, check_orbit: bool = False) -> Problem:
-    """Load a named problem (``planner.problems`` package data) or a problem file.
+def problem_text(name_or_path: str) -> tuple[str, str]:
+    """The text of a named problem or a problem file and its source (the file's path).
 
     A string containing a path separator or ending in ``.toml`` is a path; otherwise it
     is a problem name (``[a-z0-9-]``), looked up in the installed package data and then
-    in the repository's ``problems/``. See :func:`parse_problem` for ``check_orbit``.
+    in the repository's ``problems/``.
     """
     looks_like_path = "/" in name_or_path or "\\" in name_or_path or name_or_path.endswith(".toml")
     if looks_like_path or not NAME_PATTERN.match(name_or_path):
@@ -205,10 +215,40 @@ def load_problem(name_or_path: str, check_orbit: bool = False) -> Problem:
         if not looks_like_path and not path.is_file():
             raise InputError(f"{name_or_path[:40]!r} is neither a problem file nor a problem name "
                              "(names use [a-z0-9-]; see tetherplan list)")
-        return parse_problem(_read(path, name_or_path), name_or_path, check_orbit)
+        return _read(path, name_or_path), name_or_path
     shown = problem_path(name_or_path)
-    resource = _packaged(name_or_path)
-    return parse_problem(_read(resource, shown), shown, check_orbit)
+    return _read(_packaged(name_or_path), shown), shown
+
+
+def load_problem(name_or_path: str, check_orbit: bool = False) -> Problem:
+    """Load a named problem (``planner.problems`` package data) or a problem file.
+
+    Names and paths as in :func:`problem_text`; see :func:`parse_problem` for ``check_orbit``.
+    """
+    text, source = problem_text(name_or_path)
+    return parse_problem(text, source, check_orbit)
+
+
+def shown_source(source: str) -> str:
+    """A problem's source as a results folder records it: reproducible, never a site-packages path.
+
+    A named problem's file (the installed copy or the repository's ``problems/``) is shown as
+    its name; an absolute path as the path relative to the current directory; anything else
+    (a relative path, ``"<string>"``) as given.
+    """
+    path = Path(source)
+    if path.suffix == ".toml" and NAME_PATTERN.match(path.stem):
+        try:
+            if path.resolve().parent in {Path(str(f)).resolve() for f in _problem_folders()}:
+                return path.stem
+        except OSError:
+            pass
+    if path.is_absolute():
+        try:
+            return os.path.relpath(path, Path.cwd())
+        except (ValueError, OSError):  # another drive, or no current directory
+            return source
+    return source
 
 
 def list_problems() -> list[tuple[str, str]]:

@@ -19,10 +19,10 @@ import dataclasses
 import json
 import math
 from importlib import metadata
-from pathlib import Path
 from typing import Any
 
 from planner import __version__
+from planner.problem.files import shown_source
 from planner.problem.spec import Problem
 from planner.solving.kkt import KKTReport
 from planner.solving.solution import Solution
@@ -61,14 +61,6 @@ def package_versions() -> dict[str, str]:
     return out
 
 
-def _shown_source(source: str) -> str:
-    """The problem file relative to the current directory when it lies below it."""
-    try:
-        return str(Path(source).resolve().relative_to(Path.cwd().resolve()))
-    except (ValueError, OSError):
-        return source
-
-
 def parameters(problem: Problem) -> dict[str, Any]:
     """The resolved problem parameters (SI and named units; tether pairs 1-based as in the files)."""
     parts = ("formation", "orbit", "horizon", "bounds", "final", "objective", "scales", "mesh", "guess")
@@ -77,7 +69,7 @@ def parameters(problem: Problem) -> dict[str, Any]:
     out["solver"] = {"backend": problem.solver.backend, "options": problem.solver.options_dict(),
                      "codegen": problem.solver.codegen}
     out["description"] = problem.description
-    out["source"] = _shown_source(problem.source)
+    out["source"] = shown_source(problem.source)
     return out
 
 

@@ -1,8 +1,11 @@
-"""Reading a results folder written by ``tetherplan solve`` (``results/<problem>/``).
+"""Results folders: where ``tetherplan solve`` writes one by default, and reading one back.
 
-Every reader that works from a folder (the ``plot``, ``export`` and ``animate`` commands and
-their Python functions) goes through these helpers, so a missing or unreadable file is one
-:class:`~planner.errors.InputError` that says what to run.
+A solve writes into :func:`default_out_dir` (``tetherplan-out/NAME/`` under the current
+directory) unless told otherwise, never into the repository's committed ``results/``
+(``benchmarks/refresh_results.py`` refreshes those explicitly). Every reader that works from
+a folder (the ``plot``, ``export`` and ``animate`` commands and their Python functions) goes
+through these helpers, so a missing or unreadable file is one :class:`~planner.errors.InputError`
+that says what to run.
 """
 
 from __future__ import annotations
@@ -17,6 +20,14 @@ from planner.errors import InputError
 
 if TYPE_CHECKING:
     from planner.solving.solution import Solution
+
+DEFAULT_OUT_DIR = "tetherplan-out"
+"""The folder, under the current directory, that solves and sweeps write into by default."""
+
+
+def default_out_dir(*parts: str) -> Path:
+    """The default output folder ``tetherplan-out/<parts...>`` (relative to the current directory)."""
+    return Path(DEFAULT_OUT_DIR, *parts)
 
 
 def _folder(folder: str | Path, *names: str) -> Path:

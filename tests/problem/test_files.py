@@ -21,7 +21,15 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from planner.errors import InputError, ProblemFileError
-from planner.problem.files import list_problems, load_problem, parse_problem, safe_name
+from planner.problem.files import (
+    list_problems,
+    load_problem,
+    parse_problem,
+    problem_from_data,
+    problem_path,
+    safe_name,
+    shown_source,
+)
 
 ROOT = Path(__file__).resolve().parents[2]
 PROBLEMS = ROOT / "problems"
@@ -298,6 +306,31 @@ def test_names_and_paths() -> None:
     with pytest.raises(ProblemFileError, match="cannot be read"):
         load_problem("missing/file.toml")
     assert [n for n, _ in list_problems()] == NAMED
+
+
+def test_shown_source_is_a_name_or_a_relative_path(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # A named maneuver is recorded by its name wherever it is installed (never a site-packages path).
+    assert shown_source(problem_path("deploy")) == "deploy"
+    assert shown_source(load_problem("deploy").source) == "deploy"
+    copy_ = tmp_path / "work" / "deploy.toml"  # a user's edited copy keeps its path
+    copy_.parent.mkdir()
+    copy_.write_text(Path(problem_path("deploy")).read_text())
+    monkeypatch.chdir(tmp_path)
+    assert shown_source(str(copy_)) == str(Path("work") / "deploy.toml")
+    assert shown_source("work/deploy.toml") == "work/deploy.toml"
+    monkeypatch.chdir(copy_.parent)
+    assert shown_source(str(tmp_path / "elsewhere" / "my.toml")) == str(Path("..") / "elsewhere" / "my.toml")
+    assert shown_source("<string>") == "<string>"
+
+
+def test_problem_from_data_validates_like_the_text() -> None:
+    text = Path(problem_path("reshape")).read_text()
+    data = tomllib.loads(text)
+    assert problem_from_data(data, "reshape.toml") == parse_problem(text, "reshape.toml")
+    data["bounds"]["tension_min_N"] = -1.0
+    with pytest.raises(ProblemFileError, match="bounds.tension_min_N"):
+        problem_from_data(data, "reshape.toml")
+    assert data["bounds"]["tension_min_N"] == -1.0  # not consumed
 
 
 def test_binary_file_is_rejected(tmp_path: Path) -> None:

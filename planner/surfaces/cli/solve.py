@@ -7,10 +7,11 @@ simulator replay, :mod:`planner.solving.verify`), repairs what the checks reject
 (:mod:`planner.solving.verified_solve`: check points where the replay's tension dips, a doubled
 mesh where the states disagree, at most ``--max-refinements`` doublings; a second barrier
 strategy where IPOPT does not converge) and writes the exports (``profile.csv``,
-``summary.json``, ``solution.npz``, figures) into ``--out`` (default ``results/NAME/`` under
-the current directory). On a terminal a one-line progress display follows IPOPT's
-iterations. Exit code 0 for a verified optimum, 1 for an infeasible, failed or unverified
-solve (the summary is still written and says so), 2 for bad input.
+``summary.json``, ``solution.npz``, figures) into ``--out`` (default ``tetherplan-out/NAME/``
+under the current directory: :func:`~planner.surfaces.results_folder.default_out_dir`). On a
+terminal a one-line progress display follows IPOPT's iterations. Exit code 0 for a verified
+optimum, 1 for an infeasible, failed or unverified solve (the summary is still written and says
+so), 2 for bad input.
 """
 
 from __future__ import annotations
@@ -35,12 +36,14 @@ from planner.surfaces import signals
 from planner.surfaces.export import write_results
 from planner.surfaces.export_json import unverified_message
 from planner.surfaces.progress import IterationProgress
-from planner.surfaces.results_folder import load_summary
+from planner.surfaces.results_folder import default_out_dir, load_summary
 from planner.surfaces.summary_table import summary_table
 
 _HELP = """Solve a named maneuver or a problem file by Radau collocation and IPOPT, verify the optimum
 (independent KKT check, replay through the forward simulator) and write profile.csv, summary.json,
-solution.npz and figures/ into --out (default results/NAME/). Exit code 0 for a verified optimum,
+solution.npz and figures/ into --out (default tetherplan-out/NAME/ under the current directory).
+A NAME solves the installed copy of a named maneuver; to change one, edit a copy and solve the
+file (tetherplan solve my.toml). Exit code 0 for a verified optimum,
 1 for an infeasible, failed or unverified solve (the summary still says why), 2 for bad input."""
 
 
@@ -154,7 +157,7 @@ def run(args: argparse.Namespace) -> int:
     problem = load_problem(args.problem, check_orbit=True)
     if args.codegen:
         problem = dataclasses.replace(problem, solver=dataclasses.replace(problem.solver, codegen=True))
-    out = Path(args.out) if args.out else Path("results") / safe_name(problem.name)
+    out = Path(args.out) if args.out else default_out_dir(safe_name(problem.name))
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out} exists and is not a directory")
     warm = _warm_start(args.warm_start, problem) if args.warm_start else None
@@ -188,7 +191,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("problem", metavar="NAME|FILE", help="named maneuver (tetherplan list) or a problem file")
     p.add_argument("--intervals", type=int, metavar="N", help="mesh intervals (default: the problem's)")
     p.add_argument("--degree", type=int, metavar="D", help="Radau degree (default: the problem's)")
-    p.add_argument("--out", metavar="DIR", help="output folder (default results/NAME/)")
+    p.add_argument("--out", metavar="DIR", help="output folder (default tetherplan-out/NAME/)")
     p.add_argument("--warm-start", metavar="DIR", help="start from the solution.npz in DIR")
     p.add_argument("--quiet", action="store_true", help="no progress display")
     p.add_argument("--time-limit-s", type=float, metavar="S",

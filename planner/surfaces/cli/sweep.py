@@ -4,7 +4,7 @@
                           [--out DIR] [--resume] [--plots] [--no-progress]
 
 Writes ``DIR/runs/*.json`` as runs finish, then ``DIR/sweep.csv`` (default DIR:
-``results/sweeps/NAME``). Exit 0 when every run succeeded, 1 when some run failed (the
+``tetherplan-out/sweeps/NAME``). Exit 0 when every run succeeded, 1 when some run failed (the
 table still lists it with its error), 2 for a bad sweep file or option.
 """
 
@@ -18,6 +18,7 @@ from typing import Any
 from planner.problem.files import safe_name
 from planner.studies.sweep_spec import EXECUTORS, load_sweep
 from planner.surfaces import signals
+from planner.surfaces.results_folder import default_out_dir
 
 _HELP = """Run the sweep described by SPEC (a TOML sweep file): every combination of the swept
 parameters is simulated under the sweep's reel law or optimized, and the metrics go to a CSV
@@ -36,7 +37,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="address of a running Dask scheduler (with --executor dask; "
                         "default: start a local one on 127.0.0.1)")
-    p.add_argument("--out", metavar="DIR", help="output directory (default results/sweeps/NAME)")
+    p.add_argument("--out", metavar="DIR", help="output directory (default tetherplan-out/sweeps/NAME)")
     p.add_argument("--resume", action="store_true", help="skip runs already complete in DIR")
     p.add_argument("--plots", action="store_true", help="also draw the sweep's figures into DIR/figures")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -47,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
     """Handler of ``tetherplan sweep``."""
     spec = load_sweep(args.spec)
     from planner.surfaces.sweep import run_sweep  # after validation: a bad file fails fast
-    out = Path(args.out) if args.out else Path("results") / "sweeps" / safe_name(spec.name)
+    out = Path(args.out) if args.out else default_out_dir("sweeps", safe_name(spec.name))
     try:
         result = run_sweep(spec, out, executor=args.executor, workers=args.workers, scheduler=args.scheduler,
                            resume=args.resume, progress=False if args.no_progress else None)

@@ -89,16 +89,18 @@ def test_solve_default_folder_then_warm_start(tmp_path: Path, monkeypatch: pytes
                                               capsys: pytest.CaptureFixture) -> None:
     monkeypatch.chdir(tmp_path)
     assert main(["solve", "reshape", "--intervals", "20", "--quiet"]) == 0
-    out = tmp_path / "results" / "reshape"
+    out = tmp_path / "tetherplan-out" / "reshape"
     data = json.loads((out / "summary.json").read_text())
     assert data["status"] == "optimal" and data["verified"] is True
     assert (out / "profile.csv").exists() and (out / "solution.npz").exists()
     text = capsys.readouterr().out
     for fragment in ("reshape: optimal", "KKT", "simulator replay", "min tension",
-                     "results: results/reshape"):
+                     "results: tetherplan-out/reshape"):
         assert fragment in text
     # The short table of the summary's essentials closes the report.
-    assert text.rstrip().endswith("output        results/reshape")
+    assert text.rstrip().endswith("output        tetherplan-out/reshape")
+    # The installed copy of a named maneuver is recorded by its name, not by its file's path.
+    assert data["parameters"]["source"] == "reshape"
     again = tmp_path / "again"
     assert main(["solve", "reshape", "--intervals", "20", "--warm-start", str(out), "--out", str(again),
                  "--quiet"]) == 0
