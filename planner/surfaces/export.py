@@ -80,19 +80,25 @@ def _row_times(solution: Solution, per_interval: int) -> tuple[np.ndarray, np.nd
 def profile_rows(problem: Problem, solution: Solution, verification: Verification,
                  per_interval: int = ROWS_PER_INTERVAL) -> tuple[Trajectory, np.ndarray]:
     """The rows of ``profile.csv`` as a :class:`Trajectory` (from the replay) and the ``node`` flags."""
-    traj = verification.trajectory
     t_w, t_e, node = _row_times(solution, per_interval)
-    sample = traj.sample(t_e)
-    length, ldot, lddot = traj.reel.profile(t_e)
-    usk = np.zeros((t_e.size, 3))
+    return rows_at(solution, verification.trajectory, t_w, t_e), node
+
+
+def rows_at(solution: Solution, traj: Trajectory, t_hill: np.ndarray, t_eval: np.ndarray) -> Trajectory:
+    """The replay ``traj`` of ``solution`` as rows at the Hill times ``t_hill``, evaluated at
+    ``t_eval`` (the same times, or one ulp early for a left limit): the values of ``profile.csv``
+    at any times (the Python API's :meth:`~planner.surfaces.api_result.Result.sample` uses it)."""
+    sample = traj.sample(t_eval)
+    length, ldot, lddot = traj.reel.profile(t_eval)
+    usk = np.zeros((t_eval.size, 3))
     if solution.station_keeping:
-        usk = control_ppoly(solution, slice(solution.n_teth, solution.n_teth + 3))(t_e)
-    n_ref0 = verification.trajectory.derived.reference_normal[0]
-    derived = derived_quantities(traj.formation, t_w, sample.R, sample.V, sample.r, sample.v, length, n_ref0)
-    rows = dataclasses.replace(traj, t=t_w, R=sample.R, V=sample.V, r=sample.r, v=sample.v, l=length,
-                               ldot=ldot, lddot=lddot, T_N=tension_on_grid(traj, t_e), usk=usk,
+        usk = control_ppoly(solution, slice(solution.n_teth, solution.n_teth + 3))(t_eval)
+    n_ref0 = traj.derived.reference_normal[0]
+    derived = derived_quantities(traj.formation, t_hill, sample.R, sample.V, sample.r, sample.v, length,
+                                 n_ref0)
+    return dataclasses.replace(traj, t=t_hill, R=sample.R, V=sample.V, r=sample.r, v=sample.v, l=length,
+                               ldot=ldot, lddot=lddot, T_N=tension_on_grid(traj, t_eval), usk=usk,
                                derived=derived)
-    return rows, node
 
 
 def remove_stale(path: Path) -> None:
