@@ -18,13 +18,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pytest
 
 from planner.physics.orbits import find_orbit
 from planner.problem.files import load_problem
 from planner.solving.solution import Solution
 from planner.studies.sweep_spec import PARAMETERS
 from planner.surfaces.cli.orbit import orbit_record
-from planner.surfaces.export_json import summary
+from planner.surfaces.export_json import parameters, summary
 from planner.surfaces.sweep import METRIC_COLUMNS, RESOLVED_COLUMNS
 from planner.surfaces.trajectory_csv import csv_columns
 
@@ -116,6 +117,22 @@ def test_top_level_summary_keys_match_the_writer() -> None:
     written = set(summary(problem, solution, None, None, wall_time_s=0.0))
     documented = {k for k in _tables("### `summary.json`")["key"] if "." not in k and "[" not in k}
     assert written == documented
+
+
+def test_the_source_is_recorded_as_documented(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # docs/outputs.md: a named maneuver's name, else the file's path relative to the current
+    # directory; never an absolute (site-packages) path.
+    doc = next(line for line in _section("### `summary.json`") if line.startswith("| `parameters.source`"))
+    assert "name" in doc and "relative to the current directory" in doc
+    for path in SUMMARIES:
+        source = json.loads(path.read_text(encoding="utf-8"))["parameters"]["source"]
+        assert not Path(source).is_absolute(), path
+    monkeypatch.chdir(tmp_path)
+    copy = tmp_path / "mine" / "deploy.toml"
+    copy.parent.mkdir()
+    copy.write_text((ROOT / "problems" / "deploy.toml").read_text())
+    assert parameters(load_problem("deploy"))["source"] == "deploy"
+    assert parameters(load_problem(str(copy)))["source"] == str(Path("mine") / "deploy.toml")
 
 
 def test_the_two_tension_minima_are_told_apart() -> None:

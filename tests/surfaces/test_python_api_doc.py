@@ -18,9 +18,9 @@ ROOT = Path(__file__).resolve().parents[2]
 DOC = ROOT / "docs" / "python-api.md"
 
 
-def blocks() -> list[tuple[bool, int, str]]:
+def blocks(page: Path = DOC) -> list[tuple[bool, int, str]]:
     """``(slow, line number, code)`` of every ```python block, in page order."""
-    lines = DOC.read_text(encoding="utf-8").splitlines()
+    lines = page.read_text(encoding="utf-8").splitlines()
     out, i = [], 0
     while i < len(lines):
         if lines[i].strip() == "```python":
@@ -61,6 +61,16 @@ def test_every_block_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> No
     assert _run(tmp_path, monkeypatch, with_slow=True) == len(blocks())
     assert (tmp_path / "tetherplan-out" / "reshape" / "summary.json").is_file()
     assert (tmp_path / "tetherplan-out" / "sweeps" / "reshape-spin" / "sweep.csv").is_file()
+
+
+@pytest.mark.slow
+def test_the_readme_example_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    (only,) = blocks(ROOT / "README.md")
+    monkeypatch.chdir(tmp_path)
+    namespace: dict[str, object] = {}
+    exec(compile(only[2], f"README.md:{only[1]}", "exec"), namespace)  # noqa: S102 - the README's example
+    assert namespace["tension_N"].shape == (200, 3)  # type: ignore[union-attr]
+    assert (tmp_path / "tetherplan-out" / "reshape" / "oem" / "reshape-cm.oem").is_file()
 
 
 def test_quantity_table_lists_every_quantity_with_its_unit_and_shape() -> None:

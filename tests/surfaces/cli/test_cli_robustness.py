@@ -195,7 +195,7 @@ def assert_rejected(code: int | None, out: str, err: str, elapsed: float, limit:
 def test_adversarial_file_is_rejected_in_one_line(command: str, name: str, tmp_path: Path,
                                                   monkeypatch: pytest.MonkeyPatch) -> None:
     path = str(CORPUS / name)
-    monkeypatch.chdir(tmp_path)  # a default output folder (results/NAME) would land here
+    monkeypatch.chdir(tmp_path)  # a default output folder (tetherplan-out/NAME) would land here
     argv = _argv(command, path, tmp_path / "out")
     if (command, name) in SLOW_FAILURES:
         code, out, err, elapsed = _run_process(argv, tmp_path, timeout=SLOW_GAP_TIMEOUT_S)
