@@ -28,7 +28,7 @@ import time
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from planner.errors import InputError
 from planner.problem.files import problem_from_data, problem_text, shown_source
@@ -39,6 +39,9 @@ from planner.solving.solution import Solution
 from planner.solving.verified_solve import MAX_REFINEMENTS
 from planner.surfaces.api_result import QUANTITIES, Motion, Result
 from planner.surfaces.results_folder import default_out_dir
+
+if TYPE_CHECKING:
+    from planner.surfaces.sweep import SweepResult
 
 __all__ = ["QUANTITIES", "Maneuver", "Motion", "Result", "load", "load_results", "parse", "sweep"]
 
@@ -253,7 +256,7 @@ def load_results(folder: str | Path, maneuver: Maneuver | str | Path | None = No
 
 def sweep(spec_file: str | Path, out: str | Path | None = None, *, executor: str = "process",
           workers: int | None = None, scheduler: str | None = None, resume: bool = False,
-          progress: bool = False) -> Any:
+          progress: bool = False) -> SweepResult:
     """Run a sweep file as ``tetherplan sweep`` does; returns its
     :class:`~planner.surfaces.sweep.SweepResult` (``table_path``, ``records``, ``executed``).
 

@@ -31,7 +31,7 @@ from planner.solving.solution import Solution
 from planner.solving.verified_solve import is_verified
 from planner.solving.verify import SIM_RTOL, Verification, replay, verify
 from planner.surfaces.export import rows_at, write_results
-from planner.surfaces.export_json import summary
+from planner.surfaces.export_json import summary, unverified_message
 from planner.surfaces.results_folder import default_out_dir
 from planner.surfaces.trajectory_csv import csv_columns, trajectory_table
 
@@ -195,13 +195,18 @@ class Result:
 
     @property
     def status(self) -> str:
-        """``optimal`` (a verified optimum), ``infeasible`` or ``failed``, as ``summary.json`` says."""
-        return str(self.summary()["status"])
+        """``optimal`` (a verified optimum), ``infeasible`` or ``failed``, as ``summary.json`` says
+        (a converged point that fails a check is ``failed``)."""
+        return "failed" if self.solution.status == "optimal" and not self.verified else self.solution.status
 
     @property
     def message(self) -> str:
-        """Why the solve is not a verified optimum (empty text for one)."""
-        return str(self.summary()["message"] or "")
+        """Why the solve is not a verified optimum (empty text for one), as ``summary.json`` says."""
+        if self.verified:
+            return ""
+        if self.solution.status == "optimal":
+            return unverified_message(self.verification, self.kkt)
+        return self.solution.message
 
     @property
     def objective(self) -> float:

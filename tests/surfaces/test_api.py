@@ -3,6 +3,7 @@ samples equal to the exported rows, and one writer shared with the command line.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -50,6 +51,13 @@ def test_replace_merges_tables_and_validates_again() -> None:
         m.replace(bounds={"length_min_m": 1300.0})
     renamed = m.replace(name="reshape-copy").replace(mesh={"intervals": 10})
     assert renamed.replaced == ("name", "mesh.intervals") and renamed.name == "reshape-copy"
+
+
+def test_parse_validates_like_load() -> None:
+    text = (ROOT / "problems" / "reshape.toml").read_text()
+    assert planner.parse(text).spec == dataclasses.replace(planner.load("reshape").spec, source="<string>")
+    with pytest.raises(ProblemFileError, match="line 1"):
+        planner.parse("name = = 1")
 
 
 def test_the_cli_prints_the_same_error_as_one_line(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
@@ -148,9 +156,10 @@ def test_raise_for_status(reshape: planner.Result) -> None:
 
 
 @pytest.mark.slow
-def test_api_and_cli_write_the_same_folder(tmp_path: Path) -> None:
+def test_api_and_cli_write_the_same_folder(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     assert main(["solve", "reshape", "--out", str(tmp_path / "cli"), "--quiet"]) == 0
-    solved = planner.load("reshape").solve()
+    solved = planner.load("reshape").solve(progress=True)
+    assert "reshape: iter" in capsys.readouterr().err  # the CLI's progress line
     folder = solved.export(tmp_path / "api")
     cli, api = (json.loads((tmp_path / d / "summary.json").read_text()) for d in ("cli", "api"))
     assert sorted(cli) == sorted(api) and cli["files"] == api["files"]
