@@ -21,6 +21,7 @@ Every error a user can cause is one of :mod:`planner.errors` (the CLI's exit cod
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import json
 import sys
@@ -114,7 +115,7 @@ class Maneuver:
         ProblemFileError
             For any value the problem file would reject, naming the dotted key.
         """
-        data = _merge(dict(self.data), changes)
+        data = _merge(copy.deepcopy(dict(self.data)), copy.deepcopy(dict(changes)))
         replaced = tuple(dict.fromkeys((*self.replaced, *_changed_keys(changes))))
         label = f"{shown_source(self.source)} with {', '.join(replaced)} replaced"
         return Maneuver(problem_from_data(data, label, check_orbit=True), data, self.source, replaced)

@@ -1,4 +1,4 @@
-"""Exports of a solve into ``results/<problem>/``.
+"""Exports of a solve into a results folder (by default ``tetherplan-out/<problem>/``).
 
 - ``profile.csv``: rows at every collocation node (the initial point and every collocation
   point, ``node = 1``) plus :data:`ROWS_PER_INTERVAL` evenly spaced rows inside each mesh

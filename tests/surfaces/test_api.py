@@ -43,6 +43,8 @@ def test_replace_merges_tables_and_validates_again() -> None:
     assert opts.spec.solver.options_dict()["tol"] == 1.0e-8
     assert opts.data["solver"]["options"]["linear_solver"] == "mumps"
     assert m.data["solver"]["options"]["max_iter"] == 1000  # the original is unchanged
+    opts.data["bounds"]["tension_min_N"] = 1.0  # and shares no table with the copy
+    assert m.data["bounds"]["tension_min_N"] == 2.0e-9
     with pytest.raises(ProblemFileError, match="give only one|one of") as info:
         m.replace(horizon={"duration_days": 70.0})  # the file already gives duration_hill
     assert info.value.path.startswith("reshape with horizon.duration_days replaced")
@@ -74,7 +76,8 @@ def test_the_cli_prints_the_same_error_as_one_line(tmp_path: Path, capsys: pytes
                                             ({"degree": 12}, "degree must be an integer in 1..9"),
                                             ({"max_refinements": -1}, "max_refinements must be 0 or more"),
                                             ({"time_limit_s": 0.0}, "time_limit_s must be a positive"),
-                                            ({"refine_tol": 2.0}, "refine_tol must lie between 0 and 1")])
+                                            ({"refine_tol": 2.0}, "refine_tol must lie between 0 and 1"),
+                                            ({"backend": "snopt"}, "unknown solver backend 'snopt'")])
 def test_solve_options_are_checked_before_solving(options: dict, words: str) -> None:
     with pytest.raises(InputError, match=words):
         planner.load("reshape").solve(**options)
