@@ -74,3 +74,17 @@ def test_replay_refuses_folders_without_a_verified_plan(tmp_path: Path, deploy: 
     assert main(["replay", str(deploy), "--model", "srp", "--rtol", "1"]) == 2
     lines = [x for x in capsys.readouterr().err.splitlines() if x]
     assert len(lines) == 3
+
+
+def _documented_keys() -> set[str]:
+    text = (ROOT / "docs" / "outputs.md").read_text(encoding="utf-8")
+    section = text.split("## `tetherplan replay`", 1)[1].split("\n## ", 1)[0]
+    return {line.split("`")[1] for line in section.splitlines() if line.startswith("| `")}
+
+
+def test_every_replay_key_is_documented(deploy: Path) -> None:
+    assert main(["replay", str(deploy), "--model", "planning"]) == 0
+    report = json.loads((deploy / "replay-planning" / "replay.json").read_text())
+    documented = _documented_keys()
+    assert set(report) <= documented, set(report) - documented
+    assert set(report["tethers"][0]) <= documented, set(report["tethers"][0]) - documented
