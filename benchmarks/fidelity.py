@@ -32,7 +32,8 @@ PROBLEMS = ("bench-planar-deploy", "deploy", "deploy-min-time", "deploy-fast-spi
             "retrieve", "reshape", "halo-hold")
 
 
-def _replay(name: str, model_name: str, hold: bool, solution: Any = None, summary: Any = None) -> dict[str, Any]:
+def _replay(name: str, model_name: str, hold: bool, solution: Any = None,
+            summary: Any = None) -> dict[str, Any]:
     from planner.problem.files import load_model
     from planner.solving.fidelity import replay_in_model
     from planner.surfaces.results_folder import load_results
@@ -115,22 +116,26 @@ def _f(x: Any, fmt: str = ".3g") -> str:
     return format(x, fmt)
 
 
+def _sag(r: dict[str, Any]) -> str:
+    sags = [t["max_sag_over_length"] for t in r["tethers"] if t["max_sag_over_length"] is not None]
+    return _f(max(sags)) if sags else "-"
+
+
 def tables(args: argparse.Namespace) -> int:
     data = json.loads(Path(args.out).read_text())
-    rep = data["replays"]
     print("| problem | model | CM | verdict | least T / floor | first slack (d) | max libration (deg) "
           "(planned) | CM off path (km) | hold delta-v (m/s) | max sag / L |")
     print("|---|---|---|---|---|---|---|---|---|---|")
-    for key, r in rep.items():
+    for key, r in data["replays"].items():
         name, model, hold = key.split("|")
         if "error" in r:
             print(f"| {name} | {model} | {hold} | error: {r['error'][:60]} |||||||")
             continue
-        sags = [t["max_sag_over_length"] for t in r["tethers"] if t["max_sag_over_length"] is not None]
-        print(f"| {name} | {model} | {hold} | {r['verdict']} | {_f(r['min_tension_over_floor'])} | "
-              f"{_f(r['first_slack_days'], '.4g')} | {_f(r['max_libration_deg'])} ({_f(r['planned_max_libration_deg'])}) | "
-              f"{_f(r['max_cm_deviation_km'])} | {_f(r['hold_delta_v_mps']) if hold == 'held' else '-'} | "
-              f"{_f(max(sags)) if sags else '-'} |")
+        lib = f"{_f(r['max_libration_deg'])} ({_f(r['planned_max_libration_deg'])})"
+        dv = _f(r["hold_delta_v_mps"]) if hold == "held" else "-"
+        cells = [name, model, hold, r["verdict"], _f(r["min_tension_over_floor"]),
+                 _f(r["first_slack_days"], ".4g"), lib, _f(r["max_cm_deviation_km"]), dv, _sag(r)]
+        print("| " + " | ".join(cells) + " |")
     print()
     print("| problem | re-plan | objective | iterations | least T / floor (own model) | full model, CM held: "
           "verdict | least T / floor | first slack (d) | max sag / L |")
@@ -140,11 +145,13 @@ def tables(args: argparse.Namespace) -> int:
             print(f"| {name} | error: {r['error'][:60]} ||||||||")
             continue
         f = r.get("full_held")
-        sags = [t["max_sag_over_length"] for t in f["tethers"] if t["max_sag_over_length"] is not None] if f else []
-        print(f"| {name} | {r['status']}{' (verified)' if r['verified'] else ''} | {_f(r['objective'], '.4g')} | "
-              f"{r['iterations']} | {_f(r.get('planned_min_over_floor'))} | {f['verdict'] if f else '-'} | "
-              f"{_f(f['min_tension_over_floor']) if f else '-'} | {_f(f['first_slack_days'], '.4g') if f else '-'} | "
-              f"{_f(max(sags)) if sags else '-'} |")
+        status = r["status"] + (" (verified)" if r["verified"] else "")
+        cells = [name, status, _f(r["objective"], ".4g"), str(r["iterations"]), _f(r.get("planned_min_over_floor"))]
+        if f and "error" not in f:
+            cells += [f["verdict"], _f(f["min_tension_over_floor"]), _f(f["first_slack_days"], ".4g"), _sag(f)]
+        else:
+            cells += ["-"] * 4
+        print("| " + " | ".join(cells) + " |")
     return 0
 
 
