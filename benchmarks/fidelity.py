@@ -146,9 +146,11 @@ def tables(args: argparse.Namespace) -> int:
             continue
         f = r.get("full_held")
         status = r["status"] + (" (verified)" if r["verified"] else "")
-        cells = [name, status, _f(r["objective"], ".4g"), str(r["iterations"]), _f(r.get("planned_min_over_floor"))]
+        cells = [name, status, _f(r["objective"], ".4g"), str(r["iterations"]),
+                 _f(r.get("planned_min_over_floor"))]
         if f and "error" not in f:
-            cells += [f["verdict"], _f(f["min_tension_over_floor"]), _f(f["first_slack_days"], ".4g"), _sag(f)]
+            cells += [f["verdict"], _f(f["min_tension_over_floor"]), _f(f["first_slack_days"], ".4g"),
+                      _sag(f)]
         else:
             cells += ["-"] * 4
         print("| " + " | ".join(cells) + " |")
