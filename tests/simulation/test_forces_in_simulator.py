@@ -140,3 +140,13 @@ def test_cm_stays_the_cm_and_lengths_are_held(model: fc.ForceModel) -> None:
     m = np.array(f.masses_kg)
     np.testing.assert_allclose(np.einsum("nis,s->ni", sim.r, m) / m.sum(), 0.0, atol=1e-6)
     assert np.max(sim.derived.drift) < 1e-9
+
+
+def test_the_elliptic_model_tends_to_the_circular_one() -> None:
+    # e = 1e-12 runs the elliptic code path (Kepler's equation, the time-dependent tide); its
+    # trajectory differs from the circular one by O(e).
+    base = _run(_formation(), 0.5)
+    tiny = _run(_formation(fc.ForceModel(eccentricity=1e-12, true_anomaly_deg=123.0)), 0.5, t_eval=base.t)
+    np.testing.assert_allclose(tiny.R, base.R, rtol=0, atol=1e-11)
+    np.testing.assert_allclose(tiny.r, base.r, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(tiny.T_N, base.T_N, rtol=1e-8)
