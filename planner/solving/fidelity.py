@@ -132,7 +132,7 @@ def _path_of(traj: Trajectory) -> Any:
     return path
 
 
-def _sag(formation: Formation, traj: Trajectory, t: np.ndarray, T_N: np.ndarray) -> np.ndarray | None:
+def static_sag(formation: Formation, traj: Trajectory, t: np.ndarray, T_N: np.ndarray) -> np.ndarray | None:
     """Sag over length ``w L^2 / (8 T L)`` (``inf`` where ``T <= 0``); None without tether SRP."""
     model = formation.forces
     srp = model.srp
@@ -200,7 +200,7 @@ def replay_in_model(solution: Solution, summary: dict[str, Any], model: ModelSpe
     order = np.argsort(t_all, kind="stable")
     t_all, T_all = t_all[order], T_all[order]
     t_days = units.hill_to_days(t_all)
-    sag = _sag(formation, traj, t_all, T_all)
+    sag = static_sag(formation, traj, t_all, T_all)
     slack_times = _first_slack_per_tether(traj, t_all, T_all)
     tethers = []
     for k in range(formation.n_tethers):
