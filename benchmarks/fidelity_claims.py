@@ -70,7 +70,8 @@ def _path(traj: Any) -> Any:
 
 def _cm_diff_km(a: Any, b: Any) -> float:
     t = np.linspace(0.0, min(a.t[-1], b.t[-1]), 4000)
-    return float(np.max(np.linalg.norm(a.sample(t).R - b.sample(t).R, axis=1))) * a.formation.units.length_m / 1e3
+    dist = np.linalg.norm(a.sample(t).R - b.sample(t).R, axis=1)
+    return float(np.max(dist)) * a.formation.units.length_m / 1e3
 
 
 def _sag_max(traj: Any) -> float:
