@@ -17,12 +17,12 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from planner.errors import SolveError
+from planner.errors import InputError, SolveError
 from planner.physics import formation as fm
 from planner.physics.derived import DerivedQuantities, derived_quantities
 from planner.problem.initial import InitialState
@@ -30,7 +30,11 @@ from planner.problem.reels import ReelProfile
 from planner.simulation.dense import DenseState, StateSample, pack_state, unpack_states
 from planner.simulation.rhs import Evaluator, UskFn, WFn, mapped_tensions
 
+if TYPE_CHECKING:
+    from planner.simulation.unilateral import UnilateralRecord
+
 EventFn = Callable[[float, np.ndarray], float]
+TetherModel = Literal["rigid", "unilateral"]
 
 FINE_PER_STEP = 8
 """Sub-intervals of every integrator step on which the least tension is searched."""
@@ -57,6 +61,12 @@ class Trajectory:
     impulse, or a negative tension at a segment start), ``None`` if none. ``min_tension_N``
     (with its time and 0-based tether) is the least tension over the rows and
     :data:`FINE_PER_STEP` points inside every integrator step.
+
+    With unilateral tethers (``simulate(..., tethers="unilateral")``) ``T_N`` is zero for a
+    slack tether, ``first_slack_time`` is the first time any tether goes slack, ``impulses``
+    holds the impulses at the reel's rate jumps only, the drift of a slack tether is its
+    relative gap, and ``unilateral`` records the slack intervals and every impulse
+    (:class:`~planner.simulation.unilateral.UnilateralRecord`); it is ``None`` for rigid tethers.
     """
 
     formation: fm.Formation
@@ -82,6 +92,7 @@ class Trajectory:
     usk_fn: UskFn | None = field(repr=False)
     w_fn: WFn | None = field(repr=False)
     dense: DenseState = field(repr=False)
+    unilateral: UnilateralRecord | None = None
 
     def sample(self, t_hill: float | np.ndarray) -> StateSample:
         """The state at arbitrary times from the dense output (right limit at a rate jump)."""
@@ -203,7 +214,8 @@ def simulate(formation: fm.Formation, state0: InitialState, reel: ReelProfile, d
              usk: UskFn | None = None, w: WFn | None = None, rtol: float = 1e-10,
              atol: float | np.ndarray | None = None, method: str = "DOP853", t_eval: np.ndarray | None = None,
              max_step: float | None = None, events: Sequence[EventFn] = (), n_ref0: np.ndarray | None = None,
-             max_condition: float = 1e10, breakpoints: Sequence[float] = ()) -> Trajectory:
+             max_condition: float = 1e10, breakpoints: Sequence[float] = (), tethers: TetherModel = "rigid",
+             restitution: float = 0.0) -> Trajectory:
     """Integrate the formation from ``state0`` for ``duration_hill`` under the reel profile ``reel``.
 
     Parameters
@@ -239,7 +251,31 @@ def simulate(formation: fm.Formation, state0: InitialState, reel: ReelProfile, d
         Extra Hill times where the integration stops and restarts (discontinuities of
         ``usk`` or ``w``); the reel's own breakpoints are always used. In every segment
         ``[a, b]`` the reel, ``usk`` and ``w`` are sampled one ulp before ``b`` at ``b``.
+    tethers
+        ``"rigid"`` (default): bilateral tethers, ``A T = b`` solved whatever the sign of
+        ``T`` (a negative tension is reported as slack but still acts). ``"unilateral"``: a
+        tether whose tension would turn negative goes slack and exerts nothing until its
+        distance reaches its length again, where it re-tautens through an impact
+        (:mod:`planner.simulation.unilateral`, ``docs/model.md`` section 16); the result's
+        ``unilateral`` field records the slack intervals and impulses.
+    restitution
+        Coefficient of restitution ``e`` in ``[0, 1]`` of a re-tautening impact (unilateral
+        tethers only; 0 inelastic, 1 elastic).
+
+    Raises
+    ------
+    InputError
+        An unknown ``tethers`` model, or ``restitution`` outside ``[0, 1]``.
     """
+    if tethers == "unilateral":
+        from planner.simulation.unilateral import simulate_unilateral
+
+        return simulate_unilateral(formation, state0, reel, duration_hill, restitution=restitution, usk=usk,
+                                   w=w, rtol=rtol, atol=atol, method=method, t_eval=t_eval, max_step=max_step,
+                                   events=events, n_ref0=n_ref0, max_condition=max_condition,
+                                   breakpoints=breakpoints)
+    if tethers != "rigid":
+        raise InputError(f"tethers must be \"rigid\" or \"unilateral\", got {tethers!r}")
     if not (np.isfinite(duration_hill) and duration_hill > 0.0):
         raise ValueError(f"the simulated duration must be positive, got {duration_hill!r}")
     run = _Run(Evaluator(formation, reel, usk, w, max_condition))
@@ -312,8 +348,13 @@ def _assemble(run: _Run, dense: DenseState, t: np.ndarray, ys: np.ndarray, t_ree
 def tension_on_grid(trajectory: Trajectory, t_grid: np.ndarray) -> np.ndarray:
     """Tensions (N) ``(N, K)`` at arbitrary times from the dense state (the fine-grid tension check).
 
-    At the final time the reel is sampled from the left, as in the integration.
+    At the final time the reel is sampled from the left, as in the integration. With unilateral
+    tethers each time's taut subsystem is solved and a slack tether's tension is zero.
     """
+    if trajectory.unilateral is not None:
+        from planner.simulation.unilateral import unilateral_tension_on_grid
+
+        return unilateral_tension_on_grid(trajectory, t_grid)
     t = np.asarray(t_grid, float)
     end = trajectory.dense.ends[-1]
     t_reel = np.where(t >= end, np.nextafter(end, -np.inf), t)

@@ -1,0 +1,405 @@
+"""Unilateral tethers in the forward simulator: slack, free flight and re-tautening impacts.
+
+A unilateral tether pulls but never pushes. While taut it holds its (reeled) length and its
+tension comes from the subsystem of ``A T = b`` (:func:`planner.physics.formation.tension_system`)
+of the taut tethers; while slack it exerts nothing and its ends fly free. The integration runs in
+pieces of constant taut set, each ended by a terminal :func:`scipy.integrate.solve_ivp` event,
+so no step crosses a change of state:
+
+- a taut tether's tension falls through zero (``T_k + tau = 0``, direction -1): it goes slack;
+- a slack tether's distance reaches its length (``|d_k| - l_k - delta_k = 0``, direction +1):
+  it re-tautens through an impact along the tethers with restitution ``e`` (Newton's law,
+  ``u^+ = -e u^-`` for the separation rate ``u = d|d|/dt - l'``), the impulses solved jointly
+  for every tether at its length.
+
+At every event, every reel breakpoint and ``t = 0`` the new state follows from the velocity-
+and acceleration-level complementarity problems of :mod:`planner.simulation.contact`. The bands
+``tau`` and ``delta`` (``10 rtol`` of the initial tension scale and of the length) keep
+integration noise from registering as an event; a tether re-tautens with its distance up to
+``delta`` beyond its length. Impacts slower than 100 times the rate tolerance are inelastic,
+which ends a bouncing sequence in finite time. ``docs/model.md``, section 16.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from planner.errors import InputError, SolveError
+from planner.physics import formation as fm
+from planner.physics.derived import derived_quantities
+from planner.problem.initial import InitialState
+from planner.problem.reels import ReelProfile
+from planner.simulation import contact
+from planner.simulation.dense import DenseState, pack_state, unpack_states
+from planner.simulation.rhs import Evaluator, UskFn, WFn
+from planner.simulation.simulator import (
+    FINE_PER_STEP,
+    EventFn,
+    ReelImpulse,
+    Trajectory,
+    _default_atol,
+    _inputs_on,
+    _reel_jumps,
+    _segments,
+)
+
+BAND = 10.0
+"""Event bands in units of ``rtol``: of the length (gap), the initial tension scale and the speed scale."""
+
+RESTING = 10.0
+"""The resting speed is this times ``sqrt(band)`` times the speed scale (see :class:`_Run`)."""
+
+
+@dataclass(frozen=True)
+class TetherImpulse:
+    """One tether's impulse: time (Hill units), 0-based tether, impulse (N s), and whether the
+    tether was slack before (a re-tautening impact) rather than taut at a reel rate jump."""
+
+    t: float
+    tether: int
+    impulse_Ns: float
+    retaut: bool
+
+
+@dataclass(frozen=True, eq=False)
+class UnilateralRecord:
+    """What the unilateral tethers did in one run (times in Hill units).
+
+    ``slack_intervals[k]`` are tether ``k``'s ``(start, end)`` slack intervals (an interval
+    still open at the end closes at the final time); ``first_slack_times[k]`` the first start,
+    ``None`` if it never went slack; ``impulses`` every non-zero tether impulse. The taut set is
+    ``taut[i]`` from ``piece_starts[i]`` on, within a reel segment ending at ``reel_ends[i]``.
+    """
+
+    restitution: float
+    slack_intervals: tuple[tuple[tuple[float, float], ...], ...]
+    first_slack_times: tuple[float | None, ...]
+    impulses: tuple[TetherImpulse, ...]
+    piece_starts: np.ndarray
+    reel_ends: np.ndarray
+    taut: np.ndarray
+    max_condition: float
+
+    def piece_index(self, t_hill: np.ndarray) -> np.ndarray:
+        """Index of the piece holding each time (the later one at an event: the right limit)."""
+        i = np.searchsorted(self.piece_starts, np.asarray(t_hill, float), side="right") - 1
+        return np.clip(i, 0, self.piece_starts.size - 1)
+
+
+@dataclass(frozen=True)
+class _Piece:
+    start: float
+    reel_end: float
+    taut: np.ndarray
+    sol: Any
+
+
+def _left(b: float) -> float:
+    return float(np.nextafter(b, -np.inf))
+
+
+class _Run:
+    """State and bookkeeping of one unilateral simulation."""
+
+    def __init__(self, ev: Evaluator, restitution: float, rtol: float, speed: float) -> None:
+        self.ev, self.e = ev, restitution
+        self.band = BAND * rtol
+        self.tol_u = self.band * speed
+        # A tether that must climb the gap band delta before it re-tautens hits at least at about
+        # sqrt(2 a delta) ~ sqrt(2 band) times the speed scale; slower impacts and recoils are resting.
+        self.v_rest = RESTING * np.sqrt(self.band) * speed
+        self.tol_T = 0.0
+        self.taut = np.ones(ev.K, dtype=bool)
+        self.impulses: list[TetherImpulse] = []
+        self.reel_impulses: list[ReelImpulse] = []
+        self.open: list[float | None] = [None] * ev.K
+        self.intervals: list[list[tuple[float, float]]] = [[] for _ in range(ev.K)]
+        self.first: list[float | None] = [None] * ev.K
+        self.user_events: list[list[np.ndarray]] = []
+
+    def solve(self, t: float) -> Any:
+        return lambda A, rhs: self.ev.solve(A, rhs, t)
+
+    def tensions(self, t: float, y: np.ndarray, t_reel: float, taut: np.ndarray) -> np.ndarray:
+        """Tensions (kg m n^2) of the taut subsystem, zero for the slack tethers (evaluates ``y``)."""
+        ev = self.ev
+        ev.evaluate(t, y, t_reel)
+        A, b, _ = ev.matrices()
+        T = np.zeros(ev.K)
+        if taut.any():
+            T[taut] = ev.solve(A[np.ix_(taut, taut)], b[taut], t)
+        return T
+
+    def rhs(self, t: float, y: np.ndarray, t_reel: float, taut: np.ndarray) -> np.ndarray:
+        T = self.tensions(t, y, t_reel, taut)
+        ydot = self.ev.out[0:self.ev.n_state].copy()
+        ydot[6 + 3 * self.ev.S:] += self.ev.matrices()[2] @ T
+        return ydot
+
+    def events(self, taut: np.ndarray, reel_end: float) -> list[EventFn]:
+        """Terminal events of one piece: taut tensions through ``-tau``, slack gaps to ``(1 + band) l``."""
+        cache: dict[str, Any] = {}
+        left = _left(reel_end)
+
+        def values(t: float, y: np.ndarray) -> np.ndarray:
+            key = (t, y.tobytes())
+            if cache.get("key") != key:
+                tr = t if t < reel_end else left
+                T = self.tensions(t, y, tr, taut)
+                length = self.ev.reel.profile(tr)[0]
+                gap = self.ev.lengths_and_rates()[0] - (1.0 + self.band) * length
+                cache["key"], cache["g"] = key, np.where(taut, T + self.tol_T, gap)
+            return np.asarray(cache["g"])
+
+        def make(k: int) -> EventFn:
+            def event(t: float, y: np.ndarray) -> float:
+                return float(values(t, y)[k])
+
+            event.terminal = True  # type: ignore[attr-defined]
+            event.direction = -1.0 if taut[k] else 1.0  # type: ignore[attr-defined]
+            return event
+
+        return [make(k) for k in range(self.ev.K)]
+
+    def settle(self, t: float, y: np.ndarray, t_reel: float, preferred: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray]:
+        """Apply any impact at ``(t, y)`` and choose the taut set; returns ``(y, J)``."""
+        ev = self.ev
+        ev.evaluate(t, y, t_reel)
+        A, b, B = ev.matrices()
+        dist, rates = ev.lengths_and_rates()
+        length, ldot, _ = ev.reel.profile(t_reel)
+        gap, u = dist - length, rates - ldot
+        at = gap >= -0.5 * self.band * length
+        J = np.zeros(ev.K)
+        hitting = at & (u > self.tol_u)
+        if hitting.any():
+            e = np.where(~self.taut & (u > self.v_rest), self.e, 0.0)
+            J = contact.impact_impulses(A, dist, u, e, at & (u > -self.tol_u), preferred | hitting,
+                                        self.tol_u, self.v_rest, self.solve(t))
+            y = y.copy()
+            y[6 + 3 * ev.S:] += B @ J
+            ev.evaluate(t, y, t_reel)
+            A, b, B = ev.matrices()
+            u = ev.lengths_and_rates()[1] - ldot
+        scale_A = float(np.max(np.abs(np.diag(A))))
+        taut, _ = contact.taut_set(A, b, at & (u >= -self.tol_u), preferred, 0.5 * self.tol_T,
+                                   self.tol_T * scale_A, self.solve(t))
+        if taut.any():
+            # Put every taut tether exactly at its length (a mass-weighted shift along the tethers, like
+            # an impulse; it keeps the CM), so a slack tether's gap event starts a band below zero.
+            shift = np.zeros(ev.K)
+            shift[taut] = self.ev.solve(A[np.ix_(taut, taut)], -dist[taut] * gap[taut], t)
+            y = y.copy()
+            y[6:6 + 3 * ev.S] += B @ shift
+        for k in np.flatnonzero(J > 0.0):
+            self.impulses.append(TetherImpulse(t, int(k), float(ev.formation.units.n_radps * J[k]),
+                                               not bool(self.taut[k])))
+        self._switch(t, taut)
+        return y, J
+
+    def _switch(self, t: float, taut: np.ndarray) -> None:
+        for k in range(self.ev.K):
+            if self.taut[k] and not taut[k]:
+                self.open[k] = t
+                self.first[k] = t if self.first[k] is None else self.first[k]
+            elif taut[k] and not self.taut[k]:
+                start = self.open[k]
+                self.intervals[k].append((t if start is None else start, t))
+                self.open[k] = None
+        self.taut = taut
+
+    def close(self, t_end: float) -> None:
+        for k, start in enumerate(self.open):
+            if start is not None:
+                self.intervals[k].append((start, t_end))
+
+
+def _tension_scale(ev: Evaluator, y: np.ndarray) -> float:
+    """``max_k |b_k / A_kk|`` at the initial state: the size of a tether force (kg m n^2)."""
+    ev.evaluate(0.0, y, 0.0)
+    A, b, _ = ev.matrices()
+    scale = float(np.max(np.abs(b) / np.maximum(np.abs(np.diag(A)), 1e-300)))
+    return scale if scale > 0.0 else 1.0
+
+
+def _piece_rhs(run: _Run, taut: np.ndarray, reel_end: float) -> Any:
+    left = _left(reel_end)
+    return lambda t, x: run.rhs(t, x, t if t < reel_end else left, taut)
+
+
+def _integrate_segment(run: _Run, seg: tuple[float, float], y: np.ndarray, opts: dict[str, object],
+                       user: Sequence[EventFn], pieces: list[_Piece], max_switches: int
+                       ) -> tuple[np.ndarray, bool]:
+    """Integrate one reel segment piece by piece: the end state and whether a user event stopped it."""
+    t0, b = seg
+    K = run.ev.K
+    stalls = 0
+    while t0 < b:
+        taut = run.taut.copy()
+        left = _left(b)
+        sol = solve_ivp(_piece_rhs(run, taut, b), (t0, b), y,
+                        events=[*run.events(taut, b), *user], dense_output=True, **opts)
+        if sol.status < 0:
+            raise SolveError(f"simulation failed at t = {sol.t[-1]:.6g} (Hill time): {sol.message}")
+        t_e, y = float(sol.t[-1]), sol.y[:, -1]
+        if t_e > t0:
+            pieces.append(_Piece(t0, b, taut, sol))
+            stalls = 0
+        else:
+            stalls += 1
+        run.user_events.append(list(sol.t_events[K:]))
+        if sol.status == 0:
+            return y, False
+        if any(te.size and te[-1] == t_e and getattr(fn, "terminal", False)
+               for te, fn in zip(sol.t_events[K:], user, strict=True)):
+            return y, True
+        triggered = np.array([te.size > 0 for te in sol.t_events[:K]])
+        if stalls > 2 * K + 2 or len(run.impulses) + sum(map(len, run.intervals)) > max_switches:
+            raise SolveError(f"unilateral tethers switch without end at t = {t_e:.6g} (Hill time): "
+                             "lower the restitution or the tolerance, or shorten the run")
+        y, _ = run.settle(t_e, y, t_e if t_e < b else left, np.where(triggered, ~taut, taut))
+        t0 = t_e
+    return y, False
+
+
+def simulate_unilateral(formation: fm.Formation, state0: InitialState, reel: ReelProfile,
+                        duration_hill: float, *,
+                        restitution: float = 0.0, usk: UskFn | None = None, w: WFn | None = None,
+                        rtol: float = 1e-10, atol: float | np.ndarray | None = None, method: str = "DOP853",
+                        t_eval: np.ndarray | None = None, max_step: float | None = None,
+                        events: Sequence[EventFn] = (), n_ref0: np.ndarray | None = None,
+                        max_condition: float = 1e10, breakpoints: Sequence[float] = (),
+                        max_switches: int = 10000) -> Trajectory:
+    """:func:`~planner.simulation.simulator.simulate` with unilateral tethers (called through its
+    ``tethers="unilateral"``); the extra arguments are ``restitution`` (``e`` in ``[0, 1]``) and
+    ``max_switches``, the most slack/taut changes and impulses before the run is refused as
+    chattering. The result's ``unilateral`` field holds the :class:`UnilateralRecord`."""
+    if not (np.isfinite(restitution) and 0.0 <= restitution <= 1.0):
+        raise InputError(f"the coefficient of restitution must lie in [0, 1], got {restitution!r}")
+    if not (np.isfinite(duration_hill) and duration_hill > 0.0):
+        raise ValueError(f"the simulated duration must be positive, got {duration_hill!r}")
+    ev = Evaluator(formation, reel, usk, w, max_condition)
+    scale_atol = _default_atol(state0, 1.0)
+    run = _Run(ev, float(restitution), rtol, float(scale_atol[-1]))
+    y = pack_state(state0.R, state0.V, state0.r, state0.v)
+    run.tol_T = run.band * _tension_scale(ev, y)
+    opts: dict[str, object] = {"method": method, "rtol": rtol,
+                               "atol": rtol * scale_atol if atol is None else atol,
+                               "max_step": np.inf if max_step is None else max_step}
+    jumps_at = set(reel.rate_jumps)
+    pieces: list[_Piece] = []
+    for i, seg in enumerate(_segments(reel, duration_hill, breakpoints)):
+        y, J = run.settle(seg[0], y, seg[0], run.taut.copy())
+        if (i == 0 or seg[0] in jumps_at) and np.any(J > 0.0):
+            run.reel_impulses.append(ReelImpulse(seg[0], formation.units.n_radps * J))
+        y, stopped = _integrate_segment(run, seg, y, opts, events, pieces, max_switches)
+        if stopped:
+            break
+    if not pieces:
+        raise SolveError("the unilateral simulation made no progress from t = 0")
+    run.close(float(pieces[-1].sol.t[-1]))
+    return _assemble(run, pieces, t_eval, n_ref0, max_condition)
+
+
+def _rows(run: _Run, pieces: list[_Piece], dense: DenseState, t_eval: np.ndarray | None
+          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Output times, states, reel sample times and piece indices (two rows where anything jumps)."""
+    if t_eval is not None:
+        t = np.asarray(t_eval, float)
+        end = dense.ends[-1]
+        if np.any(t < 0.0) or np.any(t > end):
+            raise ValueError(f"t_eval must lie within the simulated span [0, {end:.6g}]")
+        idx = np.clip(np.searchsorted(dense.starts, t, side="right") - 1, 0, len(pieces) - 1)
+        ends = np.array([p.reel_end for p in pieces])[idx]
+        return t, dense.y(t), np.where(t >= ends, np.nextafter(ends, -np.inf), t), idx
+    ts, ys, trs, ids = [], [], [], []
+    for i, p in enumerate(pieces):
+        t_i, y_i = p.sol.t, p.sol.y.T
+        skip = 0
+        if i > 0:
+            q = pieces[i - 1]
+            same = (q.sol.t[-1] == t_i[0] and np.array_equal(q.sol.y[:, -1], y_i[0])
+                    and np.array_equal(q.taut, p.taut) and not _reel_jumps(run.ev.reel, float(t_i[0])))
+            skip = 1 if same else 0
+        ts.append(t_i[skip:])
+        ys.append(y_i[skip:])
+        trs.append(np.where(t_i[skip:] >= p.reel_end, _left(p.reel_end), t_i[skip:]))
+        ids.append(np.full(t_i.size - skip, i))
+    return np.concatenate(ts), np.vstack(ys), np.concatenate(trs), np.concatenate(ids)
+
+
+def _tensions_at(run: _Run, t: np.ndarray, ys: np.ndarray, t_reel: np.ndarray,
+                 taut: np.ndarray) -> np.ndarray:
+    """Tensions (N) ``(N, K)`` of the taut subsystems at the given rows."""
+    rows = zip(t, ys, t_reel, taut, strict=True)
+    T = np.array([run.tensions(float(a), y, float(tr), m) for a, y, tr, m in rows])
+    return np.asarray(run.ev.formation.units.force_rel_to_n(T.reshape(t.size, run.ev.K)))
+
+
+def _least(run: _Run, pieces: list[_Piece], t: np.ndarray, T_N: np.ndarray) -> tuple[float, int, float]:
+    i, k = np.unravel_index(int(np.argmin(T_N)), T_N.shape)
+    best = (float(t[i]), int(k), float(T_N[i, k]))
+    for p in pieces:
+        ts = p.sol.sol.ts
+        tf = np.concatenate([np.linspace(a, b, FINE_PER_STEP + 1)[1:-1]
+                             for a, b in zip(ts[:-1], ts[1:], strict=True)])
+        if tf.size == 0:
+            continue
+        tr = np.where(tf >= p.reel_end, _left(p.reel_end), tf)
+        Tf = _tensions_at(run, tf, p.sol.sol(tf).T, tr, np.tile(p.taut, (tf.size, 1)))
+        j, kf = np.unravel_index(int(np.argmin(Tf)), Tf.shape)
+        if Tf[j, kf] < best[2]:
+            best = (float(tf[j]), int(kf), float(Tf[j, kf]))
+    return best
+
+
+def _assemble(run: _Run, pieces: list[_Piece], t_eval: np.ndarray | None, n_ref0: np.ndarray | None,
+              max_condition: float) -> Trajectory:
+    ev = run.ev
+    S = ev.S
+    dense = DenseState(np.array([p.start for p in pieces]), np.array([float(p.sol.t[-1]) for p in pieces]),
+                       tuple(p.sol.sol for p in pieces), S)
+    t, ys, t_reel, idx = _rows(run, pieces, dense, t_eval)
+    taut = np.array([p.taut for p in pieces])
+    T_N = _tensions_at(run, t, ys, t_reel, taut[idx])
+    length, ldot, lddot = ev.reel.profile(t_reel)
+    R, V, r, v = unpack_states(ys, S)
+    t_min, k_min, T_min = _least(run, pieces, t, T_N)
+    record = UnilateralRecord(
+        restitution=run.e, slack_intervals=tuple(tuple(iv) for iv in run.intervals),
+        first_slack_times=tuple(run.first), impulses=tuple(run.impulses),
+        piece_starts=dense.starts, reel_ends=np.array([p.reel_end for p in pieces]), taut=taut,
+        max_condition=max_condition)
+    firsts = [f for f in run.first if f is not None]
+    user_events = tuple(np.concatenate(col) if col else np.array([])
+                        for col in zip(*run.user_events, strict=True)) if run.user_events else ()
+    return Trajectory(
+        formation=ev.formation, t=t, R=R, V=V, r=r, v=v, l=length, ldot=ldot, lddot=lddot, T_N=T_N,
+        usk=_inputs_on(ev.usk, t_reel, 3),
+        derived=derived_quantities(ev.formation, t, R, V, r, v, length, n_ref0),
+        first_slack_time=min(firsts) if firsts else None,
+        min_tension_N=T_min, min_tension_time=t_min, min_tension_tether=k_min,
+        impulses=tuple(run.reel_impulses), event_times=user_events, rhs_calls=ev.calls,
+        reel=ev.reel, usk_fn=ev.usk, w_fn=ev.w, dense=dense, unilateral=record)
+
+
+def unilateral_tension_on_grid(trajectory: Trajectory, t_grid: np.ndarray) -> np.ndarray:
+    """Tensions (N) ``(N, K)`` of a unilateral run at arbitrary times: each time's taut subsystem
+    (the right limit at an event), zero for the slack tethers."""
+    record = trajectory.unilateral
+    if record is None:
+        raise ValueError("not a unilateral trajectory")
+    t = np.asarray(t_grid, float)
+    idx = record.piece_index(t)
+    ends = record.reel_ends[idx]
+    t_reel = np.where(t >= ends, np.nextafter(ends, -np.inf), t)
+    ev = Evaluator(trajectory.formation, trajectory.reel, trajectory.usk_fn, trajectory.w_fn,
+                   record.max_condition)
+    run = _Run(ev, record.restitution, 1e-10, 1.0)
+    return _tensions_at(run, t, trajectory.dense.y(t), t_reel, record.taut[idx])
