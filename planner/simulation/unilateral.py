@@ -27,7 +27,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from planner.errors import InputError, SolveError
 from planner.physics import formation as fm
@@ -37,6 +36,7 @@ from planner.problem.reels import ReelProfile
 from planner.simulation import contact
 from planner.simulation.dense import DenseState, pack_state, unpack_states
 from planner.simulation.rhs import Evaluator, UskFn, WFn
+from planner.simulation.stepping import integrate_to_event
 from planner.simulation.simulator import (
     FINE_PER_STEP,
     EventFn,
@@ -243,12 +243,13 @@ def _integrate_segment(run: _Run, seg: tuple[float, float], y: np.ndarray, opts:
     while t0 < b:
         taut = run.taut.copy()
         left = _left(b)
-        sol = solve_ivp(_piece_rhs(run, taut, b), (t0, b), y,
-                        events=[*run.events(taut, b), *user], dense_output=True, **opts)
-        if sol.status < 0:
-            raise SolveError(f"simulation failed at t = {sol.t[-1]:.6g} (Hill time): {sol.message}")
+        try:
+            sol = integrate_to_event(_piece_rhs(run, taut, b), t0, b, y, [*run.events(taut, b), *user],
+                                     FINE_PER_STEP, **opts)
+        except RuntimeError as exc:
+            raise SolveError(f"simulation failed after t = {t0:.6g} (Hill time): {exc}") from exc
         t_e, y = float(sol.t[-1]), sol.y[:, -1]
-        if t_e > t0:
+        if sol.sol is not None:
             pieces.append(_Piece(t0, b, taut, sol))
             stalls = 0
         else:
