@@ -256,7 +256,7 @@ def simulate(formation: fm.Formation, state0: InitialState, reel: ReelProfile, d
         ``T`` (a negative tension is reported as slack but still acts). ``"unilateral"``: a
         tether whose tension would turn negative goes slack and exerts nothing until its
         distance reaches its length again, where it re-tautens through an impact
-        (:mod:`planner.simulation.unilateral`, ``docs/model.md`` section 16); the result's
+        (:mod:`planner.simulation.unilateral`, ``docs/model.md``, "Unilateral tethers"); the result's
         ``unilateral`` field records the slack intervals and impulses.
     restitution
         Coefficient of restitution ``e`` in ``[0, 1]`` of a re-tautening impact (unilateral

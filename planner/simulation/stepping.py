@@ -90,7 +90,8 @@ def integrate_to_event(fun: Callable[[float, np.ndarray], np.ndarray], t0: float
 
 def _root(event: EventFn, dense: Any, a: float, b: float) -> float:
     """The crossing in ``[a, b]`` (a strict sign change or a zero at ``b``)."""
-    return float(brentq(lambda t: event(t, dense(t)), a, b, xtol=4.0 * np.finfo(float).eps * max(1.0, abs(b))))
+    xtol = 4.0 * np.finfo(float).eps * max(1.0, abs(b))
+    return float(brentq(lambda t: event(t, dense(t)), a, b, xtol=xtol))
 
 
 def _arrays(roots: list[list[float]]) -> list[np.ndarray]:

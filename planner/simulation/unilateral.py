@@ -3,21 +3,25 @@
 A unilateral tether pulls but never pushes. While taut it holds its (reeled) length and its
 tension comes from the subsystem of ``A T = b`` (:func:`planner.physics.formation.tension_system`)
 of the taut tethers; while slack it exerts nothing and its ends fly free. The integration runs in
-pieces of constant taut set, each ended by a terminal :func:`scipy.integrate.solve_ivp` event,
-so no step crosses a change of state:
+pieces of constant taut set, each ended by a terminal event that
+:func:`planner.simulation.stepping.integrate_to_event` samples inside every step, so no step
+crosses a change of state:
 
 - a taut tether's tension falls through zero (``T_k + tau = 0``, direction -1): it goes slack;
-- a slack tether's distance reaches its length (``|d_k| - l_k - delta_k = 0``, direction +1):
+- a slack tether's distance reaches its length (``|d_k| - (1 + band) l_k = 0``, direction +1):
   it re-tautens through an impact along the tethers with restitution ``e`` (Newton's law,
   ``u^+ = -e u^-`` for the separation rate ``u = d|d|/dt - l'``), the impulses solved jointly
   for every tether at its length.
 
 At every event, every reel breakpoint and ``t = 0`` the new state follows from the velocity-
-and acceleration-level complementarity problems of :mod:`planner.simulation.contact`. The bands
-``tau`` and ``delta`` (``10 rtol`` of the initial tension scale and of the length) keep
-integration noise from registering as an event; a tether re-tautens with its distance up to
-``delta`` beyond its length. Impacts slower than 100 times the rate tolerance are inelastic,
-which ends a bouncing sequence in finite time. ``docs/model.md``, section 16.
+and acceleration-level complementarity problems of :mod:`planner.simulation.contact`, and the
+taut tethers are put back exactly at their lengths by a mass-weighted shift along them (it keeps
+the CM and the velocities). ``band = 10 rtol``: ``tau`` is ``band`` times the initial tension
+scale, and the gap band ``band l`` keeps integration noise from registering as contact (a slack
+tether's gap starts ``band l`` below its event). Impacts and recoils slower than the resting speed
+``10 sqrt(band)`` times the speed scale (about seven times the least speed at which a tether that has
+to cross the gap band can arrive) are inelastic and held, which ends a sequence of ever smaller
+impacts in finite time. ``docs/model.md``, section "Unilateral tethers".
 """
 
 from __future__ import annotations
@@ -36,7 +40,6 @@ from planner.problem.reels import ReelProfile
 from planner.simulation import contact
 from planner.simulation.dense import DenseState, pack_state, unpack_states
 from planner.simulation.rhs import Evaluator, UskFn, WFn
-from planner.simulation.stepping import integrate_to_event
 from planner.simulation.simulator import (
     FINE_PER_STEP,
     EventFn,
@@ -47,6 +50,7 @@ from planner.simulation.simulator import (
     _reel_jumps,
     _segments,
 )
+from planner.simulation.stepping import integrate_to_event
 
 BAND = 10.0
 """Event bands in units of ``rtol``: of the length (gap), the initial tension scale and the speed scale."""
@@ -233,7 +237,7 @@ def _piece_rhs(run: _Run, taut: np.ndarray, reel_end: float) -> Any:
     return lambda t, x: run.rhs(t, x, t if t < reel_end else left, taut)
 
 
-def _integrate_segment(run: _Run, seg: tuple[float, float], y: np.ndarray, opts: dict[str, object],
+def _integrate_segment(run: _Run, seg: tuple[float, float], y: np.ndarray, opts: dict[str, Any],
                        user: Sequence[EventFn], pieces: list[_Piece], max_switches: int
                        ) -> tuple[np.ndarray, bool]:
     """Integrate one reel segment piece by piece: the end state and whether a user event stopped it."""
@@ -290,7 +294,7 @@ def simulate_unilateral(formation: fm.Formation, state0: InitialState, reel: Ree
     run = _Run(ev, float(restitution), rtol, float(scale_atol[-1]))
     y = pack_state(state0.R, state0.V, state0.r, state0.v)
     run.tol_T = run.band * _tension_scale(ev, y)
-    opts: dict[str, object] = {"method": method, "rtol": rtol,
+    opts: dict[str, Any] = {"method": method, "rtol": rtol,
                                "atol": rtol * scale_atol if atol is None else atol,
                                "max_step": np.inf if max_step is None else max_step}
     jumps_at = set(reel.rate_jumps)

@@ -1,4 +1,4 @@
-"""Unilateral tethers: rigid limit, slack at the rigid zero crossing, free flight, impacts and their invariants."""
+"""Unilateral tethers: rigid limit, slack at the rigid zero crossing, free flight, impacts, invariants."""
 
 import numpy as np
 import pytest
@@ -190,8 +190,8 @@ def test_all_slack_is_free_flight() -> None:
 
 
 def test_reel_stop_slackens_every_tether_at_once_and_they_re_tauten() -> None:
-    # A retrieval at 200 m per Hill time stops at 900 m: holding the tethers would need a push, so all three go
-    # slack at the stop together with no impulse. Then each satellite flies on an inertial straight line
+    # A retrieval at 200 m per Hill time stops at 900 m: holding the tethers would need a push, so all three
+    # go slack at the stop together with no impulse. Then each satellite flies on an inertial straight line
     # (tides are ~9 / W^2 = 6e-4 of the spin terms at 123 n) until it is back at the circumradius rho of the
     # 900 m triangle: t* = 2 v_r rho / (v_r^2 + (W rho)^2) after the stop, with v_r = 200 / sqrt(3) and
     # W = 100 (1000 / 900)^2 (W L^2 conserved, docs/model.md section 6).
@@ -207,9 +207,9 @@ def test_reel_stop_slackens_every_tether_at_once_and_they_re_tauten() -> None:
     assert first_back - 0.5 == pytest.approx(t_star, rel=1e-2)
     assert all(imp.impulse_Ns > 0.0 for imp in rec.impulses)
     assert rec.taut[-1].all() and np.all(tr.T_N[-1] > 0.0)
-    # The bilateral model instead pushes at the stop (negative impulses), as tests/simulation/test_simulator.py
-    # checks.
-    assert np.all(simulate(TRI, _state(100.0, rates=-np.full(3, rate)), reel, 0.5001).impulses[0].impulse_Ns < 0)
+    # The bilateral model instead pushes at the stop (negative impulses; tests/simulation/test_simulator.py).
+    rigid = simulate(TRI, _state(100.0, rates=-np.full(3, rate)), reel, 0.5001)
+    assert np.all(rigid.impulses[0].impulse_Ns < 0.0)
 
 
 def test_bad_options_are_input_errors() -> None:
@@ -217,3 +217,34 @@ def test_bad_options_are_input_errors() -> None:
         simulate(TRI, _state(10.0), _hold(1000.0), 0.1, tethers="unilateral", restitution=1.5)
     with pytest.raises(InputError, match="tethers must be"):
         simulate(TRI, _state(10.0), _hold(1000.0), 0.1, tethers="elastic")  # type: ignore[arg-type]
+
+
+def test_reel_stop_impulses_that_pull_are_the_rigid_ones() -> None:
+    # A deployment stop pulls on every tether (tests/simulation/test_simulator.py), so the unilateral impulse
+    # law reduces to the rigid one: the same impulses (rtol 1e-10 runs up to the stop; 1e-8 relative), the
+    # tethers stay taut, and each impulse is also recorded per tether as a reel impulse (not a re-tautening).
+    rate = 200.0
+    reel = ConstantRateReel(np.full(3, 1000.0), np.full(3, 1100.0), rate)
+    s0 = _state(16.0, rates=np.full(3, rate))
+    rigid = simulate(TRI, s0, reel, 0.8)
+    uni = simulate(TRI, s0, reel, 0.8, tethers="unilateral")
+    assert len(uni.impulses) == 1 and uni.impulses[0].t == rigid.impulses[0].t == pytest.approx(0.5)
+    assert uni.impulses[0].impulse_Ns == pytest.approx(rigid.impulses[0].impulse_Ns, rel=1e-8)
+    rec = uni.unilateral
+    assert [(imp.tether, imp.retaut) for imp in rec.impulses] == [(0, False), (1, False), (2, False)]
+    assert rec.slack_intervals == ((), (), ()) and uni.first_slack_time is None
+    assert uni.derived.drift.max() < 1e-8
+
+
+def test_terminal_user_event_and_explicit_rigid() -> None:
+    def reach(t: float, y: np.ndarray) -> float:
+        return t - 0.1
+
+    reach.terminal = True  # type: ignore[attr-defined]
+    tr = simulate(TRI, _state(10.0), _hold(1000.0), 0.5, events=[reach], tethers="unilateral")
+    assert tr.t[-1] == pytest.approx(0.1, abs=1e-12)
+    assert tr.event_times[0] == pytest.approx([0.1], abs=1e-12)
+    # tethers="rigid" is the default model, bit for bit.
+    a = simulate(TRI, _state(10.0), _hold(1000.0), 0.2)
+    b = simulate(TRI, _state(10.0), _hold(1000.0), 0.2, tethers="rigid")
+    assert np.array_equal(a.t, b.t) and np.array_equal(a.r, b.r) and np.array_equal(a.T_N, b.T_N)
