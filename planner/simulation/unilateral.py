@@ -237,6 +237,16 @@ def _piece_rhs(run: _Run, taut: np.ndarray, reel_end: float) -> Any:
     return lambda t, x: run.rhs(t, x, t if t < reel_end else left, taut)
 
 
+def _check_not_stretched(ev: Evaluator, y: np.ndarray) -> None:
+    """A unilateral tether cannot start longer than its reel length (by more than 1e-6 of it)."""
+    ev.evaluate(0.0, y, 0.0)
+    dist = ev.lengths_and_rates()[0]
+    length = ev.reel.profile(0.0)[0]
+    for k in np.flatnonzero(dist > length * (1.0 + 1e-6)):
+        raise InputError(f"tether {k} (0-based) starts at {dist[k]:.6g} m, beyond its length "
+                         f"{length[k]:.6g} m: an inextensible tether cannot be stretched")
+
+
 def _integrate_segment(run: _Run, seg: tuple[float, float], y: np.ndarray, opts: dict[str, Any],
                        user: Sequence[EventFn], pieces: list[_Piece], max_switches: int
                        ) -> tuple[np.ndarray, bool]:
@@ -294,6 +304,7 @@ def simulate_unilateral(formation: fm.Formation, state0: InitialState, reel: Ree
     run = _Run(ev, float(restitution), rtol, float(scale_atol[-1]))
     y = pack_state(state0.R, state0.V, state0.r, state0.v)
     run.tol_T = run.band * _tension_scale(ev, y)
+    _check_not_stretched(ev, y)
     opts: dict[str, Any] = {"method": method, "rtol": rtol,
                                "atol": rtol * scale_atol if atol is None else atol,
                                "max_step": np.inf if max_step is None else max_step}

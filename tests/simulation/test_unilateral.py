@@ -217,6 +217,8 @@ def test_bad_options_are_input_errors() -> None:
         simulate(TRI, _state(10.0), _hold(1000.0), 0.1, tethers="unilateral", restitution=1.5)
     with pytest.raises(InputError, match="tethers must be"):
         simulate(TRI, _state(10.0), _hold(1000.0), 0.1, tethers="elastic")  # type: ignore[arg-type]
+    with pytest.raises(InputError, match="tether 0 .* beyond its length"):
+        simulate(TRI, _state(10.0, L=1000.1), _hold(1000.0), 0.1, tethers="unilateral")
 
 
 def test_reel_stop_impulses_that_pull_are_the_rigid_ones() -> None:
