@@ -250,3 +250,25 @@ def test_terminal_user_event_and_explicit_rigid() -> None:
     a = simulate(TRI, _state(10.0), _hold(1000.0), 0.2)
     b = simulate(TRI, _state(10.0), _hold(1000.0), 0.2, tethers="rigid")
     assert np.array_equal(a.t, b.t) and np.array_equal(a.r, b.r) and np.array_equal(a.T_N, b.T_N)
+
+
+def test_inelastic_snap_that_cannot_hold_stays_slack() -> None:
+    # Two satellites separating along y (no relative spin) snap their tether taut with e = 0: the impact stops
+    # the separation (u+ = 0), and then nothing keeps the tether taut: with the relative velocity nearly zero
+    # (the Coriolis deflection over the 0.04 Hill time of flight is small) the gap accelerates as
+    # d . G d / |d| = -3 |d| (Hill's field along y, G_yy = -3), so the tether carries no tension and stays
+    # slack through the impulse (one slack interval from 0 to the end, zero tensions).
+    F = fm.Formation((100.0, 100.0), fm.TetherGraph(2, ((0, 1),)))
+    r = np.array([[0.0, 0.0], [-450.0, 450.0], [0.0, 0.0]])
+    v = np.array([[0.0, 0.0], [-1000.0, 1000.0], [0.0, 0.0]])
+    s0 = InitialState(L2_STATE[:3], L2_STATE[3:], r, v)
+    tr = simulate(F, s0, CosineReel(np.array([1000.0]), np.array([1000.0]), 1e-9), 0.08, tethers="unilateral")
+    rec = tr.unilateral
+    assert len(rec.impulses) == 1 and rec.impulses[0].retaut
+    t_hit = rec.impulses[0].t
+    assert rec.slack_intervals[0] == ((0.0, tr.t[-1]),)
+    assert np.all(tr.T_N == 0.0)
+    post = np.flatnonzero(tr.t == t_hit)[1]
+    d, dv = tr.r[post][:, 1] - tr.r[post][:, 0], tr.v[post][:, 1] - tr.v[post][:, 0]
+    assert abs(d @ dv) / np.linalg.norm(d) < 1e-9 * 2000.0
+    assert tr.derived.drift[-1, 0] > 0.0 and np.linalg.norm(tr.r[-1][:, 1] - tr.r[-1][:, 0]) < 1000.0
