@@ -25,12 +25,14 @@ The plan keeps its floor in the model when every fine-grid tension is at least
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
+from planner.errors import SolveError
 from planner.physics import forces as fc
 from planner.physics.constants import Units
 from planner.physics.formation import Formation, TetherGraph
@@ -89,6 +91,7 @@ class ReplayReport:
     planned_delta_v_mps: float
     slack_intervals_days: list[list[Any]] = field(default_factory=list)
     impulses: list[dict[str, Any]] = field(default_factory=list)
+    note: str = ""
 
     @property
     def verdict(self) -> str:
@@ -112,7 +115,7 @@ class ReplayReport:
             "max_cm_deviation_km": self.max_cm_deviation_km,
             "hold_delta_v_mps": self.hold_delta_v_mps, "planned_delta_v_mps": self.planned_delta_v_mps,
             "slack_intervals_days": self.slack_intervals_days, "impulses": self.impulses,
-            "sag_limit": SAG_LIMIT, "tension_margin": TENSION_MARGIN,
+            "sag_limit": SAG_LIMIT, "tension_margin": TENSION_MARGIN, "note": self.note,
         }
 
 
@@ -187,9 +190,18 @@ def replay_in_model(solution: Solution, summary: dict[str, Any], model: ModelSpe
     hold = CmHold(_path_of(planned), HOLD_RATE) if hold_cm else None
     if hold is not None:
         options["cm_hold"] = hold
+    note = ""
     if model.tethers == "unilateral":
-        options.update(tethers="unilateral", restitution=model.restitution)
-    traj = replay_commands(formation, solution, rtol, **options)
+        try:
+            traj = replay_commands(formation, solution, rtol, tethers="unilateral",
+                                   restitution=model.restitution, **options)
+        except SolveError as exc:
+            # Slack tethers that snap taut again and again without settling: the free flight is
+            # not resolved, but the rigid replay still says when and by how much the floor fails.
+            note = f"unilateral replay stopped ({exc}); the figures and tensions are the rigid replay's"
+            traj = replay_commands(formation, solution, rtol, **options)
+    else:
+        traj = replay_commands(formation, solution, rtol, **options)
     t, _ = fine_grid(solution.breaks_hill)
     t = t[t <= traj.t[-1]]
     T = tension_on_grid(traj, t)
@@ -215,6 +227,14 @@ def replay_in_model(solution: Solution, summary: dict[str, Any], model: ModelSpe
                                     None if first is None else float(units.hill_to_days(first)),
                                     sag_max, invalid))
     firsts = [x.first_slack_days for x in tethers if x.first_slack_days is not None]
+    if traj.unilateral is not None:
+        for k, first in enumerate(traj.unilateral.first_slack_times):
+            if first is not None:
+                firsts.append(float(units.hill_to_days(first)))
+                day = float(units.hill_to_days(first))
+                old = tethers[k]
+                if old.first_slack_days is None or day < old.first_slack_days:
+                    tethers[k] = dataclasses.replace(old, first_slack_days=day)
     if traj.first_slack_time is not None:
         firsts.append(float(units.hill_to_days(traj.first_slack_time)))
     first_slack = min(firsts) if firsts else None
@@ -237,7 +257,7 @@ def replay_in_model(solution: Solution, summary: dict[str, Any], model: ModelSpe
         planned_max_libration_deg=float(np.degrees(np.max(planned.derived.libration_rad))),
         max_cm_deviation_km=cm_dev, hold_delta_v_mps=hold_dv,
         planned_delta_v_mps=station_keeping_delta_v_mps(solution, usk, units),
-        slack_intervals_days=_slack_intervals(traj, units), impulses=_impulses(traj, units))
+        slack_intervals_days=_slack_intervals(traj, units), impulses=_impulses(traj, units), note=note)
     return report, traj, planned
 
 
@@ -252,12 +272,17 @@ def _first_slack_per_tether(traj: Trajectory, t: np.ndarray, T: np.ndarray) -> l
 
 def _slack_intervals(traj: Trajectory, units: Units) -> list[list[Any]]:
     """``[tether, start, end]`` (days) of the unilateral replay's slack spans (none for rigid tethers)."""
-    spans = getattr(traj, "slack_intervals", None) or ()
-    return [[int(k) + 1, float(units.hill_to_days(a)), float(units.hill_to_days(b))] for k, a, b in spans]
+    record = traj.unilateral
+    if record is None:
+        return []
+    return [[k + 1, float(units.hill_to_days(a)), float(units.hill_to_days(b))]
+            for k, spans in enumerate(record.slack_intervals) for a, b in spans]
 
 
 def _impulses(traj: Trajectory, units: Units) -> list[dict[str, Any]]:
-    """Re-tautening impulses of a unilateral replay (time in days, tether, N s)."""
-    found = getattr(traj, "taut_impulses", None) or ()
-    return [{"time_days": float(units.hill_to_days(t)), "tether": int(k) + 1, "impulse_Ns": float(j)}
-            for t, k, j in found]
+    """Tether impulses of a unilateral replay: time (days), tether, N s, and whether it re-tautened."""
+    record = traj.unilateral
+    if record is None:
+        return []
+    return [{"time_days": float(units.hill_to_days(j.t)), "tether": j.tether + 1,
+             "impulse_Ns": float(j.impulse_Ns), "retaut": bool(j.retaut)} for j in record.impulses]
