@@ -262,10 +262,23 @@ def simulate(formation: fm.Formation, state0: InitialState, reel: ReelProfile, d
         Coefficient of restitution ``e`` in ``[0, 1]`` of a re-tautening impact (unilateral
         tethers only; 0 inelastic, 1 elastic).
 
+    Returns
+    -------
+    Trajectory
+        With unilateral tethers, ``trajectory.unilateral`` holds per tether ``k`` its
+        ``slack_intervals[k]`` (Hill-time ``(start, end)`` pairs) and ``first_slack_times[k]``
+        (``None`` if never slack), and ``impulses``, every non-zero tether impulse as
+        ``TetherImpulse(t, tether, impulse_Ns, retaut)``; ``T_N`` and :func:`tension_on_grid`
+        give zero for a slack tether.
+
     Raises
     ------
     InputError
-        An unknown ``tethers`` model, or ``restitution`` outside ``[0, 1]``.
+        An unknown ``tethers`` model, ``restitution`` outside ``[0, 1]``, or (unilateral) a
+        tether that starts longer than its reel length.
+    SolveError
+        The integration fails, or (unilateral) the tethers switch without end (more than
+        10,000 changes and impulses).
     """
     if tethers == "unilateral":
         from planner.simulation.unilateral import simulate_unilateral

@@ -55,6 +55,9 @@ from planner.simulation.stepping import integrate_to_event
 BAND = 10.0
 """Event bands in units of ``rtol``: of the length (gap), the initial tension scale and the speed scale."""
 
+DRIFT = 1000.0
+"""Rate errors of a taut tether below this many rate tolerances are integration drift, corrected."""
+
 RESTING = 10.0
 """The resting speed is this times ``sqrt(band)`` times the speed scale (see :class:`_Run`)."""
 
@@ -117,6 +120,7 @@ class _Run:
         # A tether that must climb the gap band delta before it re-tautens hits at least at about
         # sqrt(2 a delta) ~ sqrt(2 band) times the speed scale; slower impacts and recoils are resting.
         self.v_rest = RESTING * np.sqrt(self.band) * speed
+        self.v_drift = DRIFT * self.tol_u
         self.tol_T = 0.0
         self.taut = np.ones(ev.K, dtype=bool)
         self.impulses: list[TetherImpulse] = []
@@ -174,12 +178,12 @@ class _Run:
                ) -> tuple[np.ndarray, np.ndarray]:
         """Apply any impact at ``(t, y)`` and choose the taut set; returns ``(y, J)``."""
         ev = self.ev
-        ev.evaluate(t, y, t_reel)
+        y = self._correct_drift(t, y, t_reel)
         A, b, B = ev.matrices()
         dist, rates = ev.lengths_and_rates()
         length, ldot, _ = ev.reel.profile(t_reel)
         gap, u = dist - length, rates - ldot
-        at = gap >= -0.5 * self.band * length
+        at = self.taut | (gap >= -0.5 * self.band * length)
         J = np.zeros(ev.K)
         hitting = at & (u > self.tol_u)
         if hitting.any():
@@ -204,10 +208,29 @@ class _Run:
         for k in np.flatnonzero(J > 0.0):
             self.impulses.append(TetherImpulse(t, int(k), float(ev.formation.units.n_radps * J[k]),
                                                not bool(self.taut[k])))
-        self._switch(t, taut)
+        self.switch(t, taut)
         return y, J
 
-    def _switch(self, t: float, taut: np.ndarray) -> None:
+    def _correct_drift(self, t: float, y: np.ndarray, t_reel: float) -> np.ndarray:
+        """Give every taut tether whose rate has drifted by less than ``v_drift`` its reel rate
+        (the integration holds the constraint at acceleration level only; at rtol 1e-10 its rate
+        drifts by about 1e-9 of the speed scale over a long segment). Leaves ``y`` evaluated."""
+        ev = self.ev
+        ev.evaluate(t, y, t_reel)
+        A, _, B = ev.matrices()
+        dist, rates = ev.lengths_and_rates()
+        u = rates - ev.reel.profile(t_reel)[1]
+        fix = self.taut & (np.abs(u) < self.v_drift) & (u != 0.0)
+        if not fix.any():
+            return y
+        x = np.zeros(ev.K)
+        x[fix] = ev.solve(A[np.ix_(fix, fix)], -dist[fix] * u[fix], t)
+        y = y.copy()
+        y[6 + 3 * ev.S:] += B @ x
+        ev.evaluate(t, y, t_reel)
+        return y
+
+    def switch(self, t: float, taut: np.ndarray) -> None:
         for k in range(self.ev.K):
             if self.taut[k] and not taut[k]:
                 self.open[k] = t
@@ -237,14 +260,16 @@ def _piece_rhs(run: _Run, taut: np.ndarray, reel_end: float) -> Any:
     return lambda t, x: run.rhs(t, x, t if t < reel_end else left, taut)
 
 
-def _check_not_stretched(ev: Evaluator, y: np.ndarray) -> None:
-    """A unilateral tether cannot start longer than its reel length (by more than 1e-6 of it)."""
-    ev.evaluate(0.0, y, 0.0)
-    dist = ev.lengths_and_rates()[0]
-    length = ev.reel.profile(0.0)[0]
+def _start(run: _Run, y: np.ndarray) -> None:
+    """The tethers shorter than their length at ``t = 0`` start slack; none may start stretched
+    (beyond its length by more than 1e-6 of it)."""
+    run.ev.evaluate(0.0, y, 0.0)
+    dist = run.ev.lengths_and_rates()[0]
+    length = run.ev.reel.profile(0.0)[0]
     for k in np.flatnonzero(dist > length * (1.0 + 1e-6)):
         raise InputError(f"tether {k} (0-based) starts at {dist[k]:.6g} m, beyond its length "
                          f"{length[k]:.6g} m: an inextensible tether cannot be stretched")
+    run.switch(0.0, dist - length >= -0.5 * run.band * length)
 
 
 def _integrate_segment(run: _Run, seg: tuple[float, float], y: np.ndarray, opts: dict[str, Any],
@@ -304,7 +329,7 @@ def simulate_unilateral(formation: fm.Formation, state0: InitialState, reel: Ree
     run = _Run(ev, float(restitution), rtol, float(scale_atol[-1]))
     y = pack_state(state0.R, state0.V, state0.r, state0.v)
     run.tol_T = run.band * _tension_scale(ev, y)
-    _check_not_stretched(ev, y)
+    _start(run, y)
     opts: dict[str, Any] = {"method": method, "rtol": rtol,
                                "atol": rtol * scale_atol if atol is None else atol,
                                "max_step": np.inf if max_step is None else max_step}

@@ -272,3 +272,33 @@ def test_inelastic_snap_that_cannot_hold_stays_slack() -> None:
     d, dv = tr.r[post][:, 1] - tr.r[post][:, 0], tr.v[post][:, 1] - tr.v[post][:, 0]
     assert abs(d @ dv) / np.linalg.norm(d) < 1e-9 * 2000.0
     assert tr.derived.drift[-1, 0] > 0.0 and np.linalg.norm(tr.r[-1][:, 1] - tr.r[-1][:, 0]) < 1000.0
+
+
+@pytest.mark.parametrize("name", ["halo-hold", "retrieve"])
+def test_committed_plans_replay_unchanged_with_unilateral_tethers(name: str) -> None:
+    # A verified plan keeps every tension above its floor (results/<name>/summary.json), so with unilateral
+    # tethers it never goes slack and its replay is the rigid one to the integration tolerance (rtol 1e-10;
+    # 1e-7 of the largest length in position and 1e-6 relative in tension allow for the drift the unilateral
+    # run corrects at every mesh break). These plans hold the formation for several Hill times across
+    # hundreds of mesh breaks, where the drift of the rigid constraint must not read as a separation.
+    from pathlib import Path
+
+    from planner.problem.files import load_problem
+    from planner.solving.solution import Solution
+    from planner.solving.verify import initial_node_state, replay_inputs
+
+    root = Path(__file__).resolve().parents[2]
+    problem = load_problem(name)
+    solution = Solution.load(root / "results" / name / "solution.npz")
+    reel, usk = replay_inputs(solution)
+    F = problem.formation.formation(problem.units)
+    usk_fn = None if usk is None else (lambda t: np.asarray(usk(min(max(t, usk.x[0]), usk.x[-1])), float))
+    grid = np.linspace(0.0, float(solution.breaks_hill[-1]), 401)
+    runs = [simulate(F, initial_node_state(solution), reel, float(solution.breaks_hill[-1]), usk=usk_fn,
+                     breakpoints=tuple(solution.breaks_hill[1:-1]), tethers=model, t_eval=grid)
+            for model in ("rigid", "unilateral")]
+    rigid, uni = runs
+    assert uni.first_slack_time is None and uni.unilateral.impulses == ()
+    assert uni.min_tension_N > 0.0
+    assert np.abs(uni.r - rigid.r).max() < 1e-7 * rigid.l.max()
+    assert uni.T_N == pytest.approx(rigid.T_N, rel=1e-6)
