@@ -205,7 +205,7 @@ class _Run:
             shift[taut] = self.ev.solve(A[np.ix_(taut, taut)], -dist[taut] * gap[taut], t)
             y = y.copy()
             y[6:6 + 3 * ev.S] += B @ shift
-        for k in np.flatnonzero(J > 0.0):
+        for k in np.flatnonzero(J != 0.0):
             self.impulses.append(TetherImpulse(t, int(k), float(ev.formation.units.n_radps * J[k]),
                                                not bool(self.taut[k])))
         self.switch(t, taut)
@@ -337,7 +337,7 @@ def simulate_unilateral(formation: fm.Formation, state0: InitialState, reel: Ree
     pieces: list[_Piece] = []
     for i, seg in enumerate(_segments(reel, duration_hill, breakpoints)):
         y, J = run.settle(seg[0], y, seg[0], run.taut.copy())
-        if (i == 0 or seg[0] in jumps_at) and np.any(J > 0.0):
+        if (i == 0 or seg[0] in jumps_at) and np.any(J != 0.0):
             run.reel_impulses.append(ReelImpulse(seg[0], formation.units.n_radps * J))
         y, stopped = _integrate_segment(run, seg, y, opts, events, pieces, max_switches)
         if stopped:

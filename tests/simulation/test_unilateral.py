@@ -41,6 +41,23 @@ def _pair(m_a: float, m_b: float, separation_m: float, radial: float, tangential
     return F, InitialState(L2_STATE[:3], L2_STATE[3:], r, v)
 
 
+def _resting_impulse_bound(s0: InitialState, mass_kg: float) -> float:
+    """N s: the largest hold impulse of a recoil slower than the resting speed (docs/model.md section 16:
+    10 sqrt(10 rtol) times the speed scale, the larger of the fastest satellite speed and the formation
+    size, section 10) on a tether whose two ends together weigh at most ``mass_kg``."""
+    size = np.linalg.norm(s0.r, axis=0).max()
+    speed = max(np.linalg.norm(s0.v, axis=0).max(), size)
+    return U.n_radps * mass_kg * 10.0 * np.sqrt(10.0 * 1e-10) * speed
+
+
+def _check_impulses(rec, s0: InitialState, mass_kg: float) -> None:
+    # Re-tautening impulses pull; the only other impulses here are resting holds (a recoil slower than the
+    # resting speed held at the length), which may push a little.
+    for imp in rec.impulses:
+        bound = _resting_impulse_bound(s0, mass_kg)
+        assert imp.impulse_Ns > 0.0 if imp.retaut else abs(imp.impulse_Ns) <= bound
+
+
 def _inertial_v(tr, i: int) -> np.ndarray:
     # Inertial velocities about the CM: v + z x r (docs/model.md section 7).
     r, v = tr.r[i], tr.v[i]
@@ -117,9 +134,11 @@ def test_events_are_not_stepped_over() -> None:
     # dense output no taut tension is negative and no slack tether is stretched beyond its length (the
     # bands are 10 rtol: 1e-9 of the length, 1e-9 of the initial tension scale; 1e-8 allowed).
     W = 0.99 * np.sqrt(10.0)
-    tr = simulate(TRI, _state(W, phase=0.5), _hold(1000.0), 1.1 * np.pi / (W - 1.0), tethers="unilateral")
+    s0 = _state(W, phase=0.5)
+    tr = simulate(TRI, s0, _hold(1000.0), 1.1 * np.pi / (W - 1.0), tethers="unilateral")
     rec = tr.unilateral
-    assert len(rec.impulses) >= 3 and all(imp.impulse_Ns > 0.0 for imp in rec.impulses)
+    assert sum(imp.retaut for imp in rec.impulses) >= 3
+    _check_impulses(rec, s0, 2.0 * M)
     grid = np.linspace(0.0, tr.t[-1], 20001)
     T = tension_on_grid(tr, grid)
     scale = U.force_rel_to_n(M * 1000.0 / 3.0 * W**2)
@@ -197,15 +216,16 @@ def test_reel_stop_slackens_every_tether_at_once_and_they_re_tauten() -> None:
     # W = 100 (1000 / 900)^2 (W L^2 conserved, docs/model.md section 6).
     rate = 200.0
     reel = ConstantRateReel(np.full(3, 1000.0), np.full(3, 900.0), rate)
-    tr = simulate(TRI, _state(100.0, rates=-np.full(3, rate)), reel, 0.5001, tethers="unilateral")
+    s0 = _state(100.0, rates=-np.full(3, rate))
+    tr = simulate(TRI, s0, reel, 0.5001, tethers="unilateral")
     rec = tr.unilateral
     assert rec.first_slack_times == (0.5, 0.5, 0.5)
-    assert tr.impulses == () and all(imp.t > 0.5 and imp.retaut for imp in rec.impulses)
+    assert tr.impulses == () and all(imp.t > 0.5 for imp in rec.impulses)
+    _check_impulses(rec, s0, 2.0 * M)
     rho, v_r, W1 = 900.0 / np.sqrt(3.0), rate / np.sqrt(3.0), 100.0 * (1000.0 / 900.0) ** 2
     t_star = 2.0 * v_r * rho / (v_r**2 + (W1 * rho) ** 2)
     first_back = min(iv[0][1] for iv in rec.slack_intervals)
     assert first_back - 0.5 == pytest.approx(t_star, rel=1e-2)
-    assert all(imp.impulse_Ns > 0.0 for imp in rec.impulses)
     assert rec.taut[-1].all() and np.all(tr.T_N[-1] > 0.0)
     # The bilateral model instead pushes at the stop (negative impulses; tests/simulation/test_simulator.py).
     rigid = simulate(TRI, _state(100.0, rates=-np.full(3, rate)), reel, 0.5001)
