@@ -20,11 +20,13 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.integrate import OdeSolution
-from scipy.integrate._ivp.ivp import METHODS
+from scipy.integrate import BDF, DOP853, LSODA, RK23, RK45, OdeSolution, Radau
 from scipy.optimize import brentq
 
 EventFn = Callable[[float, np.ndarray], float]
+
+METHODS = {"RK23": RK23, "RK45": RK45, "DOP853": DOP853, "Radau": Radau, "BDF": BDF, "LSODA": LSODA}
+"""The :func:`scipy.integrate.solve_ivp` methods by name."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -53,6 +55,8 @@ def integrate_to_event(fun: Callable[[float, np.ndarray], np.ndarray], t0: float
     ``options`` go to the SciPy solver (``rtol``, ``atol``, ``max_step``). Raises
     ``RuntimeError`` with the solver's message if a step fails.
     """
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {sorted(METHODS)}, got {method!r}")
     solver = METHODS[method](fun, t0, y0, t1, **options)
     directions = [float(getattr(e, "direction", 0.0)) for e in events]
     terminal = [bool(getattr(e, "terminal", False)) for e in events]
