@@ -31,7 +31,7 @@ from planner.simulation.dense import DenseState, StateSample, pack_state, unpack
 from planner.simulation.rhs import Evaluator, UskFn, WFn, mapped_tensions
 
 if TYPE_CHECKING:
-    from planner.simulation.unilateral import UnilateralRecord
+    from planner.simulation.unilateral_record import UnilateralRecord
 
 EventFn = Callable[[float, np.ndarray], float]
 TetherModel = Literal["rigid", "unilateral"]
@@ -66,7 +66,7 @@ class Trajectory:
     slack tether, ``first_slack_time`` is the first time any tether goes slack, ``impulses``
     holds the impulses at the reel's rate jumps only, the drift of a slack tether is its
     relative gap, and ``unilateral`` records the slack intervals and every impulse
-    (:class:`~planner.simulation.unilateral.UnilateralRecord`); it is ``None`` for rigid tethers.
+    (:class:`~planner.simulation.unilateral_record.UnilateralRecord`); it is ``None`` for rigid tethers.
     """
 
     formation: fm.Formation

@@ -51,6 +51,7 @@ from planner.simulation.simulator import (
     _segments,
 )
 from planner.simulation.stepping import integrate_to_event
+from planner.simulation.unilateral_record import TetherImpulse, UnilateralRecord
 
 BAND = 10.0
 """Event bands in units of ``rtol``: of the length (gap), the initial tension scale and the speed scale."""
@@ -60,42 +61,6 @@ DRIFT = 1000.0
 
 RESTING = 10.0
 """The resting speed is this times ``sqrt(band)`` times the speed scale (see :class:`_Run`)."""
-
-
-@dataclass(frozen=True)
-class TetherImpulse:
-    """One tether's impulse: time (Hill units), 0-based tether, impulse (N s), and whether the
-    tether was slack before (a re-tautening impact) rather than taut at a reel rate jump."""
-
-    t: float
-    tether: int
-    impulse_Ns: float
-    retaut: bool
-
-
-@dataclass(frozen=True, eq=False)
-class UnilateralRecord:
-    """What the unilateral tethers did in one run (times in Hill units).
-
-    ``slack_intervals[k]`` are tether ``k``'s ``(start, end)`` slack intervals (an interval
-    still open at the end closes at the final time); ``first_slack_times[k]`` the first start,
-    ``None`` if it never went slack; ``impulses`` every non-zero tether impulse. The taut set is
-    ``taut[i]`` from ``piece_starts[i]`` on, within a reel segment ending at ``reel_ends[i]``.
-    """
-
-    restitution: float
-    slack_intervals: tuple[tuple[tuple[float, float], ...], ...]
-    first_slack_times: tuple[float | None, ...]
-    impulses: tuple[TetherImpulse, ...]
-    piece_starts: np.ndarray
-    reel_ends: np.ndarray
-    taut: np.ndarray
-    max_condition: float
-
-    def piece_index(self, t_hill: np.ndarray) -> np.ndarray:
-        """Index of the piece holding each time (the later one at an event: the right limit)."""
-        i = np.searchsorted(self.piece_starts, np.asarray(t_hill, float), side="right") - 1
-        return np.clip(i, 0, self.piece_starts.size - 1)
 
 
 @dataclass(frozen=True)
