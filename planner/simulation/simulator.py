@@ -31,7 +31,7 @@ from planner.simulation.dense import DenseState, StateSample, pack_state, unpack
 from planner.simulation.rhs import CmHold, Evaluator, UskFn, WFn, mapped_tensions
 
 if TYPE_CHECKING:
-    from planner.simulation.unilateral import UnilateralRecord
+    from planner.simulation.unilateral_record import UnilateralRecord
 
 EventFn = Callable[[float, np.ndarray], float]
 TetherModel = Literal["rigid", "unilateral"]
@@ -66,7 +66,7 @@ class Trajectory:
     slack tether, ``first_slack_time`` is the first time any tether goes slack, ``impulses``
     holds the impulses at the reel's rate jumps only, the drift of a slack tether is its
     relative gap, and ``unilateral`` records the slack intervals and every impulse
-    (:class:`~planner.simulation.unilateral.UnilateralRecord`); it is ``None`` for rigid tethers.
+    (:class:`~planner.simulation.unilateral_record.UnilateralRecord`); it is ``None`` for rigid tethers.
     """
 
     formation: fm.Formation
@@ -265,10 +265,23 @@ def simulate(formation: fm.Formation, state0: InitialState, reel: ReelProfile, d
         Optional feedback that holds the CM on a given path (:class:`~planner.simulation.rhs.CmHold`),
         added to ``usk``; ``Trajectory.usk`` records ``usk`` alone, :meth:`CmHold.feedback` the rest.
 
+    Returns
+    -------
+    Trajectory
+        With unilateral tethers, ``trajectory.unilateral`` holds per tether ``k`` its
+        ``slack_intervals[k]`` (Hill-time ``(start, end)`` pairs) and ``first_slack_times[k]``
+        (``None`` if never slack), and ``impulses``, every non-zero tether impulse as
+        ``TetherImpulse(t, tether, impulse_Ns, retaut)``; ``T_N`` and :func:`tension_on_grid`
+        give zero for a slack tether.
+
     Raises
     ------
     InputError
-        An unknown ``tethers`` model, or ``restitution`` outside ``[0, 1]``.
+        An unknown ``tethers`` model, ``restitution`` outside ``[0, 1]``, or (unilateral) a
+        tether that starts longer than its reel length.
+    SolveError
+        The integration fails, or (unilateral) the tethers switch without end (more than
+        10,000 changes and impulses).
     """
     if tethers == "unilateral":
         from planner.simulation.unilateral import simulate_unilateral

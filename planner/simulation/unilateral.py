@@ -51,48 +51,16 @@ from planner.simulation.simulator import (
     _segments,
 )
 from planner.simulation.stepping import integrate_to_event
+from planner.simulation.unilateral_record import TetherImpulse, UnilateralRecord
 
 BAND = 10.0
 """Event bands in units of ``rtol``: of the length (gap), the initial tension scale and the speed scale."""
 
+DRIFT = 1000.0
+"""Rate errors of a taut tether below this many rate tolerances are integration drift, corrected."""
+
 RESTING = 10.0
 """The resting speed is this times ``sqrt(band)`` times the speed scale (see :class:`_Run`)."""
-
-
-@dataclass(frozen=True)
-class TetherImpulse:
-    """One tether's impulse: time (Hill units), 0-based tether, impulse (N s), and whether the
-    tether was slack before (a re-tautening impact) rather than taut at a reel rate jump."""
-
-    t: float
-    tether: int
-    impulse_Ns: float
-    retaut: bool
-
-
-@dataclass(frozen=True, eq=False)
-class UnilateralRecord:
-    """What the unilateral tethers did in one run (times in Hill units).
-
-    ``slack_intervals[k]`` are tether ``k``'s ``(start, end)`` slack intervals (an interval
-    still open at the end closes at the final time); ``first_slack_times[k]`` the first start,
-    ``None`` if it never went slack; ``impulses`` every non-zero tether impulse. The taut set is
-    ``taut[i]`` from ``piece_starts[i]`` on, within a reel segment ending at ``reel_ends[i]``.
-    """
-
-    restitution: float
-    slack_intervals: tuple[tuple[tuple[float, float], ...], ...]
-    first_slack_times: tuple[float | None, ...]
-    impulses: tuple[TetherImpulse, ...]
-    piece_starts: np.ndarray
-    reel_ends: np.ndarray
-    taut: np.ndarray
-    max_condition: float
-
-    def piece_index(self, t_hill: np.ndarray) -> np.ndarray:
-        """Index of the piece holding each time (the later one at an event: the right limit)."""
-        i = np.searchsorted(self.piece_starts, np.asarray(t_hill, float), side="right") - 1
-        return np.clip(i, 0, self.piece_starts.size - 1)
 
 
 @dataclass(frozen=True)
@@ -117,6 +85,7 @@ class _Run:
         # A tether that must climb the gap band delta before it re-tautens hits at least at about
         # sqrt(2 a delta) ~ sqrt(2 band) times the speed scale; slower impacts and recoils are resting.
         self.v_rest = RESTING * np.sqrt(self.band) * speed
+        self.v_drift = DRIFT * self.tol_u
         self.tol_T = 0.0
         self.taut = np.ones(ev.K, dtype=bool)
         self.impulses: list[TetherImpulse] = []
@@ -174,12 +143,12 @@ class _Run:
                ) -> tuple[np.ndarray, np.ndarray]:
         """Apply any impact at ``(t, y)`` and choose the taut set; returns ``(y, J)``."""
         ev = self.ev
-        ev.evaluate(t, y, t_reel)
+        y = self._correct_drift(t, y, t_reel)
         A, b, B = ev.matrices()
         dist, rates = ev.lengths_and_rates()
         length, ldot, _ = ev.reel.profile(t_reel)
         gap, u = dist - length, rates - ldot
-        at = gap >= -0.5 * self.band * length
+        at = self.taut | (gap >= -0.5 * self.band * length)
         J = np.zeros(ev.K)
         hitting = at & (u > self.tol_u)
         if hitting.any():
@@ -201,13 +170,32 @@ class _Run:
             shift[taut] = self.ev.solve(A[np.ix_(taut, taut)], -dist[taut] * gap[taut], t)
             y = y.copy()
             y[6:6 + 3 * ev.S] += B @ shift
-        for k in np.flatnonzero(J > 0.0):
+        for k in np.flatnonzero(J != 0.0):
             self.impulses.append(TetherImpulse(t, int(k), float(ev.formation.units.n_radps * J[k]),
                                                not bool(self.taut[k])))
-        self._switch(t, taut)
+        self.switch(t, taut)
         return y, J
 
-    def _switch(self, t: float, taut: np.ndarray) -> None:
+    def _correct_drift(self, t: float, y: np.ndarray, t_reel: float) -> np.ndarray:
+        """Give every taut tether whose rate has drifted by less than ``v_drift`` its reel rate
+        (the integration holds the constraint at acceleration level only; at rtol 1e-10 its rate
+        drifts by about 1e-9 of the speed scale over a long segment). Leaves ``y`` evaluated."""
+        ev = self.ev
+        ev.evaluate(t, y, t_reel)
+        A, _, B = ev.matrices()
+        dist, rates = ev.lengths_and_rates()
+        u = rates - ev.reel.profile(t_reel)[1]
+        fix = self.taut & (np.abs(u) < self.v_drift) & (u != 0.0)
+        if not fix.any():
+            return y
+        x = np.zeros(ev.K)
+        x[fix] = ev.solve(A[np.ix_(fix, fix)], -dist[fix] * u[fix], t)
+        y = y.copy()
+        y[6 + 3 * ev.S:] += B @ x
+        ev.evaluate(t, y, t_reel)
+        return y
+
+    def switch(self, t: float, taut: np.ndarray) -> None:
         for k in range(self.ev.K):
             if self.taut[k] and not taut[k]:
                 self.open[k] = t
@@ -237,14 +225,16 @@ def _piece_rhs(run: _Run, taut: np.ndarray, reel_end: float) -> Any:
     return lambda t, x: run.rhs(t, x, t if t < reel_end else left, taut)
 
 
-def _check_not_stretched(ev: Evaluator, y: np.ndarray) -> None:
-    """A unilateral tether cannot start longer than its reel length (by more than 1e-6 of it)."""
-    ev.evaluate(0.0, y, 0.0)
-    dist = ev.lengths_and_rates()[0]
-    length = ev.reel.profile(0.0)[0]
+def _start(run: _Run, y: np.ndarray) -> None:
+    """The tethers shorter than their length at ``t = 0`` start slack; none may start stretched
+    (beyond its length by more than 1e-6 of it)."""
+    run.ev.evaluate(0.0, y, 0.0)
+    dist = run.ev.lengths_and_rates()[0]
+    length = run.ev.reel.profile(0.0)[0]
     for k in np.flatnonzero(dist > length * (1.0 + 1e-6)):
         raise InputError(f"tether {k} (0-based) starts at {dist[k]:.6g} m, beyond its length "
                          f"{length[k]:.6g} m: an inextensible tether cannot be stretched")
+    run.switch(0.0, dist - length >= -0.5 * run.band * length)
 
 
 def _integrate_segment(run: _Run, seg: tuple[float, float], y: np.ndarray, opts: dict[str, Any],
@@ -305,7 +295,7 @@ def simulate_unilateral(formation: fm.Formation, state0: InitialState, reel: Ree
     run = _Run(ev, float(restitution), rtol, float(scale_atol[-1]))
     y = pack_state(state0.R, state0.V, state0.r, state0.v)
     run.tol_T = run.band * _tension_scale(ev, y)
-    _check_not_stretched(ev, y)
+    _start(run, y)
     opts: dict[str, Any] = {"method": method, "rtol": rtol,
                                "atol": rtol * scale_atol if atol is None else atol,
                                "max_step": np.inf if max_step is None else max_step}
@@ -313,7 +303,7 @@ def simulate_unilateral(formation: fm.Formation, state0: InitialState, reel: Ree
     pieces: list[_Piece] = []
     for i, seg in enumerate(_segments(reel, duration_hill, breakpoints)):
         y, J = run.settle(seg[0], y, seg[0], run.taut.copy())
-        if (i == 0 or seg[0] in jumps_at) and np.any(J > 0.0):
+        if (i == 0 or seg[0] in jumps_at) and np.any(J != 0.0):
             run.reel_impulses.append(ReelImpulse(seg[0], formation.units.n_radps * J))
         y, stopped = _integrate_segment(run, seg, y, opts, events, pieces, max_switches)
         if stopped:
