@@ -215,7 +215,8 @@ def simulate(formation: fm.Formation, state0: InitialState, reel: ReelProfile, d
              atol: float | np.ndarray | None = None, method: str = "DOP853", t_eval: np.ndarray | None = None,
              max_step: float | None = None, events: Sequence[EventFn] = (), n_ref0: np.ndarray | None = None,
              max_condition: float = 1e10, breakpoints: Sequence[float] = (), tethers: TetherModel = "rigid",
-             restitution: float = 0.0, cm_hold: CmHold | None = None) -> Trajectory:
+             restitution: float = 0.0, cm_hold: CmHold | None = None,
+             max_switches: int = 10000) -> Trajectory:
     """Integrate the formation from ``state0`` for ``duration_hill`` under the reel profile ``reel``.
 
     Parameters
@@ -261,6 +262,9 @@ def simulate(formation: fm.Formation, state0: InitialState, reel: ReelProfile, d
     restitution
         Coefficient of restitution ``e`` in ``[0, 1]`` of a re-tautening impact (unilateral
         tethers only; 0 inelastic, 1 elastic).
+    max_switches
+        Unilateral tethers only: the most slack/taut changes and impulses before the run is
+        refused as chattering (:class:`~planner.errors.SolveError`).
     cm_hold
         Optional feedback that holds the CM on a given path (:class:`~planner.simulation.rhs.CmHold`),
         added to ``usk``; ``Trajectory.usk`` records ``usk`` alone, :meth:`CmHold.feedback` the rest.
@@ -289,7 +293,7 @@ def simulate(formation: fm.Formation, state0: InitialState, reel: ReelProfile, d
         return simulate_unilateral(formation, state0, reel, duration_hill, restitution=restitution, usk=usk,
                                    w=w, rtol=rtol, atol=atol, method=method, t_eval=t_eval, max_step=max_step,
                                    events=events, n_ref0=n_ref0, max_condition=max_condition,
-                                   breakpoints=breakpoints, cm_hold=cm_hold)
+                                   breakpoints=breakpoints, cm_hold=cm_hold, max_switches=max_switches)
     if tethers != "rigid":
         raise InputError(f"tethers must be \"rigid\" or \"unilateral\", got {tethers!r}")
     if not (np.isfinite(duration_hill) and duration_hill > 0.0):

@@ -54,6 +54,10 @@ from planner.solving.verify import (
 HOLD_RATE = 30.0
 """Rate (multiples of n) of the CM-hold feedback: ten times the fastest motion about L2 (2.5 n)."""
 
+MAX_SWITCHES = 100
+"""Slack/taut changes and impulses a unilateral replay follows before it is reported as chattering
+(a formation whose tethers snap taut again and again has failed long before)."""
+
 SAG_LIMIT = 0.01
 """Sag over length beyond which the straight-tether model is not valid."""
 
@@ -194,7 +198,7 @@ def replay_in_model(solution: Solution, summary: dict[str, Any], model: ModelSpe
     if model.tethers == "unilateral":
         try:
             traj = replay_commands(formation, solution, rtol, tethers="unilateral",
-                                   restitution=model.restitution, **options)
+                                   restitution=model.restitution, max_switches=MAX_SWITCHES, **options)
         except SolveError as exc:
             # Slack tethers that snap taut again and again without settling: the free flight is
             # not resolved, but the rigid replay still says when and by how much the floor fails.
