@@ -15,6 +15,7 @@ from collections.abc import Callable
 from planner.errors import ProblemFileError
 from planner.physics.constants import SECONDS_PER_DAY, Units
 from planner.physics.formation import TetherGraph
+from planner.problem import solver_options
 from planner.problem.reader import Table, show, type_name
 from planner.problem.spec import (
     BoundsSpec,
@@ -36,13 +37,6 @@ PeriodLookup = Callable[[OrbitSpec, Units], float]
 ORBIT_FAMILIES = ("l2", "lyapunov", "halo", "vertical")
 ORBIT_PARAMETERS = ("ax_km", "az_km", "jacobi")
 _OPTION_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]{0,63}$")
-_POSITIVE_OPTIONS = ("tol", "acceptable_tol", "constr_viol_tol", "dual_inf_tol", "compl_inf_tol",
-                     "max_wall_time", "max_cpu_time", "mu_init", "bound_push", "bound_frac")
-_INTEGER_OPTIONS = {"max_iter": (0, 10**7), "print_level": (0, 12), "acceptable_iter": (0, 10**6)}
-_CHOICE_OPTIONS = {"linear_solver": ("mumps", "ma27", "ma57", "ma77", "ma86", "ma97", "pardiso", "spral"),
-                   "mu_strategy": ("monotone", "adaptive"),
-                   "hessian_approximation": ("exact", "limited-memory"),
-                   "nlp_scaling_method": ("none", "user-scaling", "gradient-based", "equilibration-based")}
 
 
 def _positive(x: float) -> bool:
@@ -307,23 +301,13 @@ def solver_section(t: Table | None) -> SolverSpec:
                 raise opts.error(name, f"expected a string, integer or float, got {type_name(value)}")
             if isinstance(value, float) and not math.isfinite(value):
                 raise opts.error(name, f"expected a finite number, got {show(value)}")
-            _check_known_option(opts, name, value)
+            refused = solver_options.check_option(backend or "ipopt", name, value)
+            if refused is not None:
+                raise opts.error(name, refused)
             opts.used.add(name)
             options.append((name, value))
     t.finish()
     return SolverSpec(backend=backend, options=tuple(options), codegen=codegen)  # type: ignore[arg-type]
-
-
-def _check_known_option(opts: Table, name: str, value: str | int | float) -> None:
-    """Type and range of the common IPOPT options (others are passed through unchecked)."""
-    if name in _POSITIVE_OPTIONS and (isinstance(value, str) or value <= 0):
-        raise opts.error(name, f"expected a positive number, got {show(value)}")
-    if name in _INTEGER_OPTIONS:
-        lo, hi = _INTEGER_OPTIONS[name]
-        if not isinstance(value, int) or not lo <= value <= hi:
-            raise opts.error(name, f"expected an integer in [{lo}, {hi}], got {show(value)}")
-    if name in _CHOICE_OPTIONS and value not in _CHOICE_OPTIONS[name]:
-        raise opts.error(name, f"expected one of {', '.join(_CHOICE_OPTIONS[name])}, got {show(value)}")
 
 
 def _triangle_ok(lengths: tuple[float, ...], margin: float) -> str | None:

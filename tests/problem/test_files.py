@@ -214,7 +214,7 @@ CASES = [
     ("untethered satellite", "deploy",
      both(edit("formation.masses_kg", [100.0] * 4), edit("formation.tethers", [[2, 3], [3, 1], [1, 2]])),
      "formation.tethers", "satellite 4"),
-    ("solver tolerance", "deploy", edit("solver.options.tol", -1.0), "solver.options.tol", "positive"),
+    ("solver tolerance", "deploy", edit("solver.options.tol", -1.0), "solver.options.tol", "a number in (0, 1]"),
     ("solver iterations", "deploy", edit("solver.options.max_iter", 1.5), "solver.options.max_iter",
      "integer"),
     ("solver linear solver", "deploy", edit("solver.options.linear_solver", "gauss"),
@@ -279,9 +279,12 @@ def test_units_table_and_unit_conversions() -> None:
 
 def test_python_in_strings_is_never_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.chdir(tmp_path)
-    p = load_problem(str(DATA / "code-in-string.toml"))
+    text = (DATA / "code-in-string.toml").read_text("utf-8")
+    p = parse_problem(text.split("[solver.options]")[0], "code-in-string.toml")
     assert p.description == "__import__('os').system('touch tetherplan-pwned')"
-    assert dict(p.solver.options)["print_user_options"] == "exec(open('x').read())"
+    with pytest.raises(ProblemFileError) as info:  # a solver option's value is checked, never run
+        load_problem(str(DATA / "code-in-string.toml"))
+    assert info.value.key == "solver.options.mu_strategy"
     with pytest.raises(ProblemFileError) as info:
         load_problem(str(DATA / "code-injection.toml"))
     assert info.value.key == "guess.law"

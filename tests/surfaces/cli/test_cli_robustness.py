@@ -131,6 +131,13 @@ EXPECTED_KEY: dict[str, str | None] = {
     "whitespace-only.toml": "name",
     "zero-length.toml": "formation.initial_lengths_m[2]",
     "zero-mass.toml": "formation.masses_kg[3]",
+    "solver-option-output-file.toml": "solver.options.output_file",
+    "solver-option-file-name.toml": "solver.options.option_file_name",
+    "solver-option-print-level.toml": "solver.options.print_level",
+    "solver-option-unknown.toml": "solver.options.no_such_option",
+    "solver-option-bad-choice.toml": "solver.options.mu_strategy",
+    "solver-option-huge-integer.toml": "solver.options.max_iter",
+    "fatrop-option-file.toml": "solver.options.output_file",
 }
 
 GAPS: dict[tuple[str, str], str] = {}
