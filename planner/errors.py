@@ -6,6 +6,17 @@ printing the message as one line.
 
 from __future__ import annotations
 
+MAX_SHOWN = 80
+"""Longest file name or key an error message repeats in full (longer ones are cut in the middle)."""
+
+
+def shorten(text: str, limit: int = MAX_SHOWN) -> str:
+    """``text`` cut to at most ``limit`` characters, keeping its start and end."""
+    if len(text) <= limit:
+        return text
+    keep = (limit - 3) // 2
+    return f"{text[:keep]}...{text[-keep:]}"
+
 
 class TetherplanError(Exception):
     """Base class of every error the product reports to a user."""
@@ -22,7 +33,7 @@ class ProblemFileError(InputError):
         self.path = path
         self.key = key
         self.expected = expected
-        super().__init__(f"{path}: {key}: {expected}")
+        super().__init__(f"{shorten(path, 4 * MAX_SHOWN)}: {shorten(key)}: {expected}")
 
 
 class SolveError(TetherplanError):

@@ -13,6 +13,7 @@ import difflib
 import math
 import re
 import tomllib
+import unicodedata
 from collections.abc import Callable, Iterable
 from typing import Any
 
@@ -32,8 +33,14 @@ def parse_toml(text: str, source: str, kind: str) -> dict[str, Any]:
         raise ProblemFileError(source, where, f"invalid TOML: {exc}") from None
     except RecursionError:
         raise ProblemFileError(source, "file", f"nested too deeply for a {kind}") from None
+    except ValueError as exc:  # an integer literal beyond Python's 4300-digit conversion limit
+        raise ProblemFileError(source, "file", f"a number too long to read ({str(exc)[:60]})") from None
 
 _MAX_REPR = 40
+
+CONTROL_CATEGORIES = frozenset({"Cc", "Cf", "Cs", "Co", "Cn", "Zl", "Zp"})
+"""Unicode categories refused in strings: control and format characters (NUL, tab, ESC, bidi
+overrides, ...), surrogates, private and unassigned code points, line and paragraph separators."""
 
 
 def show(value: object) -> str:
@@ -168,8 +175,11 @@ class Table:
             return default
         if not isinstance(value, str):
             raise self.error(name, f"expected a string, got {type_name(value)} {show(value)}")
-        if "\n" in value or "\r" in value:
-            raise self.error(name, "expected a one-line string")
+        bad = next((c for c in value if unicodedata.category(c) in CONTROL_CATEGORIES), None)
+        if bad is not None:
+            what = "a line break" if bad in "\n\r\v\f\x1c\x1d\x1e\x85\u2028\u2029" else "a control character"
+            raise self.error(name, f"expected a one-line string without control characters, found {what} "
+                                   f"(U+{ord(bad):04X})")
         return value
 
     def choice(self, name: str, options: Iterable[str], default: str | None = None) -> str | None:
@@ -258,7 +268,7 @@ class Table:
             return f"unknown unit suffix; expected one of {', '.join(same_stem)}"
         if name in self.known:
             return "not allowed here together with the other keys given"
-        close = difflib.get_close_matches(name, sorted(self.known), n=1)
+        close = difflib.get_close_matches(name, sorted(self.known), n=1) if len(name) <= 200 else []
         hint = f"; did you mean {close[0]}?" if close else ""
         known = ", ".join(sorted(self.known)) or "none"
         return f"unknown key{hint} (accepted keys: {known})"

@@ -15,6 +15,7 @@ from collections.abc import Callable
 from planner.errors import ProblemFileError
 from planner.physics.constants import SECONDS_PER_DAY, Units
 from planner.physics.formation import TetherGraph
+from planner.problem import ranges as R
 from planner.problem import solver_options
 from planner.problem.reader import Table, show, type_name
 from planner.problem.spec import (
@@ -39,6 +40,9 @@ ORBIT_PARAMETERS = ("ax_km", "az_km", "jacobi")
 _OPTION_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]{0,63}$")
 
 
+_in = R.checker
+
+
 def _positive(x: float) -> bool:
     return x > 0.0
 
@@ -47,7 +51,7 @@ def units_section(t: Table | None) -> Units:
     """``[units]``: the gravitational parameter of the small primary."""
     if t is None:
         return Units()
-    mu = t.positive("mu_E_m3ps2", "m^3/s^2", required=True)
+    mu = t.number("mu_E_m3ps2", "m^3/s^2", required=True, **_in(R.MU_M3PS2))
     t.finish()
     assert mu is not None
     return Units(mu_m3ps2=mu)
@@ -93,33 +97,38 @@ def _normal(t: Table) -> tuple[float, float, float]:
                 raise t.error(other, "give either normal or normal_tilt_deg/normal_azimuth_deg, not both")
         vec = t.numbers("normal", 3, scalar_ok=False)
         assert vec is not None
-        norm = math.sqrt(sum(x * x for x in vec))
-        if norm == 0.0:
+        big = max(abs(x) for x in vec)  # scaled first: neither 1e300 nor subnormal components over/underflow
+        if big == 0.0:
             raise t.error("normal", "expected a non-zero vector [x, y, z]")
-        return (vec[0] / norm, vec[1] / norm, vec[2] / norm)
+        unit = [x / big for x in vec]
+        norm = math.sqrt(sum(x * x for x in unit))
+        return (unit[0] / norm, unit[1] / norm, unit[2] / norm)
     tilt = t.number("normal_tilt_deg", "deg", default=0.0, check=lambda x: 0.0 <= x <= 180.0,
                     what="an angle in [0, 180]")
-    azimuth = t.number("normal_azimuth_deg", "deg", default=0.0)
+    azimuth = t.number("normal_azimuth_deg", "deg", default=0.0, **_in(R.ANGLE_DEG))
     assert tilt is not None and azimuth is not None
     return tilt_azimuth_normal(tilt, azimuth)
 
 
 def formation_section(t: Table, units: Units) -> FormationSpec:
     """``[formation]``: masses, tether graph, initial lengths, rates, spin and orientation."""
-    masses = t.numbers("masses_kg", None, "kg", required=True, check=_positive, what="a positive mass",
+    masses = t.numbers("masses_kg", None, "kg", required=True, **_in(R.MASS_KG),
                        scalar_ok=False)
     assert masses is not None
     if len(masses) < 2:
         raise t.error("masses_kg", "expected at least two satellites")
     edges = _tethers(t, len(masses))
     n_teth = len(edges)
-    lengths = t.numbers("initial_lengths_m", n_teth, "m", required=True, check=_positive,
-                        what="a positive length")
-    rates = t.numbers("initial_rates_mps", n_teth, "m/s") or (0.0,) * n_teth
+    lengths = t.numbers("initial_lengths_m", n_teth, "m", required=True,
+                        **_in(R.LENGTH_M))
+    rates = t.numbers("initial_rates_mps", n_teth, "m/s", **_in(R.RATE_MPS.signed())) or (0.0,) * n_teth
     spin = t.quantity("spin_rate", {"n": units.n_radps, "radps": 1.0}, required=True)
     assert spin is not None and lengths is not None
+    if not R.SPIN_RADPS(abs(spin[1])):
+        raise t.error(f"spin_rate_{spin[0]}", f"expected a spin rate of magnitude {R.SPIN_RADPS.what} "
+                                              f"rad/s, got {spin[1]:.3g} rad/s")
     normal = _normal(t)
-    phase = t.number("phase_deg", "deg", default=0.0)
+    phase = t.number("phase_deg", "deg", default=0.0, **_in(R.ANGLE_DEG))
     assert phase is not None
     t.finish()
     return FormationSpec(masses_kg=masses, tethers=edges, initial_lengths_m=lengths, initial_rates_mps=rates,
@@ -147,9 +156,9 @@ def orbit_section(t: Table | None) -> OrbitSpec:
     if family == "lyapunov" and parameter == "az_km":
         raise t.error("az_km", "a planar Lyapunov orbit has no z-amplitude; give ax_km or jacobi")
     if parameter == "jacobi":
-        value = t.number("jacobi", required=True)
+        value = t.number("jacobi", required=True, **_in(R.JACOBI))
     else:
-        value = t.positive(parameter, "km", required=True)
+        value = t.number(parameter, "km", required=True, **_in(R.AMPLITUDE_KM))
     if family != "halo" and t.has("branch"):
         raise t.error("branch", "only the halo family has a northern/southern branch; remove it")
     branch = t.choice("branch", ("northern", "southern"), default="northern")
@@ -182,12 +191,18 @@ def horizon_section(t: Table, units: Units, orbit: OrbitSpec, period_s: PeriodLo
     free = t.boolean("free_final_time")
     if duration > MAX_DURATION_S:
         raise t.error(f"duration_{unit}", f"at most {MAX_DURATION_S / 86400.0:.0f} days (20 years)")
+    if duration < R.DURATION_S.low:
+        raise t.error(f"duration_{unit}", f"at least {R.DURATION_S.low:g} s")
     lo = t.quantity("duration_min", _duration_factors(units), check=_positive, what="a positive duration")
     hi = t.quantity("duration_max", _duration_factors(units), check=_positive, what="a positive duration")
     if not free:
         for name, q in (("duration_min", lo), ("duration_max", hi)):
             if q is not None:
                 raise t.error(f"{name}_{q[0]}", "only allowed with free_final_time = true")
+    for name, q in (("duration_min", lo), ("duration_max", hi)):
+        if q is not None and not R.DURATION_S(q[1]):
+            raise t.error(f"{name}_{q[0]}",
+                          f"expected a duration in [1 s, {MAX_DURATION_S / 86400.0:.0f} days]")
     if lo is not None and hi is not None and lo[1] > hi[1]:
         raise t.error(f"duration_min_{lo[0]}", f"must not exceed duration_max_{hi[0]}")
     if (lo is not None and duration < lo[1]) or (hi is not None and duration > hi[1]):
@@ -200,13 +215,13 @@ def horizon_section(t: Table, units: Units, orbit: OrbitSpec, period_s: PeriodLo
 
 def bounds_section(t: Table, n_teth: int) -> BoundsSpec:
     """``[bounds]``: tension, length, reel-rate and thrust limits."""
-    t_min = t.nonnegative("tension_min_N", "N", required=True)
-    t_max = t.positive("tension_max_N", "N")
+    t_min = t.number("tension_min_N", "N", required=True, **_in(R.TENSION_N))
+    t_max = t.number("tension_max_N", "N", **_in(R.TENSION_N))
     assert t_min is not None
     if t_max is not None and t_max <= t_min:
         raise t.error("tension_max_N", f"must exceed tension_min_N = {t_min:g} N")
-    l_min = t.numbers("length_min_m", n_teth, "m", required=True, check=_positive, what="a positive length")
-    l_max = t.numbers("length_max_m", n_teth, "m", required=True, check=_positive, what="a positive length")
+    l_min = t.numbers("length_min_m", n_teth, "m", required=True, **_in(R.LENGTH_M))
+    l_max = t.numbers("length_max_m", n_teth, "m", required=True, **_in(R.LENGTH_M))
     assert l_min is not None and l_max is not None
     for k, (lo, hi) in enumerate(zip(l_min, l_max, strict=True)):
         if lo > hi:
@@ -214,13 +229,14 @@ def bounds_section(t: Table, n_teth: int) -> BoundsSpec:
     margin = t.number("triangle_margin", default=0.0, check=lambda x: 0.0 <= x < 1.0,
                       what="a relative margin in [0, 1)")
     sk = t.boolean("station_keeping")
-    usk_max = t.positive("usk_max_mps2", "m/s^2")
+    usk_max = t.number("usk_max_mps2", "m/s^2", **_in(R.USK_MPS2))
     if usk_max is not None and not sk:
         raise t.error("usk_max_mps2", "only allowed with station_keeping = true")
     spec = BoundsSpec(tension_min_N=t_min, length_min_m=l_min, length_max_m=l_max, tension_max_N=t_max,
-                      rate_max_mps=t.positive("rate_max_mps", "m/s"),
-                      accel_max_mps2=t.positive("accel_max_mps2", "m/s^2"), triangle_margin=margin or 0.0,
-                      station_keeping=sk, usk_max_mps2=usk_max, cm_box_km=t.positive("cm_box_km", "km"))
+                      rate_max_mps=t.number("rate_max_mps", "m/s", **_in(R.RATE_MPS)),
+                      accel_max_mps2=t.number("accel_max_mps2", "m/s^2", **_in(R.ACCEL_MPS2)),
+                      triangle_margin=margin or 0.0, station_keeping=sk, usk_max_mps2=usk_max,
+                      cm_box_km=t.number("cm_box_km", "km", **_in(R.CM_BOX_KM)))
     t.finish()
     return spec
 
@@ -229,10 +245,11 @@ def final_section(t: Table | None, n_teth: int) -> FinalSpec:
     """``[final]``: terminal lengths, rates, accelerations, tautness and CM box."""
     if t is None:
         return FinalSpec()
-    spec = FinalSpec(lengths_m=t.numbers("lengths_m", n_teth, "m", check=_positive, what="a positive length"),
-                     rates_mps=t.numbers("rates_mps", n_teth, "m/s"),
-                     accels_mps2=t.numbers("accels_mps2", n_teth, "m/s^2"),
-                     taut_after_stop=t.boolean("taut_after_stop"), cm_box_km=t.positive("cm_box_km", "km"))
+    spec = FinalSpec(lengths_m=t.numbers("lengths_m", n_teth, "m", **_in(R.LENGTH_M)),
+                     rates_mps=t.numbers("rates_mps", n_teth, "m/s", **_in(R.RATE_MPS.signed())),
+                     accels_mps2=t.numbers("accels_mps2", n_teth, "m/s^2", **_in(R.ACCEL_MPS2.signed())),
+                     taut_after_stop=t.boolean("taut_after_stop"),
+                     cm_box_km=t.number("cm_box_km", "km", **_in(R.CM_BOX_KM)))
     t.finish()
     return spec
 
@@ -242,7 +259,7 @@ def objective_section(t: Table | None) -> ObjectiveSpec:
     if t is None:
         return ObjectiveSpec()
     base = ObjectiveSpec()
-    weights = {name: t.nonnegative(name, default=getattr(base, name))
+    weights = {name: t.number(name, default=getattr(base, name), **_in(R.WEIGHT))
                for name in ("libration", "spin_deviation", "station_keeping", "reel_effort", "final_time")}
     t.finish()
     return ObjectiveSpec(**weights)  # type: ignore[arg-type]
@@ -253,12 +270,12 @@ def scales_section(t: Table | None, units: Units, formation: FormationSpec) -> S
     mean_length = sum(formation.initial_lengths_m) / len(formation.initial_lengths_m)
     if t is None:
         return ScalesSpec(length_ref_m=mean_length, time_ref_s=units.time_s)
-    length = t.positive("length_ref_m", "m", default=mean_length)
+    length = t.number("length_ref_m", "m", default=mean_length, **_in(R.LENGTH_M))
     if t.has("time_ref") and t.has("time_ref_s"):
         raise t.error("time_ref", "give either time_ref = \"hill\" or time_ref_s, not both")
     t.choice("time_ref", ("hill",))
-    time = t.positive("time_ref_s", "s", default=units.time_s)
-    usk = t.positive("usk_ref_mps2", "m/s^2", default=ScalesSpec.usk_ref_mps2)
+    time = t.number("time_ref_s", "s", default=units.time_s, **_in(R.TIME_REF_S))
+    usk = t.number("usk_ref_mps2", "m/s^2", default=ScalesSpec.usk_ref_mps2, **_in(R.USK_MPS2))
     t.finish()
     assert length is not None and time is not None and usk is not None
     return ScalesSpec(length_ref_m=length, time_ref_s=time, usk_ref_mps2=usk)

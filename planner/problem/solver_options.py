@@ -90,12 +90,14 @@ IPOPT: dict[str, Option] = {
     "fixed_mu_oracle": Choice(("probing", "loqo", "quality-function", "average_compl")),
     "adaptive_mu_globalization": Choice(("kkt-error", "obj-constr-filter", "never-monotone-mode")),
     "mu_init": _POSITIVE, "mu_max": _POSITIVE, "mu_max_fact": _POSITIVE, "mu_min": _POSITIVE,
-    "mu_target": Real(0.0, 1e20), "barrier_tol_factor": _POSITIVE, "mu_linear_decrease_factor": Real(0.0, 1.0, True),
+    "mu_target": Real(0.0, 1e20), "barrier_tol_factor": _POSITIVE,
+    "mu_linear_decrease_factor": Real(0.0, 1.0, True),
     "mu_superlinear_decrease_power": Real(1.0, 2.0, True), "tau_min": Real(0.0, 1.0, True),
     "mu_allow_fast_monotone_decrease": Choice(YES_NO), "mehrotra_algorithm": Choice(YES_NO),
     # initialisation and bounds
     "bound_push": _POSITIVE, "bound_frac": _FRACTION, "slack_bound_push": _POSITIVE,
-    "slack_bound_frac": _FRACTION, "bound_relax_factor": Real(0.0, 1.0), "honor_original_bounds": Choice(YES_NO),
+    "slack_bound_frac": _FRACTION, "bound_relax_factor": Real(0.0, 1.0),
+    "honor_original_bounds": Choice(YES_NO),
     "constr_mult_init_max": Real(0.0, 1e20), "bound_mult_init_val": _POSITIVE,
     "bound_mult_init_method": Choice(("constant", "mu-based")),
     "fixed_variable_treatment": Choice(("make_parameter", "make_parameter_nodual", "make_constraint",
@@ -124,13 +126,15 @@ IPOPT: dict[str, Option] = {
     # linear solver
     "linear_solver": Choice(("mumps",)),  # the one linear solver CasADi's IPOPT ships with
     "mumps_pivtol": Real(0.0, 1.0), "mumps_pivtolmax": Real(0.0, 1.0), "mumps_mem_percent": Integer(0, 10**5),
-    "mumps_permuting_scaling": Integer(0, 7), "mumps_pivot_order": Integer(0, 7), "mumps_scaling": Integer(-2, 77),
+    "mumps_permuting_scaling": Integer(0, 7), "mumps_pivot_order": Integer(0, 7),
+    "mumps_scaling": Integer(-2, 77),
 }
 """The IPOPT options a problem file may set, with their types and ranges."""
 
 FATROP: dict[str, Option] = {
-    "tol": _TOL, "acceptable_tol": _POSITIVE, "max_iter": Integer(0, 10**6), "acceptable_iter": Integer(0, 10**6),
-    "mu_init": _POSITIVE, "bound_push": _POSITIVE, "bound_frac": _FRACTION, "kappa_d": Real(0.0, 1e20),
+    "tol": _TOL, "acceptable_tol": _POSITIVE, "max_iter": Integer(0, 10**6),
+    "acceptable_iter": Integer(0, 10**6), "mu_init": _POSITIVE,
+    "bound_push": _POSITIVE, "bound_frac": _FRACTION, "kappa_d": Real(0.0, 1e20),
     "warm_start_mult_bound_push": _POSITIVE, "warm_start_init_point": Choice(YES_NO),
 }
 """The fatrop options a problem file may set (fatrop's algorithm parameters of the same names as IPOPT's)."""

@@ -144,7 +144,8 @@ CASES = [
      "positive"),
     ("zero duration", "deploy", edit("horizon.duration_hill", 0.0), "horizon.duration_hill", "positive"),
     ("negative duration", "deploy", edit("horizon.duration_hill", -2.0), "horizon.duration_hill", "positive"),
-    ("negative floor", "deploy", edit("bounds.tension_min_N", -1e-9), "bounds.tension_min_N", ">= 0"),
+    ("negative floor", "deploy", edit("bounds.tension_min_N", -1e-9), "bounds.tension_min_N",
+     "0 or a positive number"),
     ("triangle inequality, initial", "deploy",
      both(edit("formation.initial_lengths_m", [1000.0, 1000.0, 2100.0]), edit("bounds.triangle_margin", 0.0)),
      "formation.initial_lengths_m", "triangle inequality"),
@@ -214,7 +215,8 @@ CASES = [
     ("untethered satellite", "deploy",
      both(edit("formation.masses_kg", [100.0] * 4), edit("formation.tethers", [[2, 3], [3, 1], [1, 2]])),
      "formation.tethers", "satellite 4"),
-    ("solver tolerance", "deploy", edit("solver.options.tol", -1.0), "solver.options.tol", "a number in (0, 1]"),
+    ("solver tolerance", "deploy", edit("solver.options.tol", -1.0), "solver.options.tol",
+     "a number in (0, 1]"),
     ("solver iterations", "deploy", edit("solver.options.max_iter", 1.5), "solver.options.max_iter",
      "integer"),
     ("solver linear solver", "deploy", edit("solver.options.linear_solver", "gauss"),
@@ -323,9 +325,9 @@ def test_parsing_is_fast() -> None:
 
 def test_orbit_range_checked_on_request() -> None:
     data = base("deploy")
-    data["orbit"]["az_km"] = 5.0e7  # far beyond the halo family (ends near 1.1e6 km)
+    data["orbit"]["az_km"] = 5.0e6  # far beyond the halo family (ends near 1.1e6 km)
     text = toml_dumps(data)
-    assert parse_problem(text, "far.toml").orbit.value == 5.0e7  # plain parsing does not solve orbits
+    assert parse_problem(text, "far.toml").orbit.value == 5.0e6  # plain parsing does not solve orbits
     with pytest.raises(ProblemFileError) as info:
         parse_problem(text, "far.toml", check_orbit=True)
     assert info.value.key == "orbit.az_km" and "\n" not in str(info.value)
@@ -455,3 +457,31 @@ def test_malformed_variants_raise_one_line_naming_the_key(case: tuple[dict[str, 
     assert "\n" not in message and message.startswith("variant.toml: ")
     assert info.value.key.startswith(table_or_key), message
     assert word in message, message
+
+
+@pytest.mark.parametrize("scale", [1e300, 1e-300, 5e-324])
+def test_huge_and_tiny_normals_are_normalised(scale: float) -> None:
+    # A normal [1, 1, 0] at any scale is the unit vector [1, 1, 0] / sqrt(2) (exact up to rounding).
+    data = base("deploy")
+    data["formation"].pop("normal_tilt_deg", None)
+    data["formation"].pop("normal_azimuth_deg", None)
+    data["formation"]["normal"] = [scale, scale, 0.0]
+    normal = parse_problem(toml_dumps(data), "n.toml").formation.normal
+    assert normal == pytest.approx((2 ** -0.5, 2 ** -0.5, 0.0), rel=1e-15)
+
+
+@pytest.mark.parametrize("char", ["\x00", "\t", "\x1b", "\u2028", "\u2029", "\u202e", "\x85"])
+def test_control_characters_are_refused_in_strings(char: str) -> None:
+    data = base("deploy")
+    data["description"] = f"one{char}two"
+    with pytest.raises(ProblemFileError) as info:
+        parse_problem(toml_dumps(data), "c.toml")
+    assert info.value.key == "description" and f"U+{ord(char):04X}" in info.value.expected
+
+
+def test_a_long_key_is_cut_in_the_message() -> None:
+    data = base("deploy")
+    data["bounds"]["x" * 100_000] = 1.0
+    with pytest.raises(ProblemFileError) as info:
+        parse_problem(toml_dumps(data), "k.toml")
+    assert len(info.value.key) == 100_007 and len(str(info.value)) < 400

@@ -25,8 +25,9 @@ length_max_m = 1100.0
 
 # IPOPT 3.14 options reference: output_file and option_file_name name files, the print_* and
 # derivative-test options print; CasADi's print_time and verbose print too.
-FILE_OR_PRINT = ("output_file", "option_file_name", "print_level", "print_user_options", "print_options_documentation",
-                 "file_print_level", "print_info_string", "derivative_test", "derivative_test_print_all",
+FILE_OR_PRINT = ("output_file", "option_file_name", "print_level", "print_user_options",
+                 "print_options_documentation", "file_print_level", "print_info_string", "derivative_test",
+                 "derivative_test_print_all",
                  "print_timing_statistics", "print_time", "verbose", "print_frequency_iter")
 
 

@@ -2,9 +2,12 @@
 
 Prints ``ok: NAME (summary)`` and exits 0 for a valid file; an invalid one is one line on
 stderr and exit code 2 (raised as :class:`planner.errors.ProblemFileError` and reported by
-the dispatcher). For a problem the reference orbit is computed too (an amplitude outside
-its family's range is an error) unless ``--no-orbit`` is given. A file with a top-level
-``base_problem`` key is a sweep file (:mod:`planner.studies.sweep_spec`).
+the dispatcher). Every check ``solve`` makes before it builds the NLP runs here too
+(:mod:`planner.problem.presolve`): a request the necessary conditions show infeasible is one
+line and exit code 1, as ``solve`` would report it. For a problem the reference orbit is
+computed too (an amplitude outside its family's range is an error) unless ``--no-orbit`` is
+given. A file with a top-level ``base_problem`` key is a sweep file
+(:mod:`planner.studies.sweep_spec`).
 """
 
 from __future__ import annotations
@@ -14,8 +17,10 @@ import importlib
 import tomllib
 from pathlib import Path
 
-from planner.errors import InputError
+from planner.errors import InfeasibleError, InputError
 from planner.problem.files import MAX_FILE_BYTES, load_problem
+from planner.problem.precheck import summarize
+from planner.problem.presolve import presolve_checks
 from planner.problem.spec import Problem
 
 
@@ -36,7 +41,7 @@ def is_sweep_file(arg: str) -> bool:
         if not path.is_file() or path.stat().st_size > MAX_FILE_BYTES:
             return False
         return "base_problem" in tomllib.loads(path.read_text("utf-8"))
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError, RecursionError):
+    except (OSError, ValueError, RecursionError):  # ValueError: TOML, UTF-8 and number-length errors
         return False
 
 
@@ -57,6 +62,9 @@ def run(args: argparse.Namespace) -> int:
         print(check_sweep(args.file))
         return 0
     problem = load_problem(args.file, check_orbit=not args.no_orbit)
+    violations = presolve_checks(problem, orbit=not args.no_orbit)
+    if violations:
+        raise InfeasibleError(f"{problem.name}: infeasible (found before the solve): {summarize(violations)}")
     print(f"ok: {problem.name} ({summary(problem)})")
     return 0
 

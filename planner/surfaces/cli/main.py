@@ -29,6 +29,16 @@ COMMAND_MODULES: dict[str, str] = {"orbit": "orbit", "check": "check", "list": "
 """Sub-command -> its module in :mod:`planner.surfaces.cli`, in the order of ``--help``."""
 
 
+MAX_MESSAGE = 600
+"""Longest error line the CLI prints (a longer message is cut)."""
+
+
+def one_line(message: object) -> str:
+    """``message`` as one printable line: line breaks and control characters become spaces, then cut."""
+    text = "".join(c if c.isprintable() else " " for c in str(message))
+    return text if len(text) <= MAX_MESSAGE else text[: MAX_MESSAGE - 3] + "..."
+
+
 class _Parser(argparse.ArgumentParser):
     """Argument parser whose usage errors are one line and exit code 2."""
 
@@ -63,13 +73,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         try:
             return int(args.handler(args) or 0)
         except InputError as exc:
-            print(f"tetherplan: error: {exc}", file=sys.stderr)
+            print(f"tetherplan: error: {one_line(exc)}", file=sys.stderr)
             return 2
         except SolveError as exc:
-            print(f"tetherplan: {exc}", file=sys.stderr)
+            print(f"tetherplan: {one_line(exc)}", file=sys.stderr)
             return 1
         except TetherplanError as exc:
-            print(f"tetherplan: error: {exc}", file=sys.stderr)
+            print(f"tetherplan: error: {one_line(exc)}", file=sys.stderr)
             return 1
         except KeyboardInterrupt as exc:
             print(f"tetherplan: {signals.describe(exc)}", file=sys.stderr)

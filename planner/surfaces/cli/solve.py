@@ -24,6 +24,7 @@ from pathlib import Path
 from planner.errors import InputError
 from planner.physics.constants import SECONDS_PER_DAY
 from planner.problem.files import load_problem, safe_name
+from planner.problem.presolve import presolve_checks
 from planner.problem.spec import Problem
 from planner.solving.kkt import KKTReport
 from planner.solving.refine import MAX_DEGREE as REFINE_MAX_DEGREE
@@ -152,6 +153,7 @@ def run(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     _check_mesh(args)
     problem = load_problem(args.problem, check_orbit=True)
+    presolve_checks(problem)  # bad input is refused before --out is touched (infeasibility is reported)
     if args.codegen:
         problem = dataclasses.replace(problem, solver=dataclasses.replace(problem.solver, codegen=True))
     out = Path(args.out) if args.out else Path("results") / safe_name(problem.name)

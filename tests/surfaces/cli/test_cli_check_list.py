@@ -87,7 +87,7 @@ def test_check_of_a_missing_file_and_an_unknown_name() -> None:
 
 
 def test_check_reports_an_out_of_range_amplitude(tmp_path: Path) -> None:
-    text = (ROOT / "problems" / "deploy.toml").read_text().replace("az_km = 120000.0", "az_km = 9.0e7")
+    text = (ROOT / "problems" / "deploy.toml").read_text().replace("az_km = 120000.0", "az_km = 9.0e6")
     path = tmp_path / "far.toml"
     path.write_text(text)
     assert run(["check", str(path), "--no-orbit"])[0] == 0
@@ -184,3 +184,26 @@ def test_check_rejects_generated_variants(case: tuple[str, str, str]) -> None:
         code, out, err = run(["check", str(path), "--no-orbit"])
     assert code == 2 and out == ""
     assert err.count("\n") == 1 and f"{path}: {key}" in err and word in err, err
+
+
+def test_check_runs_the_solvers_precheck() -> None:
+    # deploy-too-fast asks for 1000 m of reel in 1 day at |ldot| <= 4e-4 m/s: 4e-4 * 86400 = 34.56 m
+    # is the most any tether can change, so the request is infeasible before any solve.
+    code, out, err = run(["check", str(DATA / "deploy-too-fast.toml")])
+    assert code == 1 and out == ""
+    assert err.count("\n") == 1 and "infeasible (found before the solve)" in err and "34.56 m" in err
+
+
+def test_check_and_solve_agree_on_a_chain_of_three(tmp_path: Path) -> None:
+    text = (DATA / "minimal.toml").read_text("utf-8").replace(
+        "initial_lengths_m = [1000.0, 1000.0, 1000.0]",
+        "tethers = [[1, 2], [2, 3]]\ninitial_lengths_m = [1000.0, 1000.0]")
+    path = tmp_path / "chain.toml"
+    path.write_text(text, "utf-8")
+    lines = []
+    for argv in (["check", str(path)], ["solve", str(path), "--out", str(tmp_path / "out"), "--quiet"]):
+        code, out, err = run(argv)
+        assert code == 2 and out == "" and err.count("\n") == 1
+        lines.append(err)
+    assert lines[0] == lines[1] and "formation.tethers" in lines[0]
+    assert not (tmp_path / "out").exists()

@@ -138,6 +138,21 @@ EXPECTED_KEY: dict[str, str | None] = {
     "solver-option-bad-choice.toml": "solver.options.mu_strategy",
     "solver-option-huge-integer.toml": "solver.options.max_iter",
     "fatrop-option-file.toml": "solver.options.output_file",
+    "huge-integer-literal.toml": "file",
+    "huge-integer-mass.toml": "formation.masses_kg[1]",
+    "subnormal-mass.toml": "formation.masses_kg[1]",
+    "huge-length.toml": "formation.initial_lengths_m[1]",
+    "huge-spin.toml": "formation.spin_rate_n",
+    "subnormal-spin.toml": "formation.spin_rate_radps",
+    "subnormal-length-ref.toml": "scales.length_ref_m",
+    "subnormal-duration.toml": "horizon.duration_s",
+    "description-line-separator.toml": "description",
+    "description-nul-escape.toml": "description",
+    "description-escape-sequence.toml": "description",
+    "very-long-key.toml": "bounds.k",
+    "three-satellites-two-tethers.toml": "formation.tethers",
+    "tension-floor-huge.toml": "bounds.tension_min_N",
+    "mu-subnormal.toml": "units.mu_E_m3ps2",
 }
 
 GAPS: dict[tuple[str, str], str] = {}
