@@ -59,7 +59,9 @@ from __future__ import annotations
 import functools
 import importlib
 import importlib.resources
+import os
 import re
+import stat
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -74,7 +76,7 @@ NAME_PATTERN = re.compile(r"^[a-z0-9][a-z0-9-]{0,63}$")
 """Problem names: lower-case letters, digits and hyphens."""
 
 MAX_FILE_BYTES = 1_000_000
-"""Problem files larger than this are rejected unread."""
+"""Problem and sweep files larger than this (bytes) are refused; at most this much is read."""
 
 _PACKAGE = "planner.problems"
 _REPO_PROBLEMS = Path(__file__).resolve().parents[2] / "problems"
@@ -158,13 +160,52 @@ def _build(top: Table, source: str) -> Problem:
                    solver=solver, units=units, source=source)
 
 
-def _read(path: Path | Any, shown: str) -> str:
+def read_bounded(path: str | os.PathLike[str], shown: str, kind: str = "problem file") -> str:
+    """The UTF-8 text of a regular file of at most :data:`MAX_FILE_BYTES` bytes.
+
+    The file is opened without blocking (a FIFO does not wait for a writer) and refused unless
+    it is a regular file (a directory, FIFO, socket or device such as ``/dev/zero`` is never
+    read); at most ``MAX_FILE_BYTES + 1`` bytes are read, so a file that grows while it is
+    read is refused too.
+
+    Raises
+    ------
+    ProblemFileError
+        Naming ``file``: unreadable, not a regular file, too large or not UTF-8.
+    """
     try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except OSError as exc:
+        raise ProblemFileError(shown, "file", f"cannot be read ({exc.strerror or exc})") from None
+    try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            raise ProblemFileError(shown, "file", f"not a regular file; a {kind} is a text file")
+        chunks, size = [], 0
+        while size <= MAX_FILE_BYTES:
+            chunk = os.read(fd, MAX_FILE_BYTES + 1 - size)
+            if not chunk:
+                break
+            chunks.append(chunk)
+            size += len(chunk)
+    except OSError as exc:
+        raise ProblemFileError(shown, "file", f"cannot be read ({exc.strerror or exc})") from None
+    finally:
+        os.close(fd)
+    if size > MAX_FILE_BYTES:
+        raise ProblemFileError(shown, "file", f"larger than {MAX_FILE_BYTES} bytes; not a {kind}")
+    try:
+        return b"".join(chunks).decode("utf-8")
+    except UnicodeDecodeError:
+        raise ProblemFileError(shown, "file", "expected UTF-8 text") from None
+
+
+def _read(path: Path | Any, shown: str) -> str:
+    if isinstance(path, str | os.PathLike):
+        return read_bounded(path, shown)
+    try:  # a packaged resource (importlib.resources), part of the installation
         raw = path.read_bytes()
     except OSError as exc:
         raise ProblemFileError(shown, "file", f"cannot be read ({exc.strerror or exc})") from None
-    if len(raw) > MAX_FILE_BYTES:
-        raise ProblemFileError(shown, "file", f"larger than {MAX_FILE_BYTES} bytes; not a problem file")
     try:
         return raw.decode("utf-8")
     except UnicodeDecodeError:

@@ -281,11 +281,15 @@ def scales_section(t: Table | None, units: Units, formation: FormationSpec) -> S
     return ScalesSpec(length_ref_m=length, time_ref_s=time, usk_ref_mps2=usk)
 
 
+MAX_INTERVALS = 5000
+"""Most mesh intervals a problem file (or ``solve --intervals``) may ask for."""
+
+
 def mesh_section(t: Table | None) -> MeshSpec:
     """``[mesh]``: number of Radau intervals and the collocation degree."""
     if t is None:
         return MeshSpec()
-    spec = MeshSpec(intervals=t.integer("intervals", 1, 5000, MeshSpec.intervals),
+    spec = MeshSpec(intervals=t.integer("intervals", 1, MAX_INTERVALS, MeshSpec.intervals),
                     degree=t.integer("degree", 1, 9, MeshSpec.degree),
                     check_points=t.integer("check_points", 0, 8, MeshSpec.check_points),
                     hull_checks=t.boolean("hull_checks", MeshSpec.hull_checks))

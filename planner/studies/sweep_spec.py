@@ -53,7 +53,7 @@ from typing import Any, Literal
 import numpy as np
 
 from planner.errors import InputError, ProblemFileError
-from planner.problem.files import MAX_FILE_BYTES, NAME_PATTERN, load_problem
+from planner.problem.files import NAME_PATTERN, load_problem, read_bounded
 from planner.problem.reader import Table, parse_toml, show
 from planner.problem.spec import Problem
 
@@ -388,16 +388,7 @@ def parse_sweep(text: str, source: str = "<string>", base_dir: Path | None = Non
 def load_sweep(path: str | Path) -> SweepSpec:
     """Load and validate a sweep file (see the module docstring for the schema)."""
     p = Path(path)
-    try:
-        raw = p.read_bytes()
-    except OSError as exc:
-        raise ProblemFileError(str(path), "file", f"cannot be read ({exc.strerror or exc})") from None
-    if len(raw) > MAX_FILE_BYTES:
-        raise ProblemFileError(str(path), "file", f"larger than {MAX_FILE_BYTES} bytes; not a sweep file")
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError:
-        raise ProblemFileError(str(path), "file", "expected UTF-8 text") from None
+    text = read_bounded(p, str(path), "sweep file")
     return parse_sweep(text, str(path), p.resolve().parent)
 
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 import io
 import multiprocessing
 import os
+import re
 import tempfile
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -190,8 +191,29 @@ def check_options(executor: str, workers: int | None, scheduler: str | None) -> 
         raise InputError(f"unknown executor {executor!r}; expected one of {', '.join(EXECUTORS)}")
     if scheduler is not None and executor != "dask":
         raise InputError("--scheduler needs --executor dask")
-    if workers is not None and workers < 1:
-        raise InputError(f"--workers must be at least 1, not {workers}")
+    if workers is not None and not 1 <= workers <= MAX_WORKERS:
+        raise InputError(f"--workers must lie in 1..{MAX_WORKERS}, not {workers}")
+    if scheduler is not None:
+        check_scheduler(scheduler)
+
+
+MAX_WORKERS = 256
+"""Most worker processes a sweep starts."""
+
+_SCHEDULER = re.compile(r"^tcp://(?P<host>[A-Za-z0-9](?:[A-Za-z0-9.-]{0,251}[A-Za-z0-9])?|\[[0-9A-Fa-f:.]{2,45}\])"
+                        r":(?P<port>[0-9]{1,5})$")
+
+
+def check_scheduler(address: str) -> None:
+    """Refuse a Dask scheduler address that is not ``tcp://HOST:PORT`` (port 1-65535).
+
+    Other Dask protocols (``tls://`` needs certificates, ``inproc://`` a scheduler in this
+    process, ``ucx://`` its own stack) are not set up by the sweep.
+    """
+    match = _SCHEDULER.match(address)
+    if match is None or not 1 <= int(match.group("port")) <= 65535:
+        raise InputError(f"--scheduler must be a TCP address tcp://HOST:PORT (e.g. tcp://127.0.0.1:8786), "
+                         f"not {address[:60]!r}")
 
 
 def execute(chains: Sequence[Chain], executor: str = "process", workers: int | None = None,

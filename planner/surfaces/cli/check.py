@@ -18,7 +18,7 @@ import tomllib
 from pathlib import Path
 
 from planner.errors import InfeasibleError, InputError
-from planner.problem.files import MAX_FILE_BYTES, load_problem
+from planner.problem.files import load_problem, read_bounded
 from planner.problem.precheck import summarize
 from planner.problem.presolve import presolve_checks
 from planner.problem.spec import Problem
@@ -38,10 +38,10 @@ def is_sweep_file(arg: str) -> bool:
     """Whether ``arg`` is a readable TOML file with a top-level ``base_problem`` key."""
     path = Path(arg)
     try:
-        if not path.is_file() or path.stat().st_size > MAX_FILE_BYTES:
+        if not path.is_file():
             return False
-        return "base_problem" in tomllib.loads(path.read_text("utf-8"))
-    except (OSError, ValueError, RecursionError):  # ValueError: TOML, UTF-8 and number-length errors
+        return "base_problem" in tomllib.loads(read_bounded(path, arg))
+    except (InputError, ValueError, RecursionError):  # ValueError: TOML and number-length errors
         return False
 
 

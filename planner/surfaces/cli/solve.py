@@ -23,6 +23,7 @@ from pathlib import Path
 
 from planner.errors import InputError
 from planner.physics.constants import SECONDS_PER_DAY
+from planner.problem import sections
 from planner.problem.files import load_problem, safe_name
 from planner.problem.presolve import presolve_checks
 from planner.problem.spec import Problem
@@ -47,6 +48,15 @@ solution.npz and figures/ into --out (default results/NAME/). Exit code 0 for a 
 
 MAX_DEGREE = 9
 
+MAX_INTERVALS = sections.MAX_INTERVALS
+"""Most mesh intervals ``--intervals`` may ask for (the problem file's ``mesh.intervals`` limit)."""
+
+MAX_DOUBLINGS = 10
+"""Most doublings ``--max-refinements`` may allow (the doubled meshes stop at 2000 intervals anyway)."""
+
+MAX_TIME_LIMIT_S = 1e7
+"""Longest ``--time-limit-s`` (about 116 days)."""
+
 
 def _warm_start(folder: str, problem: Problem) -> Solution:
     path = Path(folder) / "solution.npz"
@@ -66,8 +76,8 @@ def _warm_start(folder: str, problem: Problem) -> Solution:
 
 
 def _check_mesh(args: argparse.Namespace) -> None:
-    if args.intervals is not None and args.intervals < 1:
-        raise InputError(f"--intervals must be a positive integer, not {args.intervals}")
+    if args.intervals is not None and not 1 <= args.intervals <= MAX_INTERVALS:
+        raise InputError(f"--intervals must lie in 1..{MAX_INTERVALS}, not {args.intervals}")
     if args.degree is not None and not 1 <= args.degree <= MAX_DEGREE:
         raise InputError(f"--degree must lie in 1..{MAX_DEGREE}, not {args.degree}")
     if args.refine_tol is not None and not 0.0 < args.refine_tol < 1.0:
@@ -76,10 +86,11 @@ def _check_mesh(args: argparse.Namespace) -> None:
         raise InputError("--refine-tol starts from the simulated guess: drop --warm-start or --refine-tol")
     if not 1 <= args.refine_max_degree <= MAX_DEGREE:
         raise InputError(f"--refine-max-degree must lie in 1..{MAX_DEGREE}, not {args.refine_max_degree}")
-    if args.max_refinements < 0:
-        raise InputError(f"--max-refinements must be 0 or more, not {args.max_refinements}")
-    if args.time_limit_s is not None and not args.time_limit_s > 0:
-        raise InputError(f"--time-limit-s must be a positive number of seconds, not {args.time_limit_s}")
+    if not 0 <= args.max_refinements <= MAX_DOUBLINGS:
+        raise InputError(f"--max-refinements must lie in 0..{MAX_DOUBLINGS}, not {args.max_refinements}")
+    if args.time_limit_s is not None and not 0 < args.time_limit_s <= MAX_TIME_LIMIT_S:
+        raise InputError(f"--time-limit-s must be a number of seconds in (0, {MAX_TIME_LIMIT_S:g}], "
+                         f"not {args.time_limit_s}")
 
 
 def _when(t_s: float) -> str:
