@@ -10,6 +10,8 @@ metadata of the ``.npz`` are listed in ``docs/outputs.md``.
 from __future__ import annotations
 
 import json
+import os
+import tempfile
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
@@ -228,17 +230,25 @@ class Solution:
 
     # ------------------------------------------------------------------ persistence
     def save(self, path: str | Path) -> Path:
-        """Write an ``.npz`` (atomically: temporary name, then rename) and return its path."""
+        """Write an ``.npz`` atomically (a unique temporary name beside it, then a rename).
+
+        Returns its path."""
         path = Path(path)
         meta = {f.name: getattr(self, f.name) for f in fields(self) if f.name not in _ARRAYS}
         if self.check_points is not None:
             meta["check_points"] = np.asarray(self.check_points).tolist()
         if self.extra_checks is not None:
             meta["extra_checks"] = [np.asarray(e).tolist() for e in self.extra_checks]
-        tmp = path.with_name(path.name + ".tmp.npz")
         arrays: dict[str, Any] = {name: np.asarray(getattr(self, name)) for name in _ARRAYS}
-        np.savez(tmp, meta=np.array(json.dumps(meta)), **arrays)
-        tmp.replace(path)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp.npz", dir=path.parent)
+        try:
+            with os.fdopen(fd, "wb") as stream:
+                np.savez(stream, meta=np.array(json.dumps(meta)), **arrays)
+            os.chmod(tmp, 0o644)
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
         return path
 
     @classmethod

@@ -13,8 +13,10 @@
 - ``summary.json`` (:mod:`planner.surfaces.export_json`), ``solution.npz``
   (:meth:`Solution.save`) and ``figures/*.png`` (:mod:`planner.surfaces.plots`).
 
-Every file is written atomically, ``summary.json`` last (an earlier run's summary and plan are
-removed first, so an interrupted export leaves no summary rather than a mismatched one). A
+The set is written as a whole (:func:`planner.surfaces.output_set.write_set`): into a temporary
+folder inside ``out_dir``, then moved into place, ``summary.json`` last (an earlier run's summary
+and plan are removed first, so an interrupted export leaves no summary rather than a mismatched
+one); a failure while writing leaves none of the new files. A
 solve that is not optimal writes ``summary.json`` (status ``infeasible`` or ``failed``),
 ``solution.npz`` and the figures but no ``profile.csv``, which cannot then pass for a plan.
 
@@ -38,6 +40,7 @@ from planner.solving.verify import Verification, control_ppoly
 from planner.surfaces import plots
 from planner.surfaces.atomic import write_text_atomic
 from planner.surfaces.export_json import summary, to_json
+from planner.surfaces.output_set import write_set
 from planner.surfaces.trajectory_csv import write_trajectory_csv
 
 ROWS_PER_INTERVAL = 10
@@ -95,11 +98,6 @@ def profile_rows(problem: Problem, solution: Solution, verification: Verificatio
     return rows, node
 
 
-def remove_stale(path: Path) -> None:
-    """Remove a file left by an earlier run (a plan that this run does not confirm)."""
-    path.unlink(missing_ok=True)
-
-
 def write_results(out_dir: str | Path, problem: Problem, solution: Solution,
                   verification: Verification | None, kkt: KKTReport | None, *, wall_time_s: float,
                   warm_start: str | None = None,
@@ -122,22 +120,18 @@ def write_results(out_dir: str | Path, problem: Problem, solution: Solution,
         Draw ``figures/*.png``.
     """
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    written: list[Path] = []
-    profile = out / "profile.csv"
-    # The summary is written last: until then no summary (and no stale plan) describes the folder.
-    remove_stale(out / "summary.json")
-    remove_stale(profile)
-    if verification is not None and is_verified(solution, verification, kkt):
-        rows, node = profile_rows(problem, solution, verification)
-        written.append(write_trajectory_csv(profile, rows, problem.units, node))
-    written.append(solution.save(out / "solution.npz"))
-    data = summary(problem, solution, verification, kkt, wall_time_s=wall_time_s, warm_start=warm_start,
-                   files=[p.name for p in written] + ["summary.json"])
-    if figures:
-        fig_paths = plots.draw_all(out / "figures", solution, data)
-        written += fig_paths
-        data["files"] += [str(p.relative_to(out)) for p in fig_paths]
-    write_text_atomic(out / "summary.json", to_json(data))
-    written.append(out / "summary.json")
-    return written
+
+    def write(stage: Path) -> None:
+        written: list[Path] = []
+        if verification is not None and is_verified(solution, verification, kkt):
+            rows, node = profile_rows(problem, solution, verification)
+            written.append(write_trajectory_csv(stage / "profile.csv", rows, problem.units, node))
+        written.append(solution.save(stage / "solution.npz"))
+        data = summary(problem, solution, verification, kkt, wall_time_s=wall_time_s, warm_start=warm_start,
+                       files=[p.name for p in written] + ["summary.json"])
+        if figures:
+            fig_paths = plots.draw_all(stage / "figures", solution, data)
+            data["files"] += [str(p.relative_to(stage)) for p in fig_paths]
+        write_text_atomic(stage / "summary.json", to_json(data))
+
+    return write_set(out, write)

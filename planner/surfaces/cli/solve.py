@@ -16,6 +16,7 @@ solve (the summary is still written and says so), 2 for bad input.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import sys
 import time
@@ -33,7 +34,7 @@ from planner.solving.solution import Solution
 from planner.solving.solve import BACKENDS
 from planner.solving.verified_solve import KKT_TOL, MAX_REFINEMENTS, is_verified, solve_verified
 from planner.solving.verify import Verification
-from planner.surfaces import signals
+from planner.surfaces import output_set, signals
 from planner.surfaces.export import write_results
 from planner.surfaces.export_json import unverified_message
 from planner.surfaces.progress import IterationProgress
@@ -168,9 +169,23 @@ def run(args: argparse.Namespace) -> int:
     if args.codegen:
         problem = dataclasses.replace(problem, solver=dataclasses.replace(problem.solver, codegen=True))
     out = Path(args.out) if args.out else Path("results") / safe_name(problem.name)
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out {out} exists and is not a directory")
     warm = _warm_start(args.warm_start, problem) if args.warm_start else None
+    if args.time_limit_s is not None and (args.backend or problem.solver.backend) == "fatrop":
+        raise InputError("the fatrop backend has no wall-clock limit: drop the time limit or use ipopt")
+    created = not out.exists()
+    output_set.probe(out)
+    try:
+        with output_set.locked(out):
+            return _solve_and_write(args, problem, warm, out, start)
+    except InputError:
+        if created:  # bad input found only by the solver: leave no empty folder behind
+            with contextlib.suppress(OSError):
+                out.rmdir()
+        raise
+
+
+def _solve_and_write(args: argparse.Namespace, problem: Problem, warm: Solution | None, out: Path,
+                     start: float) -> int:
     progress = IterationProgress(sys.stderr, enabled=False if args.quiet else None, label=problem.name)
     progress.show(f"{problem.name}: building the transcription and the solver ...")
     try:

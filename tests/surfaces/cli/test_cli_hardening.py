@@ -38,7 +38,8 @@ def run(argv: list[str]) -> tuple[int, str, str]:
     return code, out.getvalue(), err.getvalue()
 
 
-def process(argv: list[str], cwd: Path, timeout: float = 60.0, **kwargs: object) -> subprocess.CompletedProcess:
+def process(argv: list[str], cwd: Path, timeout: float = 60.0,
+            **kwargs: object) -> subprocess.CompletedProcess:
     exe = shutil.which("tetherplan")
     prefix = [exe] if exe else [sys.executable, "-m", "planner"]
     return subprocess.run(prefix + argv, capture_output=True, text=True, timeout=timeout, cwd=cwd,
@@ -123,3 +124,136 @@ def test_a_tcp_scheduler_address_is_accepted() -> None:
 
     for address in ("tcp://127.0.0.1:8786", "tcp://scheduler.example.org:1", "tcp://[::1]:8786"):
         check_scheduler(address)
+
+
+# -- outputs ------------------------------------------------------------------------------
+
+SOLVE_FAST = ["--intervals", "4", "--max-refinements", "0", "--quiet"]
+
+
+def solve_argv(out: Path, problem: Path = MINIMAL) -> list[str]:
+    return ["solve", str(problem), "--out", str(out), *SOLVE_FAST]
+
+
+def leftovers(folder: Path) -> list[str]:
+    """Temporary files or folders a write left behind."""
+    return [str(p) for p in folder.rglob("*") if ".tmp" in p.name or p.name.startswith(".tetherplan-")]
+
+
+@contextlib.contextmanager
+def small_filesystem(path: Path, size: str, read_only: bool = False):  # type: ignore[no-untyped-def]
+    """A tmpfs of ``size`` mounted at ``path`` (skips the test where mounting is not permitted)."""
+    path.mkdir()
+    options = f"size={size}" + (",ro" if read_only else "")
+    proc = subprocess.run(["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(path)], capture_output=True,
+                          text=True)
+    if proc.returncode != 0:
+        pytest.skip(f"cannot mount a small tmpfs here (needs root or CAP_SYS_ADMIN): {proc.stderr.strip()}")
+    try:
+        yield path
+    finally:
+        subprocess.run(["umount", str(path)], capture_output=True)
+
+
+def _parent_is_a_file(tmp: Path) -> Path:
+    (tmp / "file").write_text("x")
+    return tmp / "file" / "out"
+
+
+def _dangling_symlink(tmp: Path) -> Path:
+    (tmp / "link").symlink_to(tmp / "missing")
+    return tmp / "link"
+
+
+def _out_is_a_file(tmp: Path) -> Path:
+    (tmp / "out").write_text("x")
+    return tmp / "out"
+
+
+def _figures_is_a_file(tmp: Path) -> Path:
+    (tmp / "out").mkdir()
+    (tmp / "out" / "figures").write_text("x")
+    return tmp / "out"
+
+
+@pytest.mark.parametrize(("make", "words"), [
+    (_parent_is_a_file, "a parent of it is a file"), (_dangling_symlink, "does not exist"),
+    (_out_is_a_file, "not a directory"), (_figures_is_a_file, "figures exists and is not a directory"),
+])
+def test_an_unusable_out_is_refused_before_the_solve(make, words: str, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    out = make(tmp_path)
+    before = sorted(p.name for p in tmp_path.rglob("*"))
+    start = time.perf_counter()
+    code, stdout, err = run(solve_argv(out))
+    one_line_refusal(code, err, "--out", words)
+    assert stdout == "" and time.perf_counter() - start < READ_LIMIT_S  # refused before any solving
+    assert sorted(p.name for p in tmp_path.rglob("*")) == before
+
+
+def test_a_read_only_out_is_refused_before_the_solve(tmp_path: Path) -> None:
+    with small_filesystem(tmp_path / "ro", "64k", read_only=True) as ro:
+        code, _, err = run(solve_argv(ro))
+        one_line_refusal(code, err, "--out", "not writable", "Read-only file system")
+
+
+def test_a_busy_out_is_refused(tmp_path: Path) -> None:
+    from planner.surfaces.output_set import locked, probe
+
+    out = tmp_path / "out"
+    probe(out)
+    with locked(out):
+        code, _, err = run(solve_argv(out))
+    one_line_refusal(code, err, "in use by another tetherplan command")
+    assert os.listdir(out) == []
+
+
+def test_a_write_failure_leaves_no_partial_set(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from planner.surfaces import plots
+
+    def full_disk(*args: object, **kwargs: object) -> None:
+        raise OSError(28, "No space left on device", "figures/reels.png")
+
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "summary.json").write_text("{}")  # an earlier run's set stays complete or goes as a whole
+    monkeypatch.setattr(plots, "draw_all", full_disk)
+    code, _, err = run(solve_argv(out))
+    one_line_refusal(code, err, "cannot write the results", "No space left on device", exit_code=1)
+    assert sorted(os.listdir(out)) == ["summary.json"] and leftovers(out) == []
+
+
+@pytest.mark.slow
+def test_a_full_disk_leaves_no_partial_set(tmp_path: Path) -> None:
+    # 128 KiB hold the probe and solution.npz (29 KB at 4 intervals) but not the four figures (~250 KB).
+    with small_filesystem(tmp_path / "small", "128k") as small:
+        proc = process(solve_argv(small / "out"), tmp_path, timeout=300.0)
+        one_line_refusal(proc.returncode, proc.stderr, "No space left on device", exit_code=1)
+        assert [p for p in (small / "out").rglob("*")] == []
+
+
+@pytest.mark.slow
+def test_two_solves_into_one_out_never_mix(tmp_path: Path) -> None:
+    text = MINIMAL.read_text("utf-8")
+    problems = []
+    for name, spin in (("run-a", "11.0"), ("run-b", "12.0")):
+        path = tmp_path / f"{name}.toml"
+        text_of_run = text.replace('name = "minimal"', f'name = "{name}"')
+        path.write_text(text_of_run.replace("spin_rate_n = 11.0", f"spin_rate_n = {spin}"))
+        problems.append(path)
+    out = tmp_path / "out"
+    exe = shutil.which("tetherplan")
+    prefix = [exe] if exe else [sys.executable, "-m", "planner"]
+    procs = [subprocess.Popen(prefix + solve_argv(out, p), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              text=True, cwd=tmp_path) for p in problems]
+    results = [(p.wait(timeout=300), p.communicate()[1]) for p in procs]
+    for code, err in results:
+        assert code in (0, 1) or (code == 2 and "in use by another tetherplan command" in err), err
+        assert "Traceback" not in err
+    import json
+
+    import numpy as np
+
+    summary = json.loads((out / "summary.json").read_text("utf-8"))
+    with np.load(out / "solution.npz") as data:
+        meta = json.loads(str(data["meta"]))
+    assert summary["problem"] == meta["problem"] and leftovers(out) == []
