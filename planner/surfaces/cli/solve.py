@@ -34,6 +34,7 @@ from planner.solving.solution import Solution
 from planner.solving.solve import BACKENDS
 from planner.solving.verified_solve import KKT_TOL, MAX_REFINEMENTS, is_verified, solve_verified
 from planner.solving.verify import Verification
+from planner.solving.warm_start import read_warm_start
 from planner.surfaces import output_set, signals
 from planner.surfaces.export import write_results
 from planner.surfaces.export_json import unverified_message
@@ -64,16 +65,7 @@ def _warm_start(folder: str, problem: Problem) -> Solution:
     if not path.is_file():
         raise InputError(f"--warm-start {folder}: no solution.npz there; "
                          "give a folder written by tetherplan solve")
-    try:
-        sol = Solution.load(path)
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise InputError(f"--warm-start {folder}: cannot read solution.npz ({exc})") from exc
-    same = (sol.n_sat == len(problem.formation.masses_kg) and sol.n_teth == problem.n_tethers
-            and sol.station_keeping == problem.bounds.station_keeping)
-    if not same:
-        raise InputError(f"--warm-start {folder}: that solution ({sol.problem}) has a different formation or "
-                         f"inputs than {problem.name}; warm-start from a solution of the same maneuver")
-    return sol
+    return read_warm_start(path, problem, f"--warm-start {folder}")
 
 
 def _check_mesh(args: argparse.Namespace) -> None:

@@ -257,3 +257,88 @@ def test_two_solves_into_one_out_never_mix(tmp_path: Path) -> None:
     with np.load(out / "solution.npz") as data:
         meta = json.loads(str(data["meta"]))
     assert summary["problem"] == meta["problem"] and leftovers(out) == []
+
+
+# -- damaged warm starts ------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def solved(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A folder written by a real solve of the minimal problem (4 intervals, no repairs)."""
+    out = tmp_path_factory.mktemp("solved") / "minimal"
+    code, _, err = run(solve_argv(out))
+    assert code in (0, 1) and (out / "solution.npz").is_file(), err
+    return out
+
+
+def _rewrite(src: Path, dst: Path, change) -> None:  # type: ignore[no-untyped-def]
+    import json
+
+    import numpy as np
+
+    with np.load(src / "solution.npz") as data:
+        arrays = {k: np.array(data[k]) for k in data.files}
+    meta = json.loads(str(arrays.pop("meta")))
+    change(meta, arrays)
+    dst.mkdir()
+    np.savez(dst / "solution.npz", meta=np.array(json.dumps(meta)), **arrays)
+
+
+def _truncated(src: Path, dst: Path) -> None:
+    dst.mkdir()
+    data = (src / "solution.npz").read_bytes()
+    (dst / "solution.npz").write_bytes(data[: len(data) // 2])
+
+
+def _empty(src: Path, dst: Path) -> None:
+    dst.mkdir()
+    (dst / "solution.npz").write_bytes(b"")
+
+
+def _crc_corrupt(src: Path, dst: Path) -> None:
+    dst.mkdir()
+    data = bytearray((src / "solution.npz").read_bytes())
+    start = data.index(b"X.npy") + 200  # inside the stored data of the state array
+    data[start:start + 8] = bytes(b ^ 0xFF for b in data[start:start + 8])
+    (dst / "solution.npz").write_bytes(bytes(data))
+
+
+def _set(key: str, value: object):  # type: ignore[no-untyped-def]
+    return lambda src, dst: _rewrite(src, dst, lambda meta, arrays: meta.__setitem__(key, value))
+
+
+def _array(key: str, fn):  # type: ignore[no-untyped-def]
+    return lambda src, dst: _rewrite(src, dst, lambda meta, arrays: arrays.__setitem__(key, fn(arrays[key])))
+
+
+def _drop(key: str):  # type: ignore[no-untyped-def]
+    return lambda src, dst: _rewrite(src, dst, lambda meta, arrays: arrays.pop(key))
+
+
+@pytest.mark.parametrize(("damage", "words"), [
+    (_truncated, "cannot read solution.npz"), (_empty, "cannot read solution.npz"),
+    (_crc_corrupt, "cannot read solution.npz"), (_drop("lam_g"), "cannot read solution.npz"),
+    (_set("degree", "3"), "degree is str"), (_set("n_sat", 3.5), "n_sat is float"),
+    (_set("problem", ["minimal"]), "problem is list"),
+    (_array("X", lambda x: x[:, :, :12]), "X has shape"), (_array("U", lambda u: u[:-1]), "U has shape"),
+    (_array("x", lambda x: x * float("nan")), "x is not an array of finite floats"),
+    (_array("breaks_hill", lambda b: b[::-1].copy()), "not increasing"),
+    (_array("Z", lambda z: z.astype(int)), "Z is not an array of finite floats"),
+    (_set("problem", "deploy"), "of another maneuver"), (_set("station_keeping", True), "U has shape"),
+    (_set("n_radps", 1.0), "other units"),
+])
+def test_a_damaged_warm_start_is_refused(damage, words: str, solved: Path, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    warm = tmp_path / "warm"
+    damage(solved, warm)
+    out = tmp_path / "out"
+    code, _, err = run([*solve_argv(out), "--warm-start", str(warm)])
+    one_line_refusal(code, err, "--warm-start", words)
+    assert not out.exists()
+
+
+def test_a_sound_warm_start_is_accepted(solved: Path, tmp_path: Path) -> None:
+    from planner.problem.files import load_problem
+    from planner.solving.warm_start import read_warm_start
+
+    sol = read_warm_start(solved / "solution.npz", load_problem(str(MINIMAL)), "w")
+    assert sol.problem == "minimal" and sol.intervals == 4
