@@ -58,29 +58,23 @@ from __future__ import annotations
 
 import functools
 import importlib
-import importlib.resources
 import os
 import re
 import stat
-import tomllib
 from pathlib import Path
 from typing import Any
 
 from planner.errors import InputError, ProblemFileError
 from planner.physics.constants import Units
 from planner.problem import sections
+from planner.problem.catalog import NAME_PATTERN, problem_path
+from planner.problem.catalog import list_problems as list_problems  # re-exported: the named problems
+from planner.problem.catalog import packaged_file as _packaged
 from planner.problem.reader import Table, parse_toml
 from planner.problem.spec import OrbitSpec, Problem
 
-NAME_PATTERN = re.compile(r"^[a-z0-9][a-z0-9-]{0,63}$")
-"""Problem names: lower-case letters, digits and hyphens."""
-
 MAX_FILE_BYTES = 1_000_000
 """Problem and sweep files larger than this (bytes) are refused; at most this much is read."""
-
-_PACKAGE = "planner.problems"
-_REPO_PROBLEMS = Path(__file__).resolve().parents[2] / "problems"
-
 
 def safe_name(text: str) -> str:
     """A name safe to use as one path component under an output directory.
@@ -212,27 +206,6 @@ def _read(path: Path | Any, shown: str) -> str:
         raise ProblemFileError(shown, "file", "expected UTF-8 text") from None
 
 
-def _packaged(name: str) -> Any | None:
-    """The packaged ``NAME.toml`` (``importlib.resources``), else the repository's copy."""
-    try:
-        resource = importlib.resources.files(_PACKAGE).joinpath(f"{name}.toml")
-        if resource.is_file():
-            return resource
-    except (ModuleNotFoundError, OSError):
-        pass
-    candidate = _REPO_PROBLEMS / f"{name}.toml"
-    return candidate if candidate.is_file() else None
-
-
-def problem_path(name: str) -> str:
-    """The file behind a named problem (raises InputError for an unknown name)."""
-    resource = _packaged(name) if NAME_PATTERN.match(name) else None
-    if resource is None:
-        known = ", ".join(n for n, _ in list_problems())
-        raise InputError(f"unknown problem {name[:40]!r}; known problems: {known} (or give a file path)")
-    return str(resource)
-
-
 def load_problem(name_or_path: str, check_orbit: bool = False) -> Problem:
     """Load a named problem (``planner.problems`` package data) or a problem file.
 
@@ -250,35 +223,6 @@ def load_problem(name_or_path: str, check_orbit: bool = False) -> Problem:
     shown = problem_path(name_or_path)
     resource = _packaged(name_or_path)
     return parse_problem(_read(resource, shown), shown, check_orbit)
-
-
-def list_problems() -> list[tuple[str, str]]:
-    """The named problems as ``(name, one-line description)``, sorted by name."""
-    found: dict[str, Any] = {}
-    for folder in _problem_folders():
-        for entry in folder.iterdir():
-            stem = entry.name[: -len(".toml")] if entry.name.endswith(".toml") else ""
-            if stem and NAME_PATTERN.match(stem) and stem not in found:
-                found[stem] = entry
-    out = []
-    for stem in sorted(found):
-        try:
-            description = tomllib.loads(found[stem].read_text("utf-8")).get("description", "")
-        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
-            description = "(unreadable problem file)"
-        out.append((stem, str(description).splitlines()[0] if description else ""))
-    return out
-
-
-def _problem_folders() -> list[Any]:
-    folders: list[Any] = []
-    try:
-        folders.append(importlib.resources.files(_PACKAGE))
-    except ModuleNotFoundError:
-        pass
-    if _REPO_PROBLEMS.is_dir():
-        folders.append(_REPO_PROBLEMS)
-    return folders
 
 
 # -- reference-orbit checks (optional: they need the periodic-orbit solver) --------------------

@@ -273,10 +273,9 @@ def _reason(name: str, c: Checked, n_old: int, n_new: int, denser: list[np.ndarr
 
 
 def _first_pass(problem: Problem, n: int, refine_tol: float | None, warm: Solution | None,
-                max_intervals: int, max_degree: int, kwargs: dict) -> tuple[Checked, list[dict[str, object]]]:
+                max_intervals: int, max_degree: int, kwargs: dict,
+                solve: Callable[..., Solution]) -> tuple[Checked, list[dict[str, object]]]:
     """The first solve: on ``n`` uniform intervals, or adaptive to ``refine_tol`` (refine.py)."""
-    from planner.solving.solve import solve
-
     if refine_tol is None:
         current = check(problem, solve(problem, intervals=n, warm_start=warm, **kwargs))
         return current, [_entry(current, "warm start" if warm is not None else "simulated guess")]
@@ -303,24 +302,35 @@ def _left(kwargs: dict, deadline: float | None) -> dict | None:
 def solve_verified(problem: Problem, *, intervals: int | None = None, refine_tol: float | None = None,
                    max_refinements: int = MAX_REFINEMENTS, max_intervals: int = 2000,
                    refine_max_degree: int = REFINE_MAX_DEGREE,
-                   on_refine: Callable[[str], None] | None = None, **kwargs: object) -> Checked:
+                   on_refine: Callable[[str], None] | None = None,
+                   checkpoint: Callable[[], None] | None = None, **kwargs: object) -> Checked:
     """Solve ``problem`` and refine while the replay disagrees; see the module docstring.
 
     With ``refine_tol`` the first solve is the residual-driven adaptive refinement of
     :func:`planner.solving.refine.solve_adaptive` to that tolerance, started on ``intervals``,
     raising the degree up to ``refine_max_degree``; the repairs after it keep the degree it reached.
-    ``on_refine`` receives a one-line reason before each re-solve; other keyword arguments go
+    ``on_refine`` receives a one-line reason before each re-solve. ``checkpoint`` is called after
+    every solve and before every re-solve; it stops the whole sequence by raising (the CLI raises
+    when a signal arrived that a solver swallowed, so that an interrupt ends the repairs too).
+    Other keyword arguments go
     to :func:`planner.solving.solve.solve` (``warm_start`` only to the first pass;
     ``time_limit_s`` is shared by all passes, a pass that falls back to the simulated guess
     inside :func:`~planner.solving.refine.solve_from_previous` gets the same remainder again).
     """
-    from planner.solving.solve import solve
+    from planner.solving.solve import solve as plain_solve
+
+    def solve(*args: object, **kw: object) -> Solution:
+        sol = plain_solve(*args, **kw)  # type: ignore[arg-type]
+        if checkpoint is not None:
+            checkpoint()
+        return sol
 
     n = int(intervals or problem.mesh.intervals)
     warm = cast("Solution | None", kwargs.pop("warm_start", None))
     limit = kwargs.get("time_limit_s")
     deadline = None if limit is None else time.monotonic() + float(limit)  # type: ignore[arg-type]
-    current, history = _first_pass(problem, n, refine_tol, warm, max_intervals, refine_max_degree, kwargs)
+    current, history = _first_pass(problem, n, refine_tol, warm, max_intervals, refine_max_degree, kwargs,
+                                   solve)
     kwargs["degree"] = current.solution.degree
     breaks = current.solution.breaks_hill / current.solution.breaks_hill[-1]
     alt = _fallback(problem, kwargs) if _not_converged(current) and max_refinements > 0 else None
@@ -347,6 +357,8 @@ def solve_verified(problem: Problem, *, intervals: int | None = None, refine_tol
                 or (denser is None and doublings >= max_refinements)):
             break
         doublings, exchanges = doublings + (denser is None), exchanges + (denser is not None)
+        if checkpoint is not None:
+            checkpoint()
         if on_refine is not None:
             on_refine(_reason(problem.name, current, breaks.size - 1, new.size - 1, denser, overshoot))
         if extra is not None:
@@ -359,6 +371,8 @@ def solve_verified(problem: Problem, *, intervals: int | None = None, refine_tol
             sol, start = solve(problem, breaks=breaks, **timed), "simulated guess (no convergence before)"
         else:
             sol, start = solve_from_previous(problem, current.solution, breaks, **timed)
+            if checkpoint is not None:
+                checkpoint()
         current = check(problem, sol)
         history.append(_entry(current, start))
     if len(history) > 1 or refine_tol is not None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from planner.problem.files import list_problems, problem_path
+from planner.problem.catalog import list_problems, problem_path
 
 
 def run(args: argparse.Namespace) -> int:

@@ -28,6 +28,17 @@ COMMAND_MODULES: dict[str, str] = {"orbit": "orbit", "check": "check", "list": "
                                    "export": "export", "animate": "animate"}
 """Sub-command -> its module in :mod:`planner.surfaces.cli`, in the order of ``--help``."""
 
+COMMAND_HELP: dict[str, str] = {
+    "orbit": "a periodic orbit of Hill's problem around L2",
+    "check": "validate a problem file without solving", "list": "list the named problems",
+    "simulate": "forward-simulate a reel law",
+    "sweep": "run a parametric sweep", "solve": "solve a maneuver to a verified optimum and export it",
+    "plot": "redraw the figures of a results folder",
+    "export": "write a results folder's plan for other tools (CCSDS OEM)",
+    "animate": "animate the formation of a results folder (GIF or MP4)"}
+"""The one-line help of each sub-command, for ``tetherplan --help`` without importing the commands
+(a test keeps it equal to each command's own)."""
+
 
 MAX_MESSAGE = 600
 """Longest error line the CLI prints (a longer message is cut)."""
@@ -47,30 +58,42 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _selected(argv: Sequence[str]) -> tuple[str, ...]:
-    """The command modules a command line needs: only the named command's, else all.
+    """The commands a command line needs in full: the named one, else none.
 
-    Importing one command (not every command's numerical stack) keeps a rejected input fast.
+    Importing one command (not every command's numerical stack) keeps a rejected input fast;
+    ``tetherplan --help`` and a misspelt command need no command module at all.
     """
     first = next((a for a in argv if not a.startswith("-")), None)
-    return (COMMAND_MODULES[first],) if first in COMMAND_MODULES else tuple(COMMAND_MODULES.values())
+    return (first,) if first in COMMAND_MODULES else ()
 
 
 def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
-    """The parser with the sub-commands ``argv`` needs (every one when ``argv`` is None)."""
+    """The parser with the sub-commands ``argv`` needs (every one when ``argv`` is None).
+
+    A sub-command ``argv`` does not name is added by its name and one-line help only.
+    """
     parser = _Parser(prog="tetherplan", description=DESCRIPTION, epilog=EPILOG)
     parser.add_argument("--version", action="version", version=f"tetherplan {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    for name in tuple(COMMAND_MODULES.values()) if argv is None else _selected(argv):
-        importlib.import_module(f"planner.surfaces.cli.{name}").register(sub)
+    wanted = tuple(COMMAND_MODULES) if argv is None else _selected(argv)
+    for command, module in COMMAND_MODULES.items():
+        if command in wanted:
+            importlib.import_module(f"planner.surfaces.cli.{module}").register(sub)
+        else:
+            sub.add_parser(command, help=COMMAND_HELP[command])
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point; returns the process exit code."""
-    argv = list(sys.argv[1:] if argv is None else argv)
-    args = build_parser(argv).parse_args(argv)
+    """Entry point; returns the process exit code.
+
+    The signal handlers are installed first, before any command (and its numerical stack) is
+    imported: an interrupt during the imports is one line and exit code 130 or 143 too.
+    """
     with signals.handle_termination():
         try:
+            argv = list(sys.argv[1:] if argv is None else argv)
+            args = build_parser(argv).parse_args(argv)
             return int(args.handler(args) or 0)
         except InputError as exc:
             print(f"tetherplan: error: {one_line(exc)}", file=sys.stderr)

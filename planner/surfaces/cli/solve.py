@@ -180,16 +180,28 @@ def _solve_and_write(args: argparse.Namespace, problem: Problem, warm: Solution 
                      start: float) -> int:
     progress = IterationProgress(sys.stderr, enabled=False if args.quiet else None, label=problem.name)
     progress.show(f"{problem.name}: building the transcription and the solver ...")
+
+    def where() -> str:
+        return (f"during the solve of {problem.name} at IPOPT iteration {max(progress.calls - 1, 0)}; "
+                f"nothing written to {out}")
+
+    def iteration(*values: float) -> None:
+        # Once a signal has arrived (and a solver swallowed it), every later IPOPT run stops at once.
+        signals.raise_if_interrupted()
+        progress(*values)  # type: ignore[arg-type]
+
     try:
         checked = solve_verified(problem, intervals=args.intervals, degree=args.degree, warm_start=warm,
-                                 callback=progress, time_limit_s=args.time_limit_s, backend=args.backend,
+                                 callback=iteration, time_limit_s=args.time_limit_s, backend=args.backend,
                                  max_refinements=args.max_refinements, on_refine=progress.show,
-                                 refine_tol=args.refine_tol, refine_max_degree=args.refine_max_degree)
+                                 refine_tol=args.refine_tol, refine_max_degree=args.refine_max_degree,
+                                 checkpoint=lambda: signals.raise_if_interrupted(where()))
+    except signals.Interrupted as exc:
+        raise signals.located(exc, exc.where or where()) from None
     finally:
         progress.finish()
     sol, verification, kkt, note = checked.solution, checked.verification, checked.kkt, checked.note
-    signals.raise_if_interrupted(f"during the solve of {problem.name} at IPOPT iteration "
-                                 f"{max(sol.iterations, progress.calls - 1)}; nothing written to {out}")
+    signals.raise_if_interrupted(where())
     with signals.deferred(f"after writing the results of {problem.name} to {out}"):
         write_results(out, problem, sol, verification, kkt, wall_time_s=time.perf_counter() - start,
                       warm_start=args.warm_start)

@@ -12,6 +12,7 @@ import contextlib
 import io
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -342,3 +343,95 @@ def test_a_sound_warm_start_is_accepted(solved: Path, tmp_path: Path) -> None:
 
     sol = read_warm_start(solved / "solution.npz", load_problem(str(MINIMAL)), "w")
     assert sol.problem == "minimal" and sol.intervals == 4
+
+
+# -- signals ------------------------------------------------------------------------------
+
+HEAVY = ("casadi", "scipy", "matplotlib")
+
+STOP_LIMIT_S = 5.0
+"""How soon an interrupted solve must exit: the solve and every repair pass stop within a second
+or two (measured 0.3-1.5 s on the shared 2-core machine); the bound leaves room for the load, far
+below the minute the remaining repair passes took before."""
+
+
+def _cli() -> list[str]:
+    return [sys.executable, "-m", "planner"]
+
+
+def _maps(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/maps").read_text()
+    except OSError:
+        return ""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_during_the_imports_is_one_line(sig: signal.Signals, tmp_path: Path) -> None:
+    # The signal is sent as soon as CasADi's library is mapped into the process: the command is
+    # importing its numerical stack (the window where a raw traceback or a silent exit happened).
+    for attempt in range(3):
+        out = tmp_path / f"out-{attempt}"
+        proc = subprocess.Popen([*_cli(), "solve", "deploy", "--out", str(out), "--quiet"], cwd=tmp_path,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        deadline = time.monotonic() + 120.0
+        while "casadi" not in _maps(proc.pid) and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.005)
+        proc.send_signal(sig)
+        stdout, stderr = proc.communicate(timeout=60)
+        assert proc.returncode == 128 + sig, stderr
+        assert stderr.count("\n") == 1 and stderr.startswith(f"tetherplan: interrupted by {sig.name}"), stderr
+        assert "Traceback" not in stderr and stdout == ""
+        assert not out.exists() or os.listdir(out) == []
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_an_interrupt_stops_every_repair_pass(sig: signal.Signals, tmp_path: Path) -> None:
+    # bench-planar-deploy on 80 intervals runs IPOPT for seconds, and the default two repairs
+    # (probing oracle, doubled meshes) would follow a stopped solve; the interrupt must end them all.
+    import pty
+
+    out = tmp_path / "out"
+    master, slave = pty.openpty()
+    proc = subprocess.Popen([*_cli(), "solve", "bench-planar-deploy", "--intervals", "80", "--out", str(out)],
+                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=slave, stdin=subprocess.DEVNULL)
+    os.close(slave)
+    seen = b""
+    deadline = time.monotonic() + 300.0
+    while b"iter    2 " not in seen and proc.poll() is None and time.monotonic() < deadline:
+        seen += os.read(master, 4096)
+    sent = time.monotonic()
+    proc.send_signal(sig)
+    proc.wait(timeout=120)
+    stopped = time.monotonic() - sent
+    with contextlib.suppress(OSError):
+        while chunk := os.read(master, 4096):
+            seen += chunk
+    os.close(master)
+    text = seen.decode("utf-8", "replace")
+    assert proc.returncode == 128 + sig, text[-500:]
+    assert f"tetherplan: interrupted by {sig.name} during the solve of bench-planar-deploy" in text
+    assert "Traceback" not in text and "solving again" not in text
+    assert stopped < STOP_LIMIT_S, f"stopped {stopped:.1f} s after the signal"
+    assert leftovers(out) == [] and not (out / "summary.json").exists()
+
+
+@pytest.mark.parametrize("argv", [["--help"], ["list"], ["nonsense"], [], ["solv"], ["list", "--jsn"]])
+def test_help_list_and_usage_errors_import_no_numerical_stack(argv: list[str], tmp_path: Path) -> None:
+    code = ("import sys\nfrom planner.surfaces.cli.main import main\n"
+            "try:\n    rc = main(sys.argv[1:])\nexcept SystemExit as exc:\n    rc = exc.code\n"
+            f"print(rc, [m for m in {HEAVY!r} if m in sys.modules])\n")
+    proc = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True, cwd=tmp_path,
+                          timeout=60)
+    assert proc.stdout.strip().endswith("[]"), (proc.stdout[-300:], proc.stderr[-300:])
+
+
+def test_the_short_help_of_every_command_matches_its_module() -> None:
+    from planner.surfaces.cli.main import COMMAND_HELP, build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command")
+    helps = {action.dest: action.help for action in sub._choices_actions}  # type: ignore[attr-defined]
+    assert helps == COMMAND_HELP
