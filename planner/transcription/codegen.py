@@ -35,6 +35,22 @@ def cache_dir() -> Path:
     return Path(env) if env else Path.home() / ".cache" / "tetherplan" / "codegen"
 
 
+def cache_problem() -> str | None:
+    """Why the cache directory cannot hold compiled libraries (``None`` when it can).
+
+    Creates the directory if needed and writes and removes a test file in it.
+    """
+    directory = cache_dir()
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        fd, name = tempfile.mkstemp(prefix=".probe-", dir=directory)
+        os.close(fd)
+        os.unlink(name)
+    except OSError as exc:
+        return f"{directory} is not a writable directory ({exc.strerror or exc})"
+    return None
+
+
 def compiler() -> str:
     """The C compiler (``$CC`` or ``cc``); :class:`InputError` if there is none."""
     cc = os.environ.get("CC", "cc")
@@ -56,7 +72,10 @@ def compiled(functions: list[ca.Function]) -> list[ca.Function]:
     library = directory / f"tp_{digest}.so"
     if not library.exists():
         cc = compiler()
-        directory.mkdir(parents=True, exist_ok=True)
+        problem = cache_problem()
+        if problem is not None:
+            raise InputError(f"code generation: the cache {problem}; set TETHERPLAN_CACHE_DIR to a writable "
+                             "directory, or solve without --codegen")
         with tempfile.TemporaryDirectory(dir=directory) as tmp:
             src = Path(tmp) / f"tp_{digest}.c"
             src.write_text(source)

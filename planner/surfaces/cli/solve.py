@@ -41,6 +41,7 @@ from planner.surfaces.export_json import unverified_message
 from planner.surfaces.progress import IterationProgress
 from planner.surfaces.results_folder import load_summary
 from planner.surfaces.summary_table import summary_table
+from planner.transcription import codegen
 
 _HELP = """Solve a named maneuver or a problem file by Radau collocation and IPOPT, verify the optimum
 (independent KKT check, replay through the forward simulator) and write profile.csv, summary.json,
@@ -160,6 +161,10 @@ def run(args: argparse.Namespace) -> int:
     presolve_checks(problem)  # bad input is refused before --out is touched (infeasibility is reported)
     if args.codegen:
         problem = dataclasses.replace(problem, solver=dataclasses.replace(problem.solver, codegen=True))
+    if problem.solver.codegen and (why := codegen.cache_problem()) is not None:
+        print(f"tetherplan: warning: code generation off: the cache {why} (TETHERPLAN_CACHE_DIR); "
+              "solving with uncompiled derivatives", file=sys.stderr)
+        problem = dataclasses.replace(problem, solver=dataclasses.replace(problem.solver, codegen=False))
     out = Path(args.out) if args.out else Path("results") / safe_name(problem.name)
     warm = _warm_start(args.warm_start, problem) if args.warm_start else None
     if args.time_limit_s is not None and (args.backend or problem.solver.backend) == "fatrop":

@@ -435,3 +435,32 @@ def test_the_short_help_of_every_command_matches_its_module() -> None:
     sub = next(a for a in parser._actions if a.dest == "command")
     helps = {action.dest: action.help for action in sub._choices_actions}  # type: ignore[attr-defined]
     assert helps == COMMAND_HELP
+
+
+# -- the code-generation cache ------------------------------------------------------------
+
+
+def test_an_unwritable_cache_falls_back_with_a_warning(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    (tmp_path / "file").write_text("x")
+    monkeypatch.setenv("TETHERPLAN_CACHE_DIR", str(tmp_path / "file" / "cache"))  # its parent is a file
+    out = tmp_path / "out"
+    code, stdout, err = run([*solve_argv(out), "--codegen"])
+    assert code in (0, 1), err
+    assert "Traceback" not in err
+    warnings = [line for line in err.splitlines() if line.startswith("tetherplan: warning: code generation off")]
+    assert len(warnings) == 1 and "TETHERPLAN_CACHE_DIR" in warnings[0], err
+    import json
+
+    summary = json.loads((out / "summary.json").read_text("utf-8"))
+    assert summary["derivatives"] != "compiled"
+
+
+def test_the_cache_check_names_the_cause(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from planner.transcription.codegen import cache_problem
+
+    monkeypatch.setenv("TETHERPLAN_CACHE_DIR", str(tmp_path / "cache"))
+    assert cache_problem() is None and (tmp_path / "cache").is_dir()
+    with small_filesystem(tmp_path / "ro", "64k", read_only=True) as ro:
+        monkeypatch.setenv("TETHERPLAN_CACHE_DIR", str(ro))
+        why = cache_problem()
+        assert why is not None and "Read-only file system" in why
