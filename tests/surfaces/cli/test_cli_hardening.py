@@ -440,14 +440,16 @@ def test_the_short_help_of_every_command_matches_its_module() -> None:
 # -- the code-generation cache ------------------------------------------------------------
 
 
-def test_an_unwritable_cache_falls_back_with_a_warning(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_an_unwritable_cache_falls_back_with_a_warning(tmp_path: Path,
+                                                       monkeypatch: pytest.MonkeyPatch) -> None:
     (tmp_path / "file").write_text("x")
     monkeypatch.setenv("TETHERPLAN_CACHE_DIR", str(tmp_path / "file" / "cache"))  # its parent is a file
     out = tmp_path / "out"
     code, stdout, err = run([*solve_argv(out), "--codegen"])
     assert code in (0, 1), err
     assert "Traceback" not in err
-    warnings = [line for line in err.splitlines() if line.startswith("tetherplan: warning: code generation off")]
+    warnings = [line for line in err.splitlines()
+                if line.startswith("tetherplan: warning: code generation off")]
     assert len(warnings) == 1 and "TETHERPLAN_CACHE_DIR" in warnings[0], err
     import json
 
