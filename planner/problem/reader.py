@@ -106,6 +106,9 @@ class Table:
                 for other in self.data:
                     if "_" in name and other.rsplit("_", 1)[0] == stem:
                         raise self.error(other, f"unknown unit suffix; expected {name}")
+                typo = self._misspelt(name)
+                if typo is not None:
+                    raise self.error(typo, f"unknown key; did you mean {name}? ({name} is required)")
                 raise self.error(name, "missing required key")
             return None
         self.used.add(name)
@@ -260,6 +263,12 @@ class Table:
             if name in self.used:
                 continue
             raise self.error(name, self._unknown_hint(name))
+
+    def _misspelt(self, name: str) -> str | None:
+        """A key of the table that is not a known one and looks like ``name`` (difflib), if any."""
+        strangers = [k for k in self.data if k not in self.known and len(k) <= 200]
+        close = difflib.get_close_matches(name, strangers, n=1, cutoff=0.75)
+        return close[0] if close else None
 
     def _unknown_hint(self, name: str) -> str:
         stem = name.rsplit("_", 1)[0]

@@ -6,7 +6,7 @@ Keys: ``problem``, ``status`` (``optimal``, ``infeasible`` or ``failed``), ``ver
 floor) and ``tension_max_N``, ``units`` (``n_radps``, ``L_H_m``, ``mu_E_m3ps2``), ``kkt``
 (the independent KKT residuals, scaled NLP), ``simulation`` (the verification figures of
 :class:`planner.solving.verify.Verification`), ``station_keeping_delta_v_mps``,
-``solve_time_s``, ``build_time_s``, ``wall_time_s``, ``duration_s``, ``mesh``,
+``solve_time_s``, ``build_time_s``, ``wall_time_s``, ``duration_s`` and ``duration_days``, ``mesh``,
 ``parameters`` (the resolved problem: formation, orbit, horizon, bounds, final conditions,
 weights, scales, guess, solver options), ``versions`` and ``files``. Non-finite numbers are
 written as ``null`` so the file is strict JSON. Every key, nested ones included, with its unit
@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from planner import __version__
+from planner.physics.constants import SECONDS_PER_DAY
 from planner.problem.spec import Problem
 from planner.solving.kkt import KKTReport
 from planner.solving.solution import Solution
@@ -93,11 +94,21 @@ def unverified_message(verification: Verification | None, kkt: KKTReport | None)
             + "): refine the mesh (--intervals) and solve again")
 
 
+def _with_days(sim: dict[str, Any]) -> dict[str, Any]:
+    """The verification figures with every ``*_time_s`` also in days (``*_time_days``), as reported."""
+    out: dict[str, Any] = {}
+    for key, value in sim.items():
+        out[key] = value
+        if key.endswith("_time_s"):
+            out[key[:-2] + "_days"] = None if value is None else float(value) / SECONDS_PER_DAY
+    return out
+
+
 def summary(problem: Problem, solution: Solution, verification: Verification | None, kkt: KKTReport | None,
             *, wall_time_s: float, warm_start: str | None = None, files: list[str] | None = None
             ) -> dict[str, Any]:
     """The ``summary.json`` content of one solve (see the module docstring)."""
-    sim = verification.as_dict() if verification is not None else None
+    sim = _with_days(verification.as_dict()) if verification is not None else None
     verified = is_verified(solution, verification, kkt)
     status, message = solution.status, solution.message
     if status == "optimal" and not verified:
@@ -125,6 +136,7 @@ def summary(problem: Problem, solution: Solution, verification: Verification | N
         "build_time_s": solution.build_time_s,
         "wall_time_s": wall_time_s,
         "duration_s": float(solution.breaks_hill[-1]) / solution.n_radps,
+        "duration_days": float(solution.breaks_hill[-1]) / solution.n_radps / SECONDS_PER_DAY,
         "mesh": {"intervals": solution.intervals, "degree": solution.degree, "collocation": "Radau IIA",
                  "breaks_s": (solution.breaks_hill / solution.n_radps).tolist()},
         "warm_start": warm_start,

@@ -9,7 +9,9 @@ optimum, 130 on interruption (every code in ``docs/outputs.md``).
 from __future__ import annotations
 
 import argparse
+import difflib
 import importlib
+import re
 import sys
 from collections.abc import Sequence
 
@@ -51,10 +53,42 @@ def one_line(message: object) -> str:
 
 
 class _Parser(argparse.ArgumentParser):
-    """Argument parser whose usage errors are one line and exit code 2."""
+    """Argument parser whose usage errors are one line and exit code 2, with a suggestion for a
+    misspelt command or flag (difflib)."""
 
     def error(self, message: str) -> None:  # type: ignore[override]
-        self.exit(2, f"{self.prog}: error: {message}\n")
+        self.exit(2, f"{self.prog}: error: {one_line(message + suggestion(self, message))}\n")
+
+
+def _option_strings(parser: argparse.ArgumentParser) -> list[str]:
+    """Every flag of ``parser`` and of the sub-command parsers built under it."""
+    found: list[str] = []
+    for action in parser._actions:
+        found += [s for s in action.option_strings if s.startswith("--")]
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in set(action.choices.values()):
+                found += _option_strings(sub)
+    return found
+
+
+def suggestion(parser: argparse.ArgumentParser, message: str) -> str:
+    """"; did you mean ...?" for the misspelt command or flag an argparse ``message`` names ("" if none)."""
+    choice = re.search(r"invalid choice: '([^']*)' \(choose from (.*)\)", message)
+    if choice:
+        options = re.findall(r"'([^']*)'", choice.group(2))
+        close = difflib.get_close_matches(choice.group(1), options, n=1, cutoff=0.6)
+        return f"; did you mean {close[0]}?" if close else ""
+    unknown = re.search(r"unrecognized arguments: (.*)", message)
+    if unknown:
+        flags = sorted(set(_option_strings(parser)))
+        hints = []
+        words = [w for w in unknown.group(1).split() if w.startswith("--")]
+        for word in words:
+            close = difflib.get_close_matches(word.split("=")[0], flags, n=1, cutoff=0.6)
+            if close:
+                hints.append(close[0] if len(words) == 1 else f"{close[0]} (for {word})")
+        return f"; did you mean {', '.join(hints)}?" if hints else ""
+    return ""
 
 
 def _selected(argv: Sequence[str]) -> tuple[str, ...]:
@@ -93,7 +127,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     with signals.handle_termination():
         try:
             argv = list(sys.argv[1:] if argv is None else argv)
-            args = build_parser(argv).parse_args(argv)
+            parser = build_parser(argv)
+            if not argv:  # no command at all: the usage and the list of commands
+                parser.print_help(sys.stderr)
+                return 2
+            args = parser.parse_args(argv)
             return int(args.handler(args) or 0)
         except InputError as exc:
             print(f"tetherplan: error: {one_line(exc)}", file=sys.stderr)

@@ -33,7 +33,7 @@ from planner.solving.refine import MAX_DEGREE as REFINE_MAX_DEGREE
 from planner.solving.solution import Solution
 from planner.solving.solve import BACKENDS
 from planner.solving.verified_solve import KKT_TOL, MAX_REFINEMENTS, is_verified, solve_verified
-from planner.solving.verify import Verification
+from planner.solving.verify import TENSION_MARGIN, Verification
 from planner.solving.warm_start import read_warm_start
 from planner.surfaces import output_set, signals
 from planner.surfaces.export import write_results
@@ -94,6 +94,14 @@ def _when(t_s: float) -> str:
     return f"{t_s / 3600.0:.4g} h" if t_s >= 7200.0 else f"{t_s:.4g} s"
 
 
+def objective_terms(problem: Problem) -> str:
+    """The weighted terms the objective sums, e.g. ``1 x libration + 0.1 x reel_effort``."""
+    ob = problem.objective
+    names = ("libration", "spin_deviation", "station_keeping", "reel_effort", "final_time")
+    terms = [f"{getattr(ob, name):g} x {name}" for name in names if getattr(ob, name)]
+    return " + ".join(terms) if terms else "no terms: a feasibility problem"
+
+
 def _verification_lines(ver: Verification, station_keeping: bool) -> list[str]:
     """Summary lines of the simulator replay: state agreement, tensions, reel limits, delta-v."""
     a, tm = ver.agreement, ver.tension_min
@@ -102,8 +110,9 @@ def _verification_lines(ver: Verification, station_keeping: bool) -> list[str]:
              f"[{ok} <= 1], max position error {a.position_error_m:.3g} m, drift {ver.max_drift:.1e}"]
     ok = "pass" if ver.checks["tension_floor"] and ver.checks["no_slack"] else "FAIL"
     slack = "" if ver.first_slack_time_s is None else f", slack at {_when(ver.first_slack_time_s)}"
+    criterion = f">= {100.0 * (1.0 - TENSION_MARGIN):.1f} % of the floor"
     lines.append(f"  min tension {tm.tension_N:.4g} N on tether {tm.tether} at {_when(tm.time_s)} "
-                 f"vs floor {ver.tension_floor_N:.4g} N [{ok}]{slack}")
+                 f"vs floor {ver.tension_floor_N:.4g} N [{ok}: {criterion}]{slack}")
     if ver.tension_ceiling_N is not None:
         ok = "pass" if ver.checks["tension_ceiling"] else "FAIL"
         tx = ver.tension_max
@@ -124,7 +133,8 @@ def _report(problem: Problem, sol: Solution, ver: Verification | None, kkt: KKTR
             out: Path, note: str) -> list[str]:
     verified = is_verified(sol, ver, kkt)
     status = "failed" if sol.status == "optimal" and not verified else sol.status
-    lines = [f"{problem.name}: {status} ({sol.solver_status}), objective {sol.objective:.9g}, "
+    lines = [f"{problem.name}: {status} ({sol.solver_status}), objective {sol.objective:.9g} "
+             f"({objective_terms(problem)}), "
              f"{sol.iterations} iterations, solve {sol.solve_time_s:.2f} s (build {sol.build_time_s:.2f} s)"]
     if sol.status != "optimal":
         lines.append(f"  {sol.message}")

@@ -1,7 +1,7 @@
 """``tetherplan sweep``: run a parametric study (sweep file) serially, on a process pool or on Dask.
 
     tetherplan sweep SPEC [--executor serial|process|dask] [--workers N] [--scheduler ADDRESS]
-                          [--out DIR] [--resume] [--plots] [--no-progress]
+                          [--out DIR] [--resume] [--plots] [--quiet]
 
 Writes ``DIR/runs/*.json`` as runs finish, then ``DIR/sweep.csv`` (default DIR:
 ``results/sweeps/NAME``). Exit 0 when every run succeeded, 1 when some run failed (the
@@ -39,7 +39,8 @@ def register(subparsers: Any) -> None:
     p.add_argument("--out", metavar="DIR", help="output directory (default results/sweeps/NAME)")
     p.add_argument("--resume", action="store_true", help="skip runs already complete in DIR")
     p.add_argument("--plots", action="store_true", help="also draw the sweep's figures into DIR/figures")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--no-progress", dest="quiet", action="store_true", help=argparse.SUPPRESS)  # the old name
     p.set_defaults(handler=run)
 
 
@@ -50,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("results") / "sweeps" / safe_name(spec.name)
     try:
         result = run_sweep(spec, out, executor=args.executor, workers=args.workers, scheduler=args.scheduler,
-                           resume=args.resume, progress=False if args.no_progress else None)
+                           resume=args.resume, progress=False if args.quiet else None)
     except KeyboardInterrupt as exc:
         raise signals.located(exc, f"during sweep {spec.name} {signals.sweep_where(out, len(spec.runs()))}"
                               ) from None
