@@ -310,7 +310,7 @@ def solve_verified(problem: Problem, *, intervals: int | None = None, refine_tol
     :func:`planner.solving.refine.solve_adaptive` to that tolerance, started on ``intervals``,
     raising the degree up to ``refine_max_degree``; the repairs after it keep the degree it reached.
     ``on_refine`` receives a one-line reason before each re-solve. ``checkpoint`` is called after
-    every solve and before every re-solve; it stops the whole sequence by raising (the CLI raises
+    every solve (before its checks); it stops the whole sequence by raising (the CLI raises
     when a signal arrived that a solver swallowed, so that an interrupt ends the repairs too).
     Other keyword arguments go
     to :func:`planner.solving.solve.solve` (``warm_start`` only to the first pass;
@@ -357,8 +357,6 @@ def solve_verified(problem: Problem, *, intervals: int | None = None, refine_tol
                 or (denser is None and doublings >= max_refinements)):
             break
         doublings, exchanges = doublings + (denser is None), exchanges + (denser is not None)
-        if checkpoint is not None:
-            checkpoint()
         if on_refine is not None:
             on_refine(_reason(problem.name, current, breaks.size - 1, new.size - 1, denser, overshoot))
         if extra is not None:

@@ -50,3 +50,34 @@ class IterationProgress:
             self.stream.write("\n")
             self.stream.flush()
             self.width = 0
+
+
+class StageLines:
+    """One line per stage of a long command on ``stream`` (building, solving, verifying, repairing,
+    writing), for a run whose progress line is not shown (standard error not a terminal).
+
+    Each line is ``tetherplan: LABEL: TEXT``; ``solving`` is told once per solver run (the first
+    iteration after :meth:`next_run`).
+    """
+
+    def __init__(self, stream: TextIO, enabled: bool, label: str) -> None:
+        self.stream, self.enabled, self.label = stream, enabled, label
+        self.awaiting_run = True
+        self.start = time.perf_counter()
+
+    def __call__(self, text: str) -> None:
+        """Write the line of one stage (nothing when disabled)."""
+        if self.enabled:
+            head = "" if text.startswith(f"{self.label}: ") else f"{self.label}: "
+            self.stream.write(f"tetherplan: {head}{text} [{time.perf_counter() - self.start:.1f} s]\n")
+            self.stream.flush()
+
+    def iteration(self) -> None:
+        """An iteration of the solver: tell ``solving`` if it is the run's first."""
+        if self.awaiting_run:
+            self.awaiting_run = False
+            self("solving (IPOPT iterations)")
+
+    def next_run(self) -> None:
+        """The solver run ended: the next iteration starts another."""
+        self.awaiting_run = True

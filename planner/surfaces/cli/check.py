@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import json
 import tomllib
 from pathlib import Path
 
@@ -59,14 +60,31 @@ def check_sweep(arg: str) -> str:
 def run(args: argparse.Namespace) -> int:
     """Validate ``args.file`` and print the ``ok:`` line (errors propagate as InputError)."""
     if is_sweep_file(args.file):
-        print(check_sweep(args.file))
+        line = check_sweep(args.file)
+        print(json.dumps({"ok": True, "kind": "sweep", "summary": line[len("ok: "):]}) if args.json else line)
         return 0
     problem = load_problem(args.file, check_orbit=not args.no_orbit)
     violations = presolve_checks(problem, orbit=not args.no_orbit)
     if violations:
         raise InfeasibleError(f"{problem.name}: infeasible (found before the solve): {summarize(violations)}")
-    print(f"ok: {problem.name} ({summary(problem)})")
+    if args.json:
+        print(json.dumps(record(problem), indent=2))
+    else:
+        print(f"ok: {problem.name} ({summary(problem)})")
     return 0
+
+
+def record(problem: Problem) -> dict[str, object]:
+    """What ``check --json`` prints for a valid problem."""
+    orbit = problem.orbit
+    return {"ok": True, "kind": "problem", "name": problem.name, "description": problem.description,
+            "satellites": len(problem.formation.masses_kg), "tethers": problem.n_tethers,
+            "orbit": {"family": orbit.family, "parameter": orbit.parameter if orbit.family != "l2" else None,
+                      "value": orbit.value if orbit.family != "l2" else None},
+            "duration_s": problem.horizon.duration_s, "duration_days": problem.horizon.duration_s / 86400.0,
+            "free_final_time": problem.horizon.free_final_time,
+            "mesh": {"intervals": problem.mesh.intervals, "degree": problem.mesh.degree},
+            "summary": summary(problem)}
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -77,4 +95,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("file", metavar="FILE", help="problem file (.toml) or the name of a named problem")
     parser.add_argument("--no-orbit", action="store_true",
                         help="skip computing the reference orbit (faster; amplitudes are not range-checked)")
+    parser.add_argument("--json", action="store_true",
+                        help="print the result as one JSON object on stdout (errors stay one line on stderr)")
     parser.set_defaults(handler=run)

@@ -15,6 +15,7 @@ the column format of ``profile.csv`` (atomically).
 from __future__ import annotations
 
 import argparse
+import json
 import math
 from typing import Any
 
@@ -67,6 +68,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--ax-km", type=float, metavar="A", help="Ax of a Lyapunov orbit, km")
     p.add_argument("--az-km", type=float, metavar="A", help="Az of a halo or vertical orbit, km")
     p.add_argument("--rtol", type=float, default=1e-12, help="integrator relative tolerance (default 1e-12)")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON object on stdout")
     p.add_argument("--samples", type=int, metavar="N",
                    help="output N evenly spaced times (default: the integrator's steps)")
     p.add_argument("--csv", metavar="FILE", help="write the trajectory as CSV (the columns of profile.csv)")
@@ -199,6 +201,25 @@ def _summary(tr: Trajectory, reference: Any, units: Units, law: str) -> list[str
          for imp in tr.impulses]
 
 
+def summary_record(tr: Trajectory, reference: Any, units: Units, law: str) -> dict[str, Any]:
+    """The figures of :func:`_summary` as one JSON-ready object (SI units and days)."""
+    days = units.hill_to_days
+    dev = np.linalg.norm(tr.R - reference.state(tr.t)[:, 0:3], axis=1)
+    spin = tr.derived.spin_n
+    return {"law": law, "duration_days": days(float(tr.t[-1])), "duration_s": days(float(tr.t[-1])) * 86400.0,
+            "lengths_start_m": tr.l[0].tolist(), "lengths_end_m": tr.l[-1].tolist(),
+            "tension_min_N": tr.min_tension_N, "tension_min_time_days": days(tr.min_tension_time),
+            "tension_min_tether": tr.min_tension_tether + 1,
+            "first_slack_days": None if tr.first_slack_time is None else days(tr.first_slack_time),
+            "max_tilt_deg": float(np.max(tr.derived.tilt_deg)),
+            "max_libration_deg": float(np.max(tr.derived.libration_deg)),
+            "spin_start_n": float(spin[0]), "spin_end_n": float(spin[-1]),
+            "cm_deviation_max_km": units.hill_to_km(float(dev.max())),
+            "max_constraint_drift": float(np.max(tr.derived.drift)),
+            "impulses": [{"time_days": days(imp.t), "impulse_Ns": np.asarray(imp.impulse_Ns).tolist()}
+                         for imp in tr.impulses]}
+
+
 def run(args: argparse.Namespace) -> int:
     """Handler of ``tetherplan simulate``."""
     _check_finite(args)
@@ -219,12 +240,19 @@ def run(args: argparse.Namespace) -> int:
         tr = simulate(formation, state0, reel, duration_hill, rtol=args.rtol, t_eval=t_eval)
     except DegenerateFormationError as exc:
         raise SolveError(f"simulation stopped: {exc}") from exc
-    print("\n".join(_summary(tr, reference, units, law)))
+    if not args.json:
+        print("\n".join(_summary(tr, reference, units, law)))
+    path = None
     if args.csv:
         try:
             path = write_trajectory_csv(args.csv, tr, units)
         except OSError as exc:
             raise InputError(f"cannot write {args.csv}: {exc.strerror or exc}") from exc
-        print(f"wrote {path} ({tr.t.size} rows)")
+        if not args.json:
+            print(f"wrote {path} ({tr.t.size} rows)")
+    if args.json:
+        record = summary_record(tr, reference, units, law)
+        record["csv"] = None if path is None else str(path)
+        print(json.dumps(record, indent=2, allow_nan=False))
     return 0
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import dataclasses
+import json
 import sys
 import time
 from pathlib import Path
@@ -38,7 +39,7 @@ from planner.solving.warm_start import read_warm_start
 from planner.surfaces import output_set, signals
 from planner.surfaces.export import write_results
 from planner.surfaces.export_json import unverified_message
-from planner.surfaces.progress import IterationProgress
+from planner.surfaces.progress import IterationProgress, StageLines
 from planner.surfaces.results_folder import load_summary
 from planner.surfaces.summary_table import summary_table
 from planner.transcription import codegen
@@ -194,7 +195,9 @@ def run(args: argparse.Namespace) -> int:
 def _solve_and_write(args: argparse.Namespace, problem: Problem, warm: Solution | None, out: Path,
                      start: float) -> int:
     progress = IterationProgress(sys.stderr, enabled=False if args.quiet else None, label=problem.name)
+    stage = StageLines(sys.stderr, enabled=not args.quiet and not progress.enabled, label=problem.name)
     progress.show(f"{problem.name}: building the transcription and the solver ...")
+    stage("building the transcription and the solver")
 
     def where() -> str:
         return (f"during the solve of {problem.name} at IPOPT iteration {max(progress.calls - 1, 0)}; "
@@ -203,23 +206,37 @@ def _solve_and_write(args: argparse.Namespace, problem: Problem, warm: Solution 
     def iteration(*values: float) -> None:
         # Once a signal has arrived (and a solver swallowed it), every later IPOPT run stops at once.
         signals.raise_if_interrupted()
+        stage.iteration()
         progress(*values)  # type: ignore[arg-type]
+
+    def after_solve() -> None:
+        signals.raise_if_interrupted(where())
+        stage.next_run()
+        stage("verifying (KKT check, simulator replay)")
+
+    def repairing(text: str) -> None:
+        progress.show(text)
+        stage(text)
 
     try:
         checked = solve_verified(problem, intervals=args.intervals, degree=args.degree, warm_start=warm,
                                  callback=iteration, time_limit_s=args.time_limit_s, backend=args.backend,
-                                 max_refinements=args.max_refinements, on_refine=progress.show,
+                                 max_refinements=args.max_refinements, on_refine=repairing,
                                  refine_tol=args.refine_tol, refine_max_degree=args.refine_max_degree,
-                                 checkpoint=lambda: signals.raise_if_interrupted(where()))
+                                 checkpoint=after_solve)
     except signals.Interrupted as exc:
         raise signals.located(exc, exc.where or where()) from None
     finally:
         progress.finish()
     sol, verification, kkt, note = checked.solution, checked.verification, checked.kkt, checked.note
     signals.raise_if_interrupted(where())
+    stage(f"writing the results to {out}")
     with signals.deferred(f"after writing the results of {problem.name} to {out}"):
         write_results(out, problem, sol, verification, kkt, wall_time_s=time.perf_counter() - start,
                       warm_start=args.warm_start)
+    if args.json:  # the summary.json just written, on stdout
+        print(json.dumps(load_summary(out), indent=2, allow_nan=False))
+        return 0 if is_verified(sol, verification, kkt) else 1
     for line in _report(problem, sol, verification, kkt, out, note):
         print(line)
     print(f"\n{problem.name} summary:\n{summary_table(load_summary(out), out)}")
@@ -238,6 +255,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--out", metavar="DIR", help="output folder (default results/NAME/)")
     p.add_argument("--warm-start", metavar="DIR", help="start from the solution.npz in DIR")
     p.add_argument("--quiet", action="store_true", help="no progress display")
+    p.add_argument("--json", action="store_true", help="print summary.json on stdout instead of the report")
     p.add_argument("--time-limit-s", type=float, metavar="S",
                    help="wall-clock limit of the IPOPT runs, s, shared by the re-solves (default: none); "
                         "a stopped run is failed")
