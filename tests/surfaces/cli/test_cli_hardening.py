@@ -350,9 +350,10 @@ def test_a_sound_warm_start_is_accepted(solved: Path, tmp_path: Path) -> None:
 HEAVY = ("casadi", "scipy", "matplotlib")
 
 STOP_LIMIT_S = 5.0
-"""How soon an interrupted solve must exit: the solve and every repair pass stop within a second
-or two (measured 0.3-1.5 s on the shared 2-core machine); the bound leaves room for the load, far
-below the minute the remaining repair passes took before."""
+"""How soon an interrupted solve must exit: the solve and every repair pass stop within about two
+seconds (measured 1.7-2.3 s after the signal on the shared 2-core machine at a load average of
+10, /proc/loadavg); the bound leaves room for the load, far below the minute the remaining repair
+passes took when they still ran."""
 
 
 def _cli() -> list[str]:
