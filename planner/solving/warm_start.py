@@ -86,7 +86,10 @@ def _damage(sol: Solution) -> str:
         if not isinstance(value, np.ndarray) or value.dtype.kind != "f" or not np.all(np.isfinite(value)):
             return f"{name} is not an array of finite floats"
     n, d = sol.breaks_hill.size - 1, sol.degree
-    nx, nu = 6 * (sol.n_sat + 1), sol.n_teth + (3 if sol.station_keeping else 0)
+    # The node layout of planner.transcription.model: satellite positions and velocities, tether
+    # lengths and rates, and the CM's deviation where it is a state; reel accelerations and thrust.
+    nx = 6 * sol.n_sat + 2 * sol.n_teth + (6 if sol.cm_states else 0)
+    nu = sol.n_teth + (3 if sol.station_keeping else 0)
     shapes = {"breaks_hill": (n + 1,), "t_hill": (n, d + 1), "X": (n, d + 1, nx), "U": (n, d, nu),
               "Z": (n, d, sol.n_teth), "R_ref": (n, d + 1, 6), "x_scale": (nx,), "u_scale": (nu,),
               "z_scale": (sol.n_teth,), "lam_x": sol.x.shape, "lbx": sol.x.shape, "ubx": sol.x.shape,

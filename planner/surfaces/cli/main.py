@@ -111,7 +111,7 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     wanted = tuple(COMMAND_MODULES) if argv is None else _selected(argv)
     for command, module in COMMAND_MODULES.items():
-        if command in wanted:
+        if command in wanted or command not in COMMAND_HELP:  # a command without a short help: in full
             importlib.import_module(f"planner.surfaces.cli.{module}").register(sub)
         else:
             sub.add_parser(command, help=COMMAND_HELP[command])
