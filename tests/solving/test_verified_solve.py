@@ -217,3 +217,21 @@ def test_reel_overshoot_reads_the_control_polynomials() -> None:
     assert reel_overshoot(problem, at_limit) == pytest.approx(1.0, rel=1e-12)
     free = dataclasses.replace(problem, bounds=dataclasses.replace(problem.bounds, accel_max_mps2=None))
     assert reel_overshoot(free, at_limit) == 0.0
+
+
+def test_a_raising_checkpoint_ends_the_whole_sequence() -> None:
+    # 4 intervals cannot resolve the benchmark's spin (the replay disagrees), so without the
+    # checkpoint two doubled meshes would follow; the checkpoint after the first solve stops them.
+    calls: list[int] = []
+
+    class Stop(Exception):
+        pass
+
+    def checkpoint() -> None:
+        calls.append(1)
+        raise Stop
+
+    with pytest.raises(Stop):
+        solve_verified(load_problem("bench-planar-deploy"), intervals=4, max_refinements=2,
+                       checkpoint=checkpoint)
+    assert calls == [1]
