@@ -219,6 +219,7 @@ def test_reel_overshoot_reads_the_control_polynomials() -> None:
     assert reel_overshoot(free, at_limit) == 0.0
 
 
+@pytest.mark.slow
 def test_a_raising_checkpoint_ends_the_whole_sequence() -> None:
     # 4 intervals cannot resolve the benchmark's spin (the replay disagrees), so without the
     # checkpoint two doubled meshes would follow; the checkpoint after the first solve stops them.
