@@ -179,7 +179,7 @@ def test_check_of_a_mutated_file(case: tuple[str, str]) -> None:
     text, base = case
     with tempfile.TemporaryDirectory() as tmp, contextlib.chdir(tmp):
         Path("p.toml").write_text(text, "utf-8")
-        code, _, err, elapsed = _run(["check", "p.toml", "--no-orbit"])
+        code, _, err, elapsed = _run(["check", "p.toml"])
         _log({"command": "check", "base": base, "code": code, "stderr_lines": err.count("\n"), "s": elapsed})
         _assert_outcome(code, err)
         assert sorted(os.listdir(".")) == ["p.toml"]
