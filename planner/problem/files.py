@@ -59,28 +59,23 @@ from __future__ import annotations
 import copy
 import functools
 import importlib
-import importlib.resources
 import os
 import re
-import tomllib
+import stat
 from pathlib import Path
 from typing import Any
 
 from planner.errors import InputError, ProblemFileError
 from planner.physics.constants import Units
 from planner.problem import model_files, sections
+from planner.problem.catalog import NAME_PATTERN, problem_path
+from planner.problem.catalog import list_problems as list_problems  # re-exported: the named problems
+from planner.problem.catalog import packaged_file as _packaged
 from planner.problem.reader import Table, parse_toml
 from planner.problem.spec import ModelSpec, OrbitSpec, Problem
 
-NAME_PATTERN = re.compile(r"^[a-z0-9][a-z0-9-]{0,63}$")
-"""Problem names: lower-case letters, digits and hyphens."""
-
 MAX_FILE_BYTES = 1_000_000
-"""Problem files larger than this are rejected unread."""
-
-_PACKAGE = "planner.problems"
-_REPO_PROBLEMS = Path(__file__).resolve().parents[2] / "problems"
-
+"""Problem and sweep files larger than this (bytes) are refused; at most this much is read."""
 
 def safe_name(text: str) -> str:
     """A name safe to use as one path component under an output directory.
@@ -170,38 +165,56 @@ def _build(top: Table, source: str) -> Problem:
                    solver=solver, units=units, source=source, model=model)
 
 
-def _read(path: Path | Any, shown: str) -> str:
+def read_bounded(path: str | os.PathLike[str], shown: str, kind: str = "problem file") -> str:
+    """The UTF-8 text of a regular file of at most :data:`MAX_FILE_BYTES` bytes.
+
+    The file is opened without blocking (a FIFO does not wait for a writer) and refused unless
+    it is a regular file (a directory, FIFO, socket or device such as ``/dev/zero`` is never
+    read); at most ``MAX_FILE_BYTES + 1`` bytes are read, so a file that grows while it is
+    read is refused too.
+
+    Raises
+    ------
+    ProblemFileError
+        Naming ``file``: unreadable, not a regular file, too large or not UTF-8.
+    """
     try:
-        raw = path.read_bytes()
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
     except OSError as exc:
         raise ProblemFileError(shown, "file", f"cannot be read ({exc.strerror or exc})") from None
-    if len(raw) > MAX_FILE_BYTES:
-        raise ProblemFileError(shown, "file", f"larger than {MAX_FILE_BYTES} bytes; not a problem file")
     try:
-        return raw.decode("utf-8")
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            raise ProblemFileError(shown, "file", f"not a regular file; a {kind} is a text file")
+        chunks, size = [], 0
+        while size <= MAX_FILE_BYTES:
+            chunk = os.read(fd, MAX_FILE_BYTES + 1 - size)
+            if not chunk:
+                break
+            chunks.append(chunk)
+            size += len(chunk)
+    except OSError as exc:
+        raise ProblemFileError(shown, "file", f"cannot be read ({exc.strerror or exc})") from None
+    finally:
+        os.close(fd)
+    if size > MAX_FILE_BYTES:
+        raise ProblemFileError(shown, "file", f"larger than {MAX_FILE_BYTES} bytes; not a {kind}")
+    try:
+        return b"".join(chunks).decode("utf-8")
     except UnicodeDecodeError:
         raise ProblemFileError(shown, "file", "expected UTF-8 text") from None
 
 
-def _packaged(name: str) -> Any | None:
-    """The packaged ``NAME.toml`` (``importlib.resources``), else the repository's copy."""
+def _read(path: Path | Any, shown: str) -> str:
+    if isinstance(path, str | os.PathLike):
+        return read_bounded(path, shown)
+    try:  # a packaged resource (importlib.resources), part of the installation
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise ProblemFileError(shown, "file", f"cannot be read ({exc.strerror or exc})") from None
     try:
-        resource = importlib.resources.files(_PACKAGE).joinpath(f"{name}.toml")
-        if resource.is_file():
-            return resource
-    except (ModuleNotFoundError, OSError):
-        pass
-    candidate = _REPO_PROBLEMS / f"{name}.toml"
-    return candidate if candidate.is_file() else None
-
-
-def problem_path(name: str) -> str:
-    """The file behind a named problem (raises InputError for an unknown name)."""
-    resource = _packaged(name) if NAME_PATTERN.match(name) else None
-    if resource is None:
-        known = ", ".join(n for n, _ in list_problems())
-        raise InputError(f"unknown problem {name[:40]!r}; known problems: {known} (or give a file path)")
-    return str(resource)
+        return raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ProblemFileError(shown, "file", "expected UTF-8 text") from None
 
 
 def problem_text(name_or_path: str) -> tuple[str, str]:
@@ -271,35 +284,6 @@ def load_model(name_or_path: str, n_satellites: int) -> ModelSpec:
         raise InputError(f"{name_or_path[:60]!r} is neither a model file nor a shipped model ({known})")
     text = _read(path, name_or_path)
     return model_files.parse_model(text, name_or_path, n_satellites, safe_name(path.name))
-
-
-def list_problems() -> list[tuple[str, str]]:
-    """The named problems as ``(name, one-line description)``, sorted by name."""
-    found: dict[str, Any] = {}
-    for folder in _problem_folders():
-        for entry in folder.iterdir():
-            stem = entry.name[: -len(".toml")] if entry.name.endswith(".toml") else ""
-            if stem and NAME_PATTERN.match(stem) and stem not in found:
-                found[stem] = entry
-    out = []
-    for stem in sorted(found):
-        try:
-            description = tomllib.loads(found[stem].read_text("utf-8")).get("description", "")
-        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
-            description = "(unreadable problem file)"
-        out.append((stem, str(description).splitlines()[0] if description else ""))
-    return out
-
-
-def _problem_folders() -> list[Any]:
-    folders: list[Any] = []
-    try:
-        folders.append(importlib.resources.files(_PACKAGE))
-    except ModuleNotFoundError:
-        pass
-    if _REPO_PROBLEMS.is_dir():
-        folders.append(_REPO_PROBLEMS)
-    return folders
 
 
 # -- reference-orbit checks (optional: they need the periodic-orbit solver) --------------------

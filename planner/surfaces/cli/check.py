@@ -2,20 +2,26 @@
 
 Prints ``ok: NAME (summary)`` and exits 0 for a valid file; an invalid one is one line on
 stderr and exit code 2 (raised as :class:`planner.errors.ProblemFileError` and reported by
-the dispatcher). For a problem the reference orbit is computed too (an amplitude outside
-its family's range is an error) unless ``--no-orbit`` is given. A file with a top-level
-``base_problem`` key is a sweep file (:mod:`planner.studies.sweep_spec`).
+the dispatcher). Every check ``solve`` makes before it builds the NLP runs here too
+(:mod:`planner.problem.presolve`): a request the necessary conditions show infeasible is one
+line and exit code 1, as ``solve`` would report it. For a problem the reference orbit is
+computed too (an amplitude outside its family's range is an error) unless ``--no-orbit`` is
+given. A file with a top-level ``base_problem`` key is a sweep file
+(:mod:`planner.studies.sweep_spec`).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import json
 import tomllib
 from pathlib import Path
 
-from planner.errors import InputError
-from planner.problem.files import MAX_FILE_BYTES, load_problem
+from planner.errors import InfeasibleError, InputError
+from planner.problem.files import load_problem, read_bounded
+from planner.problem.precheck import summarize
+from planner.problem.presolve import presolve_checks
 from planner.problem.spec import Problem
 
 
@@ -33,10 +39,10 @@ def is_sweep_file(arg: str) -> bool:
     """Whether ``arg`` is a readable TOML file with a top-level ``base_problem`` key."""
     path = Path(arg)
     try:
-        if not path.is_file() or path.stat().st_size > MAX_FILE_BYTES:
+        if not path.is_file():
             return False
-        return "base_problem" in tomllib.loads(path.read_text("utf-8"))
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError, RecursionError):
+        return "base_problem" in tomllib.loads(read_bounded(path, arg))
+    except (InputError, ValueError, RecursionError):  # ValueError: TOML and number-length errors
         return False
 
 
@@ -54,11 +60,31 @@ def check_sweep(arg: str) -> str:
 def run(args: argparse.Namespace) -> int:
     """Validate ``args.file`` and print the ``ok:`` line (errors propagate as InputError)."""
     if is_sweep_file(args.file):
-        print(check_sweep(args.file))
+        line = check_sweep(args.file)
+        print(json.dumps({"ok": True, "kind": "sweep", "summary": line[len("ok: "):]}) if args.json else line)
         return 0
     problem = load_problem(args.file, check_orbit=not args.no_orbit)
-    print(f"ok: {problem.name} ({summary(problem)})")
+    violations = presolve_checks(problem, orbit=not args.no_orbit)
+    if violations:
+        raise InfeasibleError(f"{problem.name}: infeasible (found before the solve): {summarize(violations)}")
+    if args.json:
+        print(json.dumps(record(problem), indent=2))
+    else:
+        print(f"ok: {problem.name} ({summary(problem)})")
     return 0
+
+
+def record(problem: Problem) -> dict[str, object]:
+    """What ``check --json`` prints for a valid problem."""
+    orbit = problem.orbit
+    return {"ok": True, "kind": "problem", "name": problem.name, "description": problem.description,
+            "satellites": len(problem.formation.masses_kg), "tethers": problem.n_tethers,
+            "orbit": {"family": orbit.family, "parameter": orbit.parameter if orbit.family != "l2" else None,
+                      "value": orbit.value if orbit.family != "l2" else None},
+            "duration_s": problem.horizon.duration_s, "duration_days": problem.horizon.duration_s / 86400.0,
+            "free_final_time": problem.horizon.free_final_time,
+            "mesh": {"intervals": problem.mesh.intervals, "degree": problem.mesh.degree},
+            "summary": summary(problem)}
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -69,4 +95,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("file", metavar="FILE", help="problem file (.toml) or the name of a named problem")
     parser.add_argument("--no-orbit", action="store_true",
                         help="skip computing the reference orbit (faster; amplitudes are not range-checked)")
+    parser.add_argument("--json", action="store_true",
+                        help="print the result as one JSON object on stdout (errors stay one line on stderr)")
     parser.set_defaults(handler=run)

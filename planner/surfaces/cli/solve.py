@@ -17,27 +17,33 @@ so), 2 for bad input.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
+import json
 import sys
 import time
 from pathlib import Path
 
 from planner.errors import InputError
 from planner.physics.constants import SECONDS_PER_DAY
+from planner.problem import sections
 from planner.problem.files import load_problem, safe_name
+from planner.problem.presolve import presolve_checks
 from planner.problem.spec import Problem
 from planner.solving.kkt import KKTReport
 from planner.solving.refine import MAX_DEGREE as REFINE_MAX_DEGREE
 from planner.solving.solution import Solution
 from planner.solving.solve import BACKENDS
 from planner.solving.verified_solve import KKT_TOL, MAX_REFINEMENTS, is_verified, solve_verified
-from planner.solving.verify import Verification
-from planner.surfaces import signals
+from planner.solving.verify import TENSION_MARGIN, Verification
+from planner.solving.warm_start import read_warm_start
+from planner.surfaces import output_set, signals
 from planner.surfaces.export import write_results
 from planner.surfaces.export_json import unverified_message
-from planner.surfaces.progress import IterationProgress
+from planner.surfaces.progress import IterationProgress, StageLines
 from planner.surfaces.results_folder import default_out_dir, load_summary
 from planner.surfaces.summary_table import summary_table
+from planner.transcription import codegen
 
 _HELP = """Solve a named maneuver or a problem file by Radau collocation and IPOPT, verify the optimum
 (independent KKT check, replay through the forward simulator) and write profile.csv, summary.json,
@@ -49,27 +55,27 @@ file (tetherplan solve my.toml). Exit code 0 for a verified optimum,
 
 MAX_DEGREE = 9
 
+MAX_INTERVALS = sections.MAX_INTERVALS
+"""Most mesh intervals ``--intervals`` may ask for (the problem file's ``mesh.intervals`` limit)."""
+
+MAX_DOUBLINGS = 10
+"""Most doublings ``--max-refinements`` may allow (the doubled meshes stop at 2000 intervals anyway)."""
+
+MAX_TIME_LIMIT_S = 1e7
+"""Longest ``--time-limit-s`` (about 116 days)."""
+
 
 def _warm_start(folder: str, problem: Problem) -> Solution:
     path = Path(folder) / "solution.npz"
     if not path.is_file():
         raise InputError(f"--warm-start {folder}: no solution.npz there; "
                          "give a folder written by tetherplan solve")
-    try:
-        sol = Solution.load(path)
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise InputError(f"--warm-start {folder}: cannot read solution.npz ({exc})") from exc
-    same = (sol.n_sat == len(problem.formation.masses_kg) and sol.n_teth == problem.n_tethers
-            and sol.station_keeping == problem.bounds.station_keeping)
-    if not same:
-        raise InputError(f"--warm-start {folder}: that solution ({sol.problem}) has a different formation or "
-                         f"inputs than {problem.name}; warm-start from a solution of the same maneuver")
-    return sol
+    return read_warm_start(path, problem, f"--warm-start {folder}")
 
 
 def _check_mesh(args: argparse.Namespace) -> None:
-    if args.intervals is not None and args.intervals < 1:
-        raise InputError(f"--intervals must be a positive integer, not {args.intervals}")
+    if args.intervals is not None and not 1 <= args.intervals <= MAX_INTERVALS:
+        raise InputError(f"--intervals must lie in 1..{MAX_INTERVALS}, not {args.intervals}")
     if args.degree is not None and not 1 <= args.degree <= MAX_DEGREE:
         raise InputError(f"--degree must lie in 1..{MAX_DEGREE}, not {args.degree}")
     if args.refine_tol is not None and not 0.0 < args.refine_tol < 1.0:
@@ -78,10 +84,11 @@ def _check_mesh(args: argparse.Namespace) -> None:
         raise InputError("--refine-tol starts from the simulated guess: drop --warm-start or --refine-tol")
     if not 1 <= args.refine_max_degree <= MAX_DEGREE:
         raise InputError(f"--refine-max-degree must lie in 1..{MAX_DEGREE}, not {args.refine_max_degree}")
-    if args.max_refinements < 0:
-        raise InputError(f"--max-refinements must be 0 or more, not {args.max_refinements}")
-    if args.time_limit_s is not None and not args.time_limit_s > 0:
-        raise InputError(f"--time-limit-s must be a positive number of seconds, not {args.time_limit_s}")
+    if not 0 <= args.max_refinements <= MAX_DOUBLINGS:
+        raise InputError(f"--max-refinements must lie in 0..{MAX_DOUBLINGS}, not {args.max_refinements}")
+    if args.time_limit_s is not None and not 0 < args.time_limit_s <= MAX_TIME_LIMIT_S:
+        raise InputError(f"--time-limit-s must be a number of seconds in (0, {MAX_TIME_LIMIT_S:g}], "
+                         f"not {args.time_limit_s}")
 
 
 def _when(t_s: float) -> str:
@@ -89,6 +96,14 @@ def _when(t_s: float) -> str:
     if t_s >= 2 * SECONDS_PER_DAY:
         return f"{t_s / SECONDS_PER_DAY:.4g} d"
     return f"{t_s / 3600.0:.4g} h" if t_s >= 7200.0 else f"{t_s:.4g} s"
+
+
+def objective_terms(problem: Problem) -> str:
+    """The weighted terms the objective sums, e.g. ``1 x libration + 0.1 x reel_effort``."""
+    ob = problem.objective
+    names = ("libration", "spin_deviation", "station_keeping", "reel_effort", "final_time")
+    terms = [f"{getattr(ob, name):g} x {name}" for name in names if getattr(ob, name)]
+    return " + ".join(terms) if terms else "no terms: a feasibility problem"
 
 
 def _verification_lines(ver: Verification, station_keeping: bool) -> list[str]:
@@ -99,8 +114,9 @@ def _verification_lines(ver: Verification, station_keeping: bool) -> list[str]:
              f"[{ok} <= 1], max position error {a.position_error_m:.3g} m, drift {ver.max_drift:.1e}"]
     ok = "pass" if ver.checks["tension_floor"] and ver.checks["no_slack"] else "FAIL"
     slack = "" if ver.first_slack_time_s is None else f", slack at {_when(ver.first_slack_time_s)}"
+    criterion = f">= {100.0 * (1.0 - TENSION_MARGIN):.1f} % of the floor"
     lines.append(f"  min tension {tm.tension_N:.4g} N on tether {tm.tether} at {_when(tm.time_s)} "
-                 f"vs floor {ver.tension_floor_N:.4g} N [{ok}]{slack}")
+                 f"vs floor {ver.tension_floor_N:.4g} N [{ok}: {criterion}]{slack}")
     if ver.tension_ceiling_N is not None:
         ok = "pass" if ver.checks["tension_ceiling"] else "FAIL"
         tx = ver.tension_max
@@ -121,7 +137,8 @@ def _report(problem: Problem, sol: Solution, ver: Verification | None, kkt: KKTR
             out: Path, note: str) -> list[str]:
     verified = is_verified(sol, ver, kkt)
     status = "failed" if sol.status == "optimal" and not verified else sol.status
-    lines = [f"{problem.name}: {status} ({sol.solver_status}), objective {sol.objective:.9g}, "
+    lines = [f"{problem.name}: {status} ({sol.solver_status}), objective {sol.objective:.9g} "
+             f"({objective_terms(problem)}), "
              f"{sol.iterations} iterations, solve {sol.solve_time_s:.2f} s (build {sol.build_time_s:.2f} s)"]
     if sol.status != "optimal":
         lines.append(f"  {sol.message}")
@@ -155,27 +172,74 @@ def run(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     _check_mesh(args)
     problem = load_problem(args.problem, check_orbit=True)
+    presolve_checks(problem)  # bad input is refused before --out is touched (infeasibility is reported)
     if args.codegen:
         problem = dataclasses.replace(problem, solver=dataclasses.replace(problem.solver, codegen=True))
+    if problem.solver.codegen and (why := codegen.cache_problem()) is not None:
+        print(f"tetherplan: warning: code generation off: the cache {why} (TETHERPLAN_CACHE_DIR); "
+              "solving with uncompiled derivatives", file=sys.stderr)
+        problem = dataclasses.replace(problem, solver=dataclasses.replace(problem.solver, codegen=False))
     out = Path(args.out) if args.out else default_out_dir(safe_name(problem.name))
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out {out} exists and is not a directory")
     warm = _warm_start(args.warm_start, problem) if args.warm_start else None
+    if args.time_limit_s is not None and (args.backend or problem.solver.backend) == "fatrop":
+        raise InputError("the fatrop backend has no wall-clock limit: drop the time limit or use ipopt")
+    created = not out.exists()
+    output_set.probe(out)
+    try:
+        with output_set.locked(out):
+            return _solve_and_write(args, problem, warm, out, start)
+    except InputError:
+        if created:  # bad input found only by the solver: leave no empty folder behind
+            with contextlib.suppress(OSError):
+                out.rmdir()
+        raise
+
+
+def _solve_and_write(args: argparse.Namespace, problem: Problem, warm: Solution | None, out: Path,
+                     start: float) -> int:
     progress = IterationProgress(sys.stderr, enabled=False if args.quiet else None, label=problem.name)
+    stage = StageLines(sys.stderr, enabled=not args.quiet and not progress.enabled, label=problem.name)
     progress.show(f"{problem.name}: building the transcription and the solver ...")
+    stage("building the transcription and the solver")
+
+    def where() -> str:
+        return (f"during the solve of {problem.name} at IPOPT iteration {max(progress.calls - 1, 0)}; "
+                f"nothing written to {out}")
+
+    def iteration(*values: float) -> None:
+        # Once a signal has arrived (and a solver swallowed it), every later IPOPT run stops at once.
+        signals.raise_if_interrupted()
+        stage.iteration()
+        progress(*values)  # type: ignore[arg-type]
+
+    def after_solve() -> None:
+        signals.raise_if_interrupted(where())
+        stage.next_run()
+        stage("verifying (KKT check, simulator replay)")
+
+    def repairing(text: str) -> None:
+        progress.show(text)
+        stage(text)
+
     try:
         checked = solve_verified(problem, intervals=args.intervals, degree=args.degree, warm_start=warm,
-                                 callback=progress, time_limit_s=args.time_limit_s, backend=args.backend,
-                                 max_refinements=args.max_refinements, on_refine=progress.show,
-                                 refine_tol=args.refine_tol, refine_max_degree=args.refine_max_degree)
+                                 callback=iteration, time_limit_s=args.time_limit_s, backend=args.backend,
+                                 max_refinements=args.max_refinements, on_refine=repairing,
+                                 refine_tol=args.refine_tol, refine_max_degree=args.refine_max_degree,
+                                 checkpoint=after_solve)
+    except signals.Interrupted as exc:
+        raise signals.located(exc, exc.where or where()) from None
     finally:
         progress.finish()
     sol, verification, kkt, note = checked.solution, checked.verification, checked.kkt, checked.note
-    signals.raise_if_interrupted(f"during the solve of {problem.name} at IPOPT iteration "
-                                 f"{max(sol.iterations, progress.calls - 1)}; nothing written to {out}")
+    signals.raise_if_interrupted(where())
+    stage(f"writing the results to {out}")
     with signals.deferred(f"after writing the results of {problem.name} to {out}"):
         write_results(out, problem, sol, verification, kkt, wall_time_s=time.perf_counter() - start,
                       warm_start=args.warm_start)
+    if args.json:  # the summary.json just written, on stdout
+        print(json.dumps(load_summary(out), indent=2, allow_nan=False))
+        return 0 if is_verified(sol, verification, kkt) else 1
     for line in _report(problem, sol, verification, kkt, out, note):
         print(line)
     print(f"\n{problem.name} summary:\n{summary_table(load_summary(out), out)}")
@@ -194,6 +258,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--out", metavar="DIR", help="output folder (default tetherplan-out/NAME/)")
     p.add_argument("--warm-start", metavar="DIR", help="start from the solution.npz in DIR")
     p.add_argument("--quiet", action="store_true", help="no progress display")
+    p.add_argument("--json", action="store_true", help="print summary.json on stdout instead of the report")
     p.add_argument("--time-limit-s", type=float, metavar="S",
                    help="wall-clock limit of the IPOPT runs, s, shared by the re-solves (default: none); "
                         "a stopped run is failed")
