@@ -46,7 +46,7 @@ def problem_path(name: str) -> str:
 def list_problems() -> list[tuple[str, str]]:
     """The named problems as ``(name, one-line description)``, sorted by name."""
     found: dict[str, Any] = {}
-    for folder in _problem_folders():
+    for folder in problem_folders():
         for entry in folder.iterdir():
             stem = entry.name[: -len(".toml")] if entry.name.endswith(".toml") else ""
             if stem and NAME_PATTERN.match(stem) and stem not in found:
@@ -61,7 +61,7 @@ def list_problems() -> list[tuple[str, str]]:
     return out
 
 
-def _problem_folders() -> list[Any]:
+def problem_folders() -> list[Any]:
     folders: list[Any] = []
     try:
         folders.append(importlib.resources.files(_PACKAGE))

@@ -68,7 +68,7 @@ from typing import Any
 from planner.errors import InputError, ProblemFileError
 from planner.physics.constants import Units
 from planner.problem import model_files, sections
-from planner.problem.catalog import NAME_PATTERN, problem_path
+from planner.problem.catalog import NAME_PATTERN, problem_folders, problem_path
 from planner.problem.catalog import list_problems as list_problems  # re-exported: the named problems
 from planner.problem.catalog import packaged_file as _packaged
 from planner.problem.reader import Table, parse_toml
@@ -111,7 +111,7 @@ def parse_problem(text: str, source: str = "<string>", check_orbit: bool = False
     ProblemFileError
         On any syntax error, unknown, missing or mistyped key or non-physical value.
     """
-    return problem_from_data(parse_toml(text, source, "problem file"), source, check_orbit)
+    return _validated(parse_toml(text, source, "problem file"), source, check_orbit)
 
 
 def problem_from_data(data: dict[str, Any], source: str = "<data>", check_orbit: bool = False) -> Problem:
@@ -120,7 +120,15 @@ def problem_from_data(data: dict[str, Any], source: str = "<data>", check_orbit:
     The same checks and errors as :func:`parse_problem`, which parses the text first; ``data``
     is not modified.
     """
-    problem = _build(Table(copy.deepcopy(data), source), source)
+    try:
+        copied = copy.deepcopy(data)
+    except RecursionError:
+        raise ProblemFileError(source, "file", "nested too deeply for a problem file") from None
+    return _validated(copied, source, check_orbit)
+
+
+def _validated(data: dict[str, Any], source: str, check_orbit: bool) -> Problem:
+    problem = _build(Table(data, source), source)
     if check_orbit:
         check_orbit_parameters(problem)
     return problem
@@ -254,7 +262,7 @@ def shown_source(source: str) -> str:
     path = Path(source)
     if path.suffix == ".toml" and NAME_PATTERN.match(path.stem):
         try:
-            if path.resolve().parent in {Path(str(f)).resolve() for f in _problem_folders()}:
+            if path.resolve().parent in {Path(str(f)).resolve() for f in problem_folders()}:
                 return path.stem
         except OSError:
             pass

@@ -22,8 +22,8 @@ from importlib import metadata
 from typing import Any
 
 from planner import __version__
-from planner.problem.files import shown_source
 from planner.physics.constants import SECONDS_PER_DAY
+from planner.problem.files import shown_source
 from planner.problem.spec import Problem
 from planner.solving.kkt import KKTReport
 from planner.solving.solution import Solution

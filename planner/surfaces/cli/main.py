@@ -37,7 +37,8 @@ COMMAND_HELP: dict[str, str] = {
     "sweep": "run a parametric sweep", "solve": "solve a maneuver to a verified optimum and export it",
     "plot": "redraw the figures of a results folder",
     "export": "write a results folder's plan for other tools (CCSDS OEM)",
-    "animate": "animate the formation of a results folder (GIF or MP4)"}
+    "animate": "animate the formation of a results folder (GIF or MP4)",
+    "replay": "judge a solved plan in another model (solar pressure, eccentricity, CR3BP, slack)"}
 """The one-line help of each sub-command, for ``tetherplan --help`` without importing the commands
 (a test keeps it equal to each command's own)."""
 
