@@ -91,13 +91,23 @@ def run(args: argparse.Namespace) -> int:
                     data["replays"][key] = {"error": f"{type(exc).__name__}: {exc}"}
                 print(key, data["replays"][key].get("verdict", data["replays"][key].get("error")), flush=True)
                 save()
+    from planner.solving.solution import Solution
+
+    cache = Path(args.cache)
+    cache.mkdir(parents=True, exist_ok=True)
     for name in args.problems:
         done = data["replans"].get(name, {})
         if done and "error" not in done and ("full_held" in done or not done.get("verified")) \
                 and "error" not in done.get("full_held", {}):
             continue
         try:
-            record, sol, summary = _replan(name)
+            stored = cache / f"{name}.npz"
+            if done and "error" not in done and stored.is_file():
+                record, sol, summary = done, Solution.load(stored), done["summary"]
+            else:
+                record, sol, summary = _replan(name)
+                record["summary"] = summary
+                sol.save(stored)
             if record["verified"]:
                 record["full_held"] = _replay(name, "full", True, sol, summary)
         except Exception as exc:  # noqa: BLE001
@@ -162,6 +172,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--problems", nargs="+", default=list(PROBLEMS))
     p.add_argument("--out", default=str(ROOT / "results" / "fidelity.json"))
     p.add_argument("--resume", action="store_true")
+    p.add_argument("--cache", default="/tmp/tetherplan-fidelity", help="re-planned solutions, for --resume")
     p.add_argument("--tables", action="store_true")
     args = p.parse_args(argv)
     return tables(args) if args.tables else run(args)
