@@ -16,6 +16,7 @@ from __future__ import annotations
 import functools
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Protocol
 
 import casadi as ca
 import numpy as np
@@ -52,6 +53,12 @@ def rhs_function(formation: fm.Formation) -> ca.Function:
     return ca.Function("formation_rhs", [p], [ca.densify(out)], {"cse": True})
 
 
+class CmFeedback(Protocol):
+    """A CM feedback law: the acceleration (Hill units) added to ``u_sk`` at ``(t, R, V)``."""
+
+    def feedback(self, t: float, R: np.ndarray, V: np.ndarray) -> np.ndarray: ...
+
+
 @dataclass(frozen=True)
 class CmHold:
     """Station keeping that holds the CM on a path: ``u = k^2 (R_p - R) + 2 k (V_p - V)``.
@@ -76,7 +83,7 @@ class Evaluator:
     """Buffered evaluation of :func:`rhs_function` for one simulation (not thread safe)."""
 
     def __init__(self, formation: fm.Formation, reel: ReelProfile, usk: UskFn | None, w: WFn | None,
-                 max_condition: float, cm_hold: CmHold | None = None) -> None:
+                 max_condition: float, cm_hold: CmFeedback | None = None) -> None:
         S, K = formation.n_satellites, formation.n_tethers
         if reel.n_tethers != K:
             raise ValueError(f"the reel drives {reel.n_tethers} tethers but the formation has {K}")

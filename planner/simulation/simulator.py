@@ -28,7 +28,7 @@ from planner.physics.derived import DerivedQuantities, derived_quantities
 from planner.problem.initial import InitialState
 from planner.problem.reels import ReelProfile
 from planner.simulation.dense import DenseState, StateSample, pack_state, unpack_states
-from planner.simulation.rhs import CmHold, Evaluator, UskFn, WFn, mapped_tensions
+from planner.simulation.rhs import CmFeedback, Evaluator, UskFn, WFn, mapped_tensions
 
 EventFn = Callable[[float, np.ndarray], float]
 
@@ -204,7 +204,7 @@ def simulate(formation: fm.Formation, state0: InitialState, reel: ReelProfile, d
              atol: float | np.ndarray | None = None, method: str = "DOP853", t_eval: np.ndarray | None = None,
              max_step: float | None = None, events: Sequence[EventFn] = (), n_ref0: np.ndarray | None = None,
              max_condition: float = 1e10, breakpoints: Sequence[float] = (),
-             cm_hold: CmHold | None = None) -> Trajectory:
+             cm_hold: CmFeedback | None = None) -> Trajectory:
     """Integrate the formation from ``state0`` for ``duration_hill`` under the reel profile ``reel``.
 
     Parameters
@@ -241,7 +241,8 @@ def simulate(formation: fm.Formation, state0: InitialState, reel: ReelProfile, d
         ``usk`` or ``w``); the reel's own breakpoints are always used. In every segment
         ``[a, b]`` the reel, ``usk`` and ``w`` are sampled one ulp before ``b`` at ``b``.
     cm_hold
-        Optional feedback that holds the CM on a given path (:class:`~planner.simulation.rhs.CmHold`),
+        Optional feedback that holds the CM on a given path (:class:`~planner.simulation.rhs.CmHold`,
+        :class:`~planner.simulation.closed_loop.HillTracker`),
         added to ``usk``; ``Trajectory.usk`` records ``usk`` alone, :meth:`CmHold.feedback` the rest.
     """
     if not (np.isfinite(duration_hill) and duration_hill > 0.0):
