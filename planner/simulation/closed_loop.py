@@ -23,7 +23,7 @@ reel's (rigid tethers), so the closed loop gives a reel profile that the simulat
 ``dR'' = G(R_p) dR - 2 z x dV + u`` (``G`` the Hessian of the Hill potential,
 :func:`planner.physics.hill.hessian_phi`)::
 
-    u = -(G(R_p) + k^2 I) dR - (C + 2 k I) dV,      dR = R - R_p, dV = V - V_p,  C dV = 2 z x dV
+    u = -(G(R_p) + k^2 I) dR - (2 k I - C) dV,      dR = R - R_p, dV = V - V_p,  C dV = 2 z x dV
 
 which cancels the linear terms and leaves ``dR'' + 2 k dR' + k^2 dR = 0`` on every axis: six
 closed-loop eigenvalues at ``-k`` (Hill units, ``k`` in multiples of n). An execution error scales
@@ -36,7 +36,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.interpolate import PPoly
+from scipy.interpolate import CubicSpline, PPoly
 
 from planner.problem.reels import PiecewisePolynomialReel, ReelProfile
 from planner.problem.reels_ppoly import _taylor_on, merge_ppolys
@@ -147,7 +147,7 @@ def hill_gain(R_p: np.ndarray, rate: float) -> tuple[np.ndarray, np.ndarray]:
     r2 = float(R @ R)
     G = np.diag([3.0, 0.0, -1.0]) + (3.0 * np.outer(R, R) - r2 * np.eye(3)) / r2**2.5
     C = np.array([[0.0, -2.0, 0.0], [2.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
-    return G + rate * rate * np.eye(3), C + 2.0 * rate * np.eye(3)
+    return G + rate * rate * np.eye(3), 2.0 * rate * np.eye(3) - C
 
 
 @dataclass(frozen=True)
@@ -168,3 +168,23 @@ class HillTracker:
         KR, KV = hill_gain(Rp, self.rate)
         u = -KR @ (R - np.ravel(Rp)) - KV @ (V - np.ravel(Vp))
         return (1.0 + np.asarray(self.execution)) * u
+
+
+@dataclass(frozen=True, eq=False)
+class SplinePath:
+    """A CM path ``t -> (R, V)`` from samples, by a cubic spline of each component (cheap to evaluate).
+
+    Sampled densely from a trajectory's dense output it follows that output to the spline's
+    ``O(h^4)`` error; times outside the samples are clamped to the ends.
+    """
+
+    t: np.ndarray
+    RV: np.ndarray
+    _spline: CubicSpline = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_spline", CubicSpline(self.t, self.RV, axis=0))
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        x = self._spline(min(max(float(t), float(self.t[0])), float(self.t[-1])))
+        return x[0:3], x[3:6]

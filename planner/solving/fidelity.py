@@ -124,7 +124,7 @@ def solution_formation(summary: dict[str, Any], model: ModelSpec) -> Formation:
     return Formation(masses, TetherGraph(len(masses), edges), units, model.forces())
 
 
-def _path_of(traj: Trajectory) -> Any:
+def path_of(traj: Trajectory) -> Any:
     """``t -> (R, V)`` of a trajectory's dense output (the path a CM hold tracks)."""
     def path(t: float) -> tuple[np.ndarray, np.ndarray]:
         s = traj.sample(min(max(float(t), 0.0), float(traj.t[-1])))
@@ -171,6 +171,19 @@ def _spans(t_days: np.ndarray, mask: np.ndarray) -> list[list[float]]:
     return spans
 
 
+def fine_tensions(traj: Trajectory, breaks_hill: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Sorted times (Hill) and tensions (N) of the verification's fine grid and the search around its extremes."""
+    t, _ = fine_grid(breaks_hill)
+    t = t[t <= traj.t[-1]]
+    T = tension_on_grid(traj, t)
+    tn, Tn = near_extremes(traj, breaks_hill, t, T)
+    keep = tn <= traj.t[-1]
+    t_all = np.concatenate([t, tn[keep]])
+    T_all = np.vstack([T, Tn[keep]])
+    order = np.argsort(t_all, kind="stable")
+    return t_all[order], T_all[order]
+
+
 def replay_in_model(solution: Solution, summary: dict[str, Any], model: ModelSpec, hold_cm: bool = False,
                     rtol: float = SIM_RTOL) -> tuple[ReplayReport, Trajectory, Trajectory]:
     """Replay a solved plan in ``model``: ``(report, replayed trajectory, planned trajectory)``.
@@ -184,24 +197,16 @@ def replay_in_model(solution: Solution, summary: dict[str, Any], model: ModelSpe
     floor = float(summary["tension_min_N"])
     planned = replay_commands(planning, solution, rtol)
     options: dict[str, Any] = {}
-    hold = CmHold(_path_of(planned), HOLD_RATE) if hold_cm else None
+    hold = CmHold(path_of(planned), HOLD_RATE) if hold_cm else None
     if hold is not None:
         options["cm_hold"] = hold
     if model.tethers == "unilateral":
         options.update(tethers="unilateral", restitution=model.restitution)
     traj = replay_commands(formation, solution, rtol, **options)
-    t, _ = fine_grid(solution.breaks_hill)
-    t = t[t <= traj.t[-1]]
-    T = tension_on_grid(traj, t)
-    tn, Tn = near_extremes(traj, solution.breaks_hill, t, T)
-    keep = tn <= traj.t[-1]
-    t_all = np.concatenate([t, tn[keep]])
-    T_all = np.vstack([T, Tn[keep]])
-    order = np.argsort(t_all, kind="stable")
-    t_all, T_all = t_all[order], T_all[order]
+    t_all, T_all = fine_tensions(traj, solution.breaks_hill)
     t_days = units.hill_to_days(t_all)
     sag = _sag(formation, traj, t_all, T_all)
-    slack_times = _first_slack_per_tether(traj, t_all, T_all)
+    slack_times = first_slack_per_tether(traj, t_all, T_all)
     tethers = []
     for k in range(formation.n_tethers):
         i = int(np.argmin(T_all[:, k]))
@@ -241,7 +246,7 @@ def replay_in_model(solution: Solution, summary: dict[str, Any], model: ModelSpe
     return report, traj, planned
 
 
-def _first_slack_per_tether(traj: Trajectory, t: np.ndarray, T: np.ndarray) -> list[float | None]:
+def first_slack_per_tether(traj: Trajectory, t: np.ndarray, T: np.ndarray) -> list[float | None]:
     """First time (Hill) each tether's tension is negative on the grid (or by the simulator's own record)."""
     out: list[float | None] = []
     for k in range(T.shape[1]):

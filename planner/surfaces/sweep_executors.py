@@ -45,8 +45,8 @@ class Chain:
 class Task:
     """One run sent to a worker, with the solution (``.npz`` bytes) to warm-start it from."""
 
-    spec: SweepSpec
-    run: RunSpec
+    spec: SweepSpec | Any
+    run: RunSpec | Any
     warm: bytes | None = None
 
 

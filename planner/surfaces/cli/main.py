@@ -25,7 +25,8 @@ EPILOG = ("Documentation in the source repository: docs/model.md (the model, the
 
 COMMAND_MODULES: dict[str, str] = {"orbit": "orbit", "check": "check", "list": "listing",
                                    "simulate": "simulate", "sweep": "sweep", "solve": "solve", "plot": "plot",
-                                   "export": "export", "animate": "animate", "replay": "replay"}
+                                   "export": "export", "animate": "animate", "replay": "replay",
+                                   "montecarlo": "montecarlo"}
 """Sub-command -> its module in :mod:`planner.surfaces.cli`, in the order of ``--help``."""
 
 

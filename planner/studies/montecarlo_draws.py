@@ -1,0 +1,164 @@
+"""The draws of one Monte Carlo sample, and the perturbed formation and initial state they make.
+
+Sample ``i`` of seed ``s`` draws from ``numpy.random.default_rng(SeedSequence(s, spawn_key=(i,)))``,
+the ``i``-th child that ``SeedSequence(s).spawn`` would give: a function of ``(s, i)`` alone, so any
+executor, any order and any subset of samples draws the same numbers. Every quantity is drawn in a
+fixed order whatever its size (a zero spread draws and multiplies by zero), as a standard normal
+(``distribution = "normal"``, the size a standard deviation) or a uniform on ``[-1, 1]`` (the size a
+half-width).
+
+The initial state: the CM moves by the drawn offsets; each satellite by its drawn offset, then the
+positions are corrected (minimum-norm Gauss-Newton on ``|r_b - r_a| = l_k``) to the planned lengths
+plus the drawn tether-length errors, so the rigid tethers start taut at the perturbed lengths; the
+velocities get the drawn offsets and the spin error ``epsilon Omega n x r_i`` (``Omega`` the
+planned spin rate about the normal ``n``). Position and velocity offsets are taken relative to the
+perturbed masses' CM, so the satellites stay relative to the CM.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from planner.physics.formation import Formation
+from planner.problem.initial import InitialState
+from planner.problem.spec import ModelSpec
+from planner.problem.uncertainty import Spread, UncertaintySpec
+
+
+@dataclass(frozen=True, eq=False)
+class Draws:
+    """Everything drawn for one sample (SI units; fractions relative)."""
+
+    cm_position_km: np.ndarray
+    cm_velocity_mps: np.ndarray
+    satellite_position_m: np.ndarray
+    satellite_velocity_mps: np.ndarray
+    spin_rate_fraction: float
+    tether_length_m: np.ndarray
+    mass_fraction: np.ndarray
+    area_fraction: np.ndarray
+    reflectivity: np.ndarray
+    sk_execution: np.ndarray
+    reel_length_noise_m: np.ndarray
+    reel_rate_noise_mps: np.ndarray
+
+    def columns(self) -> dict[str, float]:
+        """The draws as named scalars (the reel noise as its root mean square), for ``samples.csv``."""
+        out: dict[str, float] = {}
+        for ax, name in enumerate("xyz"):
+            out[f"cm_d{name}_km"] = float(self.cm_position_km[ax])
+        for ax, name in enumerate("xyz"):
+            out[f"cm_dv{name}_mps"] = float(self.cm_velocity_mps[ax])
+        S = self.satellite_position_m.shape[1]
+        for i in range(S):
+            for ax, name in enumerate("xyz"):
+                out[f"sat{i + 1}_d{name}_m"] = float(self.satellite_position_m[ax, i])
+            for ax, name in enumerate("xyz"):
+                out[f"sat{i + 1}_dv{name}_mps"] = float(self.satellite_velocity_mps[ax, i])
+        out["spin_rate_fraction"] = float(self.spin_rate_fraction)
+        for k, value in enumerate(self.tether_length_m):
+            out[f"tether{k + 1}_dl_m"] = float(value)
+        for name, arr in (("mass", self.mass_fraction), ("area", self.area_fraction)):
+            for i, value in enumerate(arr):
+                out[f"sat{i + 1}_{name}_fraction"] = float(value)
+        for i, value in enumerate(self.reflectivity):
+            out[f"sat{i + 1}_dcr"] = float(value)
+        for ax, name in enumerate("xyz"):
+            out[f"sk_execution_{name}"] = float(self.sk_execution[ax])
+        out["reel_length_noise_rms_m"] = _rms(self.reel_length_noise_m)
+        out["reel_rate_noise_rms_mps"] = _rms(self.reel_rate_noise_mps)
+        return out
+
+
+def _rms(x: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(x)))) if x.size else 0.0
+
+
+def sample_rng(seed: int, index: int) -> np.random.Generator:
+    """The generator of sample ``index``: the ``index``-th child of ``SeedSequence(seed)``."""
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(index,)))
+
+
+def _draw(rng: np.random.Generator, spread: Spread, shape: tuple[int, ...]) -> np.ndarray:
+    unit = rng.standard_normal(shape) if spread.distribution == "normal" else rng.uniform(-1.0, 1.0, shape)
+    return spread.size * unit
+
+
+def draw_sample(spec: UncertaintySpec, index: int, n_satellites: int, n_tethers: int, ticks: int) -> Draws:
+    """The draws of sample ``index`` (``ticks`` reel-controller ticks); see the module docstring."""
+    rng = sample_rng(spec.seed, index)
+    S, K = n_satellites, n_tethers
+    return Draws(
+        cm_position_km=_draw(rng, spec.cm_position_km, (3,)),
+        cm_velocity_mps=_draw(rng, spec.cm_velocity_mps, (3,)),
+        satellite_position_m=_draw(rng, spec.satellite_position_m, (3, S)),
+        satellite_velocity_mps=_draw(rng, spec.satellite_velocity_mps, (3, S)),
+        spin_rate_fraction=float(_draw(rng, spec.spin_rate_fraction, (1,))[0]),
+        tether_length_m=_draw(rng, spec.tether_length_m, (K,)),
+        mass_fraction=_draw(rng, spec.mass_fraction, (S,)),
+        area_fraction=_draw(rng, spec.area_fraction, (S,)),
+        reflectivity=_draw(rng, spec.reflectivity, (S,)),
+        sk_execution=_draw(rng, spec.station_keeping.execution_fraction, (3,)),
+        reel_length_noise_m=_draw(rng, spec.reels.length_noise_m, (ticks, K)),
+        reel_rate_noise_mps=_draw(rng, spec.reels.rate_noise_mps, (ticks, K)))
+
+
+def perturbed_model(model: ModelSpec, draws: Draws) -> ModelSpec:
+    """The truth model with the drawn areas and reflectivities (clipped to Cr in [1, 2])."""
+    if not model.srp:
+        return model
+    area = tuple(float(a * (1.0 + f)) for a, f in zip(model.area_m2, draws.area_fraction, strict=True))
+    refl = tuple(float(np.clip(c + d, 1.0, 2.0)) for c, d in zip(model.reflectivity, draws.reflectivity,
+                                                                 strict=True))
+    return replace(model, area_m2=area, reflectivity=refl)
+
+
+def perturbed_masses(masses: tuple[float, ...], draws: Draws) -> tuple[float, ...]:
+    """The drawn masses (a mass never below 1 % of its nominal value)."""
+    return tuple(float(m * max(1.0 + f, 0.01)) for m, f in zip(masses, draws.mass_fraction, strict=True))
+
+
+def _impose_lengths(formation: Formation, r: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    """Minimum-norm Gauss-Newton steps that give ``r`` the tether ``lengths`` (unchanged if it has them)."""
+    edges = formation.graph.edges
+    S = r.shape[1]
+    for _ in range(8):
+        d = np.array([r[:, b] - r[:, a] for a, b in edges])
+        dist = np.linalg.norm(d, axis=1)
+        res = dist - lengths
+        if not np.any(res) or np.max(np.abs(res)) <= 1e-13 * np.max(lengths):
+            break
+        Jm = np.zeros((len(edges), 3 * S))
+        for k, (a, b) in enumerate(edges):
+            u = d[k] / dist[k]
+            Jm[k, 3 * b:3 * b + 3] += u
+            Jm[k, 3 * a:3 * a + 3] -= u
+        step = np.linalg.lstsq(Jm, -res, rcond=None)[0]
+        r = r + step.reshape(S, 3).T
+    return r
+
+
+def perturbed_state(formation: Formation, nominal: Formation, state: InitialState, draws: Draws,
+                    spin_hill: float) -> InitialState:
+    """The sample's initial state (see the module docstring); ``spin_hill`` the planned spin (per Hill time)."""
+    units = formation.units
+    m_new = np.asarray(formation.masses_kg, float)
+    m_old = np.asarray(nominal.masses_kg, float)
+    r0, v0 = np.asarray(state.r, float), np.asarray(state.v, float)
+    lengths0 = np.array([np.linalg.norm(r0[:, b] - r0[:, a]) for a, b in formation.graph.edges])
+    r = r0 + draws.satellite_position_m
+    r = _impose_lengths(formation, r, lengths0 + draws.tether_length_m)
+    normal = np.cross(r0[:, 1] - r0[:, 0], r0[:, 2] - r0[:, 0])
+    normal = normal / np.linalg.norm(normal)
+    v = v0 + draws.satellite_velocity_mps / units.n_radps
+    v = v + draws.spin_rate_fraction * spin_hill * np.cross(normal[:, None], r0, axis=0)
+    # Keep the satellites relative to the (perturbed) CM: the shift is zero when nothing is perturbed.
+    w_new = m_new / m_new.sum()
+    w_change = w_new - m_old / m_old.sum()
+    r = r - ((r - r0) @ w_new + r0 @ w_change)[:, None]
+    v = v - ((v - v0) @ w_new + v0 @ w_change)[:, None]
+    R = np.asarray(state.R, float) + draws.cm_position_km * 1e3 / units.length_m
+    V = np.asarray(state.V, float) + draws.cm_velocity_mps / units.velocity_mps
+    return InitialState(R=R, V=V, r=r, v=v)
