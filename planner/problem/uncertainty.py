@@ -106,7 +106,8 @@ class UncertaintySpec:
 
 
 def _spread(t: Table, name: str, unit: str, dist: str, limit: float) -> Spread:
-    size = t.number(name, unit, default=0.0, check=lambda x: 0.0 <= x <= limit, what=f"a number in [0, {limit:g}]")
+    size = t.number(name, unit, default=0.0, check=lambda x: 0.0 <= x <= limit,
+                    what=f"a number in [0, {limit:g}]")
     return Spread(float(size or 0.0), dist)
 
 
@@ -158,7 +159,8 @@ def parse_uncertainty(text: str, source: str, n_satellites: int) -> UncertaintyS
     reels = _reels(_section(top, "reels"), dist)
     sk = _station_keeping(_section(top, "station_keeping"), dist)
     sim = _section(top, "simulation")
-    rtol = sim.number("rtol", default=1e-8, check=lambda x: 1e-13 <= x <= 1e-4, what="a tolerance in [1e-13, 1e-4]")
+    rtol = sim.number("rtol", default=1e-8, check=lambda x: 1e-13 <= x <= 1e-4,
+                      what="a tolerance in [1e-13, 1e-4]")
     sim.finish()
     top.finish()
     return UncertaintySpec(model=model, samples=samples, seed=seed, **initial, **sats, reels=reels,

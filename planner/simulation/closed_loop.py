@@ -1,4 +1,4 @@
-"""Flying a plan closed loop: reels that track the planned lengths, and CM station keeping on the planned path.
+"""Flying a plan closed loop: reels tracking the planned lengths, CM station keeping on the planned path.
 
 **Reel tracking** (:class:`ReelLoop`, :func:`closed_loop_reel`): a digital controller at period
 ``Delta`` runs on every reel. At tick ``t_j`` it measures the length ``l_m = l(t_j) + eta_j``
@@ -79,7 +79,8 @@ def _clip(x: np.ndarray, limit: float | None) -> np.ndarray:
     return x if limit is None else np.clip(x, -limit, limit)
 
 
-def closed_loop_reel(plan: PiecewisePolynomialReel, loop: ReelLoop, duration: float, length_error0: np.ndarray,
+def closed_loop_reel(plan: PiecewisePolynomialReel, loop: ReelLoop, duration: float,
+                     length_error0: np.ndarray,
                      length_noise: np.ndarray | None = None, rate_noise: np.ndarray | None = None) -> ReelRun:
     """The reel the controller of the module docstring flies on ``[0, duration]`` (Hill time).
 
@@ -119,7 +120,8 @@ def closed_loop_reel(plan: PiecewisePolynomialReel, loop: ReelLoop, duration: fl
         f = f + da[j] * h
     if not np.any(da) and not np.any(length_error0):
         return ReelRun(plan, ticks, da, saturated)
-    return ReelRun(_corrected(plan, ticks, da, duration, np.asarray(length_error0, float)), ticks, da, saturated)
+    reel = _corrected(plan, ticks, da, duration, np.asarray(length_error0, float))
+    return ReelRun(reel, ticks, da, saturated)
 
 
 def _corrected(plan: PiecewisePolynomialReel, ticks: np.ndarray, da: np.ndarray, duration: float,

@@ -172,7 +172,7 @@ def _spans(t_days: np.ndarray, mask: np.ndarray) -> list[list[float]]:
 
 
 def fine_tensions(traj: Trajectory, breaks_hill: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Sorted times (Hill) and tensions (N) of the verification's fine grid and the search around its extremes."""
+    """Sorted times (Hill) and tensions (N) of the verification's fine grid and around its extremes."""
     t, _ = fine_grid(breaks_hill)
     t = t[t <= traj.t[-1]]
     T = tension_on_grid(traj, t)

@@ -57,7 +57,8 @@ PATH_POINTS = 4001
 QUANTILES = (0.01, 0.05, 0.5, 0.95, 0.99)
 """Quantiles of every outcome reported in ``montecarlo.json``."""
 
-OUTCOMES = ("min_tension_over_floor", "max_libration_deg", "final_length_error_m", "final_spin_error_fraction",
+OUTCOMES = ("min_tension_over_floor", "max_libration_deg", "final_length_error_m",
+            "final_spin_error_fraction",
             "max_cm_deviation_km", "sk_delta_v_mps")
 """The scalar outcomes of every sample whose quantiles are reported."""
 
@@ -144,7 +145,7 @@ def _tether_options(study: MonteCarloStudy) -> dict[str, Any]:
 
 
 def fly(study: MonteCarloStudy, index: int) -> tuple[dict[str, float], Trajectory, Any, int]:
-    """Simulate sample ``index``: its draws as columns, the trajectory, the CM feedback and saturated ticks."""
+    """Simulate sample ``index``: its draws as columns, the trajectory, the CM feedback, saturated ticks."""
     prep = _prepared(study)
     unc, sol, summary = study.uncertainty, prep.solution, prep.summary
     S, K = prep.nominal.n_satellites, prep.nominal.n_tethers
@@ -191,8 +192,9 @@ def run_sample(study: MonteCarloStudy, index: int) -> dict[str, Any]:
     record: dict[str, Any] = {"index": index, "sample_id": f"sample-{index:05d}"}
     try:
         draws, traj, tracker, saturated = fly(study, index)
-    except (ArithmeticError, ValueError, RuntimeError, TetherplanError) as exc:  # a collapsed formation, a failed integration
-        return {**record, "status": "failed", "error": str(exc).splitlines()[0] if str(exc) else type(exc).__name__}
+    except (ArithmeticError, ValueError, RuntimeError, TetherplanError) as exc:  # collapsed, or failed
+        message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        return {**record, "status": "failed", "error": message}
     record["draws"] = draws
     record["outcomes"] = {**_outcomes(study, prep, traj, tracker), "reel_saturated_ticks": saturated}
     t_band = np.linspace(0.0, float(traj.t[-1]), BAND_POINTS)

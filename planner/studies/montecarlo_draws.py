@@ -142,7 +142,7 @@ def _impose_lengths(formation: Formation, r: np.ndarray, lengths: np.ndarray) ->
 
 def perturbed_state(formation: Formation, nominal: Formation, state: InitialState, draws: Draws,
                     spin_hill: float) -> InitialState:
-    """The sample's initial state (see the module docstring); ``spin_hill`` the planned spin (per Hill time)."""
+    """The sample's initial state (module docstring); ``spin_hill`` the planned spin (per Hill time)."""
     units = formation.units
     m_new = np.asarray(formation.masses_kg, float)
     m_old = np.asarray(nominal.masses_kg, float)

@@ -28,7 +28,8 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--samples must be at least 1, not {args.samples}")
     summary = load_summary(args.dir)
     if not summary.get("verified"):
-        raise InputError(f"{args.dir} holds no verified plan (status {summary.get('status')}); solve it first")
+        status = summary.get("status")
+        raise InputError(f"{args.dir} holds no verified plan (status {status}); solve it first")
     unc = load_uncertainty(args.uncertainty, len(summary["masses_kg"]))
     npz = Path(args.dir) / "solution.npz"
     if not npz.is_file():
@@ -52,7 +53,8 @@ def run(args: argparse.Namespace) -> int:
                                 float(summary["duration_s"]) / 86400.0, out / "figures"):
         print(f"figure: {path}")
     lo, hi = result["slack_probability_wilson95"]
-    print(f"{study.plan_name} in the {unc.model.name} model: {result['slack_samples']} of {result['samples']} "
+    print(f"{study.plan_name} in the {unc.model.name} model: {result['slack_samples']} of "
+          f"{result['samples']} "
           f"samples slack (p = {result['slack_probability']:.4g}, 95 % interval [{lo:.4g}, {hi:.4g}]); "
           f"{executed} executed -> {out / 'samples.csv'}")
     return 1 if result["failed_samples"] else 0
@@ -73,7 +75,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--executor", choices=("serial", "process", "dask"), default="process",
                    help="where samples execute (default: a local process pool)")
     p.add_argument("--workers", type=int, metavar="N", help="worker processes (default: CPU count)")
-    p.add_argument("--scheduler", metavar="ADDR", help="address of a running Dask scheduler (--executor dask)")
+    p.add_argument("--scheduler", metavar="ADDR",
+                   help="address of a running Dask scheduler (--executor dask)")
     p.add_argument("--out", metavar="OUT", help="output folder (default DIR/montecarlo/)")
     p.add_argument("--resume", action="store_true", help="keep the samples already stored in OUT")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
