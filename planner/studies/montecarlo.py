@@ -230,7 +230,7 @@ def _outcomes(study: MonteCarloStudy, prep: _Prepared, traj: Trajectory, tracker
         "max_cm_deviation_km": float(np.max(np.linalg.norm(rs.R - ps.R, axis=1))) * units.length_m / 1e3,
         "sk_delta_v_mps": dv}
     for k, value in enumerate(mins):
-        out[f"min_tension_over_floor_t{k + 1}"] = float(value)
+        out[f"tether{k + 1}_min_over_floor"] = float(value)
     return out
 
 

@@ -11,8 +11,10 @@ The initial state: the CM moves by the drawn offsets; each satellite by its draw
 positions are corrected (minimum-norm Gauss-Newton on ``|r_b - r_a| = l_k``) to the planned lengths
 plus the drawn tether-length errors, so the rigid tethers start taut at the perturbed lengths; the
 velocities get the drawn offsets and the spin error ``epsilon Omega n x r_i`` (``Omega`` the
-planned spin rate about the normal ``n``). Position and velocity offsets are taken relative to the
-perturbed masses' CM, so the satellites stay relative to the CM.
+planned spin rate about the normal ``n``), after which the smallest velocity change restores the
+planned tether length rates (the formation starts taut: what a rigid tether would take up at once
+is removed, and the rigid motions and the spin error remain). Position and velocity offsets are
+taken relative to the perturbed masses' CM, so the satellites stay relative to the CM.
 """
 
 from __future__ import annotations
@@ -140,6 +142,36 @@ def _impose_lengths(formation: Formation, r: np.ndarray, lengths: np.ndarray) ->
     return r
 
 
+def _rate_rows(formation: Formation, r: np.ndarray) -> np.ndarray:
+    """``J`` with ``J vec(v) = d|r_b - r_a|/dt`` per tether (satellite-major ``vec``)."""
+    S = r.shape[1]
+    Jm = np.zeros((formation.n_tethers, 3 * S))
+    for k, (a, b) in enumerate(formation.graph.edges):
+        d = r[:, b] - r[:, a]
+        u = d / np.linalg.norm(d)
+        Jm[k, 3 * b:3 * b + 3] += u
+        Jm[k, 3 * a:3 * a + 3] -= u
+    return Jm
+
+
+def _impose_rates(formation: Formation, r: np.ndarray, v: np.ndarray, r0: np.ndarray,
+                  v0: np.ndarray) -> np.ndarray:
+    """The minimum-norm change of ``v`` that gives the tethers at ``r`` the length rates of ``(r0, v0)``.
+
+    The formation starts taut: a velocity offset that would stretch or slacken a rigid tether is
+    taken up by it, so only the offsets compatible with the tethers (rigid motions, the spin error)
+    remain. Unchanged when nothing was perturbed.
+    """
+    S = r.shape[1]
+    target = _rate_rows(formation, r0) @ v0.T.ravel()
+    Jm = _rate_rows(formation, r)
+    res = target - Jm @ v.T.ravel()
+    if not np.any(res):
+        return v
+    step = np.linalg.lstsq(Jm, res, rcond=None)[0]
+    return v + step.reshape(S, 3).T
+
+
 def perturbed_state(formation: Formation, nominal: Formation, state: InitialState, draws: Draws,
                     spin_hill: float) -> InitialState:
     """The sample's initial state (module docstring); ``spin_hill`` the planned spin (per Hill time)."""
@@ -154,6 +186,7 @@ def perturbed_state(formation: Formation, nominal: Formation, state: InitialStat
     normal = normal / np.linalg.norm(normal)
     v = v0 + draws.satellite_velocity_mps / units.n_radps
     v = v + draws.spin_rate_fraction * spin_hill * np.cross(normal[:, None], r0, axis=0)
+    v = _impose_rates(formation, r, v, r0, v0)
     # Keep the satellites relative to the (perturbed) CM: the shift is zero when nothing is perturbed.
     w_new = m_new / m_new.sum()
     w_change = w_new - m_old / m_old.sum()

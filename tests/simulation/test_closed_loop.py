@@ -1,4 +1,4 @@
-"""The closed loop of planner.simulation.closed_loop: the Hill tracker's eigenvalues, the reel loop's limits."""
+"""The closed loop of planner.simulation.closed_loop: Hill tracker eigenvalues, reel loop limits."""
 
 from __future__ import annotations
 
@@ -42,7 +42,8 @@ def _plan() -> PiecewisePolynomialReel:
     c = np.zeros((2, 5, 3))
     c[0] = 1e-3 * np.arange(15).reshape(5, 3)  # linear accelerations, different per tether
     c[1] = 1e-2
-    return PiecewisePolynomialReel(PPoly(c, x), np.array([1000.0, 1100.0, 1200.0]), np.array([0.1, 0.0, -0.1]))
+    l0, v0 = np.array([1000.0, 1100.0, 1200.0]), np.array([0.1, 0.0, -0.1])
+    return PiecewisePolynomialReel(PPoly(c, x), l0, v0)
 
 
 def test_zero_gain_reel_is_open_loop() -> None:

@@ -1,4 +1,4 @@
-"""Monte Carlo samples: reproducible draws, zero uncertainty is the deterministic replay, the Wilson interval."""
+"""Monte Carlo samples: reproducible draws, zero uncertainty is the replay, the Wilson interval."""
 
 from __future__ import annotations
 
