@@ -183,3 +183,26 @@ def test_orbit_json_keys_are_documented() -> None:
     documented = _tables("## `tetherplan orbit`")["key"]
     # ``note`` is added by the command only when the value lies on several segments of the family.
     assert set(record) <= documented and documented - set(record) == {"note"}
+
+
+def test_montecarlo_outputs_are_documented_both_ways(tmp_path: Path) -> None:
+    # One sample of deploy in the planning model with every quantity uncertain (about 3 s).
+    from planner.problem.uncertainty import parse_uncertainty
+    from planner.studies.montecarlo import OUTCOMES, MonteCarloStudy
+    from planner.surfaces.montecarlo import run_montecarlo
+
+    deploy = ROOT / "results" / "deploy"
+    text = ("[initial]\ncm_position_km = 0.1\ntether_length_m = 0.01\n[satellites]\nmass_fraction = 0.01\n"
+            "[station_keeping]\nmode = 'continuous'\n[simulation]\nrtol = 1e-6\n")
+    study = MonteCarloStudy(parse_uncertainty(text, "<doc>", 3), (deploy / "solution.npz").read_bytes(),
+                            (deploy / "summary.json").read_text(encoding="utf-8"), "deploy")
+    summary, records, _ = run_montecarlo(study, tmp_path, 1, executor="serial", progress=False)
+    header = (tmp_path / "samples.csv").read_text(encoding="utf-8").split("\n", 1)[0].split(",")
+    documented = {_template(c) for c in _tables("### `samples.csv`")["column"]}
+    assert {_template(c) for c in header} == documented
+    record_keys = _tables("### `samples/sample-NNNNN.json`")["key"]
+    assert set(records[0]) <= record_keys and record_keys - set(records[0]) == {"error"}
+    keys = _tables("### `montecarlo.json`")["key"]
+    assert set(summary) == {k for k in keys if "." not in k}
+    assert {f"model.{k}" for k in summary["model"]} <= keys
+    assert set(summary["quantiles"]) == set(OUTCOMES)
