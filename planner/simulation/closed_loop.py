@@ -188,5 +188,10 @@ class SplinePath:
         object.__setattr__(self, "_spline", CubicSpline(self.t, self.RV, axis=0))
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        x = self._spline(min(max(float(t), float(self.t[0])), float(self.t[-1])))
+        sp = self._spline
+        tt = min(max(float(t), float(self.t[0])), float(self.t[-1]))
+        i = min(max(int(np.searchsorted(sp.x, tt, side="right")) - 1, 0), sp.c.shape[1] - 1)
+        h = tt - sp.x[i]
+        c = sp.c[:, i, :]
+        x = ((c[0] * h + c[1]) * h + c[2]) * h + c[3]  # Horner on the local cubic
         return x[0:3], x[3:6]

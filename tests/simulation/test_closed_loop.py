@@ -77,3 +77,18 @@ def test_reel_loop_removes_an_initial_error_and_respects_the_rate_limit() -> Non
     assert limited.saturated_ticks > 0
     v = limited.reel.profile(np.linspace(0.0, 9.99, 2001))[1]
     assert np.max(np.abs(v)) <= vmax * (1 + 0.05)
+
+
+def test_spline_path_evaluates_its_spline() -> None:
+    from scipy.interpolate import CubicSpline
+
+    from planner.simulation.closed_loop import SplinePath
+
+    t = np.linspace(0.0, 3.0, 40)
+    RV = np.column_stack([np.sin(t * (j + 1)) for j in range(6)])
+    path = SplinePath(t, RV)
+    ref = CubicSpline(t, RV, axis=0)
+    for x in (0.0, 0.37, 1.5, 2.999, 3.0):
+        R, V = path(x)
+        np.testing.assert_allclose(np.concatenate([R, V]), ref(x), rtol=0, atol=1e-14)
+    np.testing.assert_allclose(np.concatenate(path(5.0)), ref(3.0), atol=1e-14)  # clamped at the end
