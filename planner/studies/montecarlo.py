@@ -115,14 +115,14 @@ def _prepared(study: MonteCarloStudy) -> _Prepared:
     S = len(summary["masses_kg"])
     planning = solution_formation(summary, model_of_plan(summary, S))
     planned = replay_commands(planning, solution, study.uncertainty.rtol)
+    nominal = solution_formation(summary, study.uncertainty.model)
     duration = float(solution.breaks_hill[-1])
-    period = study.uncertainty.reels.period_s * solution.n_radps
+    period = study.uncertainty.reels.period_s * nominal.units.n_radps  # as in _reel_loop
     ticks = int(np.arange(0.0, duration, period).size)
     t = np.linspace(0.0, float(planned.t[-1]), PATH_POINTS)
     s = planned.sample(t)
     path = SplinePath(t, np.hstack([s.R, s.V]))
-    return _Prepared(solution, summary, solution_formation(summary, study.uncertainty.model), planned,
-                     path, duration, ticks)
+    return _Prepared(solution, summary, nominal, planned, path, duration, ticks)
 
 
 def _reel_loop(study: MonteCarloStudy, prep: _Prepared) -> ReelLoop:

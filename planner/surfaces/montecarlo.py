@@ -21,7 +21,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from planner.studies.montecarlo import MonteCarloStudy, run_sample, summarize
 from planner.surfaces import signals
@@ -41,7 +41,8 @@ class SampleRun:
 
 def run_sample_task(task: Task) -> TaskResult:
     """Execute one sample in a worker: its record (no solution, no trajectory file)."""
-    record = run_sample(task.spec, task.run.index)
+    study = cast(MonteCarloStudy, task.spec)
+    record = run_sample(study, task.run.index)
     signals.raise_if_interrupted(f"in {task.run.run_id}")
     return record, None, None
 

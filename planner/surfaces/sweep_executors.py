@@ -33,11 +33,13 @@ from planner.surfaces import signals
 class Chain:
     """Runs to execute in this order, each warm-started from the last solved one before it.
 
-    ``warm`` is the stored solution (``.npz`` bytes) that the first run starts from.
+    ``warm`` is the stored solution (``.npz`` bytes) that the first run starts from. ``spec`` and
+    ``runs`` are a sweep and its runs for :func:`run_task`, or whatever study and items another task
+    function understands (a Monte Carlo study and its samples).
     """
 
-    spec: SweepSpec
-    runs: tuple[RunSpec, ...]
+    spec: SweepSpec | Any
+    runs: tuple[RunSpec | Any, ...]
     warm: bytes | None = None
 
 
