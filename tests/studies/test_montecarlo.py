@@ -66,3 +66,14 @@ def test_zero_uncertainty_is_the_deterministic_replay_exactly() -> None:
     assert out["min_tension_over_floor"] == report.min_over_floor
     assert out["first_slack_days"] == report.first_slack_days
     assert out["max_libration_deg"] == report.max_libration_deg
+
+
+def test_uniform_draws_stay_within_their_half_width_and_normal_ones_have_their_sigma() -> None:
+    uniform = parse_uncertainty('distribution = "uniform"\n[initial]\ntether_length_m = 0.2\n', "<u>", 3)
+    normal = parse_uncertainty("[initial]\ntether_length_m = 0.2\n", "<n>", 3)
+    du = np.array([draw_sample(uniform, i, 3, 3, 0).tether_length_m for i in range(400)])
+    dn = np.array([draw_sample(normal, i, 3, 3, 0).tether_length_m for i in range(400)])
+    assert np.all(np.abs(du) <= 0.2) and np.max(np.abs(du)) > 0.19
+    # 1200 normal draws (fixed by seed 0): the sample standard deviation is within 5 % of 0.2,
+    # 2.5 times its standard error 1 / sqrt(2 * 1200) = 2 %.
+    assert abs(np.std(dn) / 0.2 - 1.0) < 0.05
