@@ -77,3 +77,11 @@ def test_uniform_draws_stay_within_their_half_width_and_normal_ones_have_their_s
     # 1200 normal draws (fixed by seed 0): the sample standard deviation is within 5 % of 0.2,
     # 2.5 times its standard error 1 / sqrt(2 * 1200) = 2 %.
     assert abs(np.std(dn) / 0.2 - 1.0) < 0.05
+
+
+@pytest.mark.parametrize("name", ["default", "fast-spin"])
+def test_shipped_uncertainty_files_load(name: str) -> None:
+    spec = load_uncertainty(ROOT / "problems" / "uncertainty" / f"{name}.toml", 3)
+    assert spec.model.name == "full" and spec.station_keeping.mode == "continuous"
+    assert spec.reels.rate_gain_per_s == pytest.approx(4.0 * spec.reels.length_gain_per_s)  # critical damping
+    assert spec.reels.rate_gain_per_s * spec.reels.period_s < 1.0
