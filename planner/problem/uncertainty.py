@@ -44,7 +44,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from planner.errors import ProblemFileError
+from planner.errors import InputError, ProblemFileError
 from planner.problem.model_files import model_section
 from planner.problem.reader import Table, parse_toml
 from planner.problem.spec import ModelSpec
@@ -52,6 +52,8 @@ from planner.problem.spec import ModelSpec
 DISTRIBUTIONS = ("normal", "uniform")
 SK_MODES = ("continuous", "off")
 MAX_SAMPLES = 1_000_000
+SHIPPED_UNCERTAINTY = ("default", "fast-spin")
+"""Uncertainty files shipped in ``problems/uncertainty/`` (usable by name)."""
 
 
 @dataclass(frozen=True)
@@ -196,7 +198,17 @@ def _station_keeping(t: Table, dist: str) -> StationKeeping:
 
 
 def load_uncertainty(path: str | Path, n_satellites: int) -> UncertaintySpec:
-    """Read and validate an uncertainty file (one-line :class:`~planner.errors.InputError` otherwise)."""
+    """Read and validate an uncertainty file (one-line :class:`~planner.errors.InputError` otherwise).
+
+    A name out of :data:`SHIPPED_UNCERTAINTY` is the installed copy of ``problems/uncertainty/NAME.toml``.
+    """
+    if str(path) in SHIPPED_UNCERTAINTY:
+        from planner.problem.files import _packaged
+
+        resource = _packaged(f"uncertainty/{path}")
+        if resource is None:
+            raise InputError(f"the shipped uncertainty file {str(path)!r} is missing from the installation")
+        return parse_uncertainty(resource.read_text("utf-8"), str(resource), n_satellites)
     p = Path(path)
     try:
         raw = p.read_bytes()
