@@ -92,3 +92,16 @@ def test_spline_path_evaluates_its_spline() -> None:
         R, V = path(x)
         np.testing.assert_allclose(np.concatenate([R, V]), ref(x), rtol=0, atol=1e-14)
     np.testing.assert_allclose(np.concatenate(path(5.0)), ref(3.0), atol=1e-14)  # clamped at the end
+
+
+def test_reel_loop_follows_the_critically_damped_continuous_limit() -> None:
+    # k_l = 1, k_r = 4: e'' + 4 e' + 4 e = 0, e(0) = e0, e'(0) = 0, so e(t) = e0 (1 + 2 t) exp(-2 t).
+    # The zero-order hold delays the loop by about Delta / 2 = 5e-4: errors of order k_r Delta = 4e-3
+    # of e0 are expected, 1e-2 is asserted.
+    plan = _plan()
+    e0 = np.array([0.5, -0.5, 0.2])
+    run = closed_loop_reel(plan, ReelLoop(1.0, 4.0, period=1e-3), 10.0, e0)
+    for t in (0.5, 1.0, 2.0, 3.0):
+        e = run.reel.profile(t)[0] - plan.profile(t)[0]
+        expected = e0 * (1 + 2 * t) * np.exp(-2 * t)
+        np.testing.assert_allclose(e, expected, rtol=0, atol=1e-2 * np.max(np.abs(e0)))
