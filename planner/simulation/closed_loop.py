@@ -32,6 +32,7 @@ each axis of the delivered acceleration, ``u_applied = (1 + epsilon) u``.
 
 from __future__ import annotations
 
+import bisect
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -165,10 +166,17 @@ class HillTracker:
     execution: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def feedback(self, t: float, R: np.ndarray, V: np.ndarray) -> np.ndarray:
-        """The delivered feedback acceleration (Hill units) at ``(t, R, V)``."""
+        """The delivered feedback acceleration (Hill units) at ``(t, R, V)``: ``-K_R dR - K_V dV`` of
+        :func:`hill_gain`, written out (it runs at every right-hand side)."""
         Rp, Vp = self.path(t)
-        KR, KV = hill_gain(Rp, self.rate)
-        u = -KR @ (R - np.ravel(Rp)) - KV @ (V - np.ravel(Vp))
+        dR, dV = R - Rp, V - Vp
+        k = self.rate
+        r2 = float(Rp @ Rp)
+        G_dR = (3.0 * float(Rp @ dR) * Rp - r2 * dR) / r2**2.5
+        G_dR[0] += 3.0 * dR[0]
+        G_dR[2] -= dR[2]
+        C_dV = np.array([-2.0 * dV[1], 2.0 * dV[0], 0.0])
+        u = -(G_dR + k * k * dR) - (2.0 * k * dV - C_dV)
         return (1.0 + np.asarray(self.execution)) * u
 
 
@@ -184,14 +192,17 @@ class SplinePath:
     RV: np.ndarray
     _spline: CubicSpline = field(init=False, repr=False)
 
+    _x: list[float] = field(init=False, repr=False)
+
     def __post_init__(self) -> None:
         object.__setattr__(self, "_spline", CubicSpline(self.t, self.RV, axis=0))
+        object.__setattr__(self, "_x", [float(x) for x in self._spline.x])
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        sp = self._spline
-        tt = min(max(float(t), float(self.t[0])), float(self.t[-1]))
-        i = min(max(int(np.searchsorted(sp.x, tt, side="right")) - 1, 0), sp.c.shape[1] - 1)
-        h = tt - sp.x[i]
+        sp, x = self._spline, self._x
+        tt = min(max(float(t), x[0]), x[-1])
+        i = min(max(bisect.bisect_right(x, tt) - 1, 0), len(x) - 2)
+        h = tt - x[i]
         c = sp.c[:, i, :]
-        x = ((c[0] * h + c[1]) * h + c[2]) * h + c[3]  # Horner on the local cubic
-        return x[0:3], x[3:6]
+        y = ((c[0] * h + c[1]) * h + c[2]) * h + c[3]  # Horner on the local cubic
+        return y[0:3], y[3:6]

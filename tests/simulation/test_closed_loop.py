@@ -6,7 +6,7 @@ import numpy as np
 from scipy.interpolate import PPoly
 
 from planner.problem.reels import PiecewisePolynomialReel
-from planner.simulation.closed_loop import HillTracker, ReelLoop, closed_loop_reel
+from planner.simulation.closed_loop import HillTracker, ReelLoop, closed_loop_reel, hill_gain
 
 
 def _hill_rhs(x: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -35,6 +35,11 @@ def test_hill_tracker_places_six_eigenvalues_at_minus_k() -> None:
     M = np.column_stack([(closed(x0 + h * e) - closed(x0 - h * e)) / (2 * h) for e in np.eye(6)])
     expected = np.poly(np.full(6, -k))  # (lambda + k)^6
     np.testing.assert_allclose(np.poly(M), expected, rtol=1e-6, atol=1e-6)
+    # The written-out feedback is the gain pair of hill_gain.
+    KR, KV = hill_gain(Rp, k)
+    dR, dV = np.array([1e-3, -2e-3, 5e-4]), np.array([3e-4, 1e-4, -2e-4])
+    np.testing.assert_allclose(tracker.feedback(0.0, Rp + dR, Vp + dV), -KR @ dR - KV @ dV, rtol=1e-12,
+                               atol=1e-15)
 
 
 def _plan() -> PiecewisePolynomialReel:
