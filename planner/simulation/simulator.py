@@ -28,7 +28,7 @@ from planner.physics.derived import DerivedQuantities, derived_quantities
 from planner.problem.initial import InitialState
 from planner.problem.reels import ReelProfile
 from planner.simulation.dense import DenseState, StateSample, pack_state, unpack_states
-from planner.simulation.rhs import CmHold, Evaluator, UskFn, WFn, mapped_tensions
+from planner.simulation.rhs import CmFeedback, Evaluator, UskFn, WFn, mapped_tensions
 
 if TYPE_CHECKING:
     from planner.simulation.unilateral_record import UnilateralRecord
@@ -215,7 +215,7 @@ def simulate(formation: fm.Formation, state0: InitialState, reel: ReelProfile, d
              atol: float | np.ndarray | None = None, method: str = "DOP853", t_eval: np.ndarray | None = None,
              max_step: float | None = None, events: Sequence[EventFn] = (), n_ref0: np.ndarray | None = None,
              max_condition: float = 1e10, breakpoints: Sequence[float] = (), tethers: TetherModel = "rigid",
-             restitution: float = 0.0, cm_hold: CmHold | None = None,
+             restitution: float = 0.0, cm_hold: CmFeedback | None = None,
              max_switches: int = 10000) -> Trajectory:
     """Integrate the formation from ``state0`` for ``duration_hill`` under the reel profile ``reel``.
 
@@ -266,7 +266,8 @@ def simulate(formation: fm.Formation, state0: InitialState, reel: ReelProfile, d
         Unilateral tethers only: the most slack/taut changes and impulses before the run is
         refused as chattering (:class:`~planner.errors.SolveError`).
     cm_hold
-        Optional feedback that holds the CM on a given path (:class:`~planner.simulation.rhs.CmHold`),
+        Optional feedback that holds the CM on a given path (:class:`~planner.simulation.rhs.CmHold`,
+        :class:`~planner.simulation.closed_loop.HillTracker`),
         added to ``usk``; ``Trajectory.usk`` records ``usk`` alone, :meth:`CmHold.feedback` the rest.
 
     Returns

@@ -39,7 +39,7 @@ from planner.problem.initial import InitialState
 from planner.problem.reels import ReelProfile
 from planner.simulation import contact
 from planner.simulation.dense import DenseState, pack_state, unpack_states
-from planner.simulation.rhs import CmHold, Evaluator, UskFn, WFn
+from planner.simulation.rhs import CmFeedback, Evaluator, UskFn, WFn
 from planner.simulation.simulator import (
     FINE_PER_STEP,
     EventFn,
@@ -280,7 +280,7 @@ def simulate_unilateral(formation: fm.Formation, state0: InitialState, reel: Ree
                         t_eval: np.ndarray | None = None, max_step: float | None = None,
                         events: Sequence[EventFn] = (), n_ref0: np.ndarray | None = None,
                         max_condition: float = 1e10, breakpoints: Sequence[float] = (),
-                        cm_hold: CmHold | None = None,
+                        cm_hold: CmFeedback | None = None,
                         max_switches: int = 10000) -> Trajectory:
     """:func:`~planner.simulation.simulator.simulate` with unilateral tethers (called through its
     ``tethers="unilateral"``); the extra arguments are ``restitution`` (``e`` in ``[0, 1]``) and
