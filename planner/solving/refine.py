@@ -42,6 +42,7 @@ import numpy as np
 
 from planner.problem.spec import Problem
 from planner.solving.solution import Solution
+from planner.timing import merged
 from planner.transcription import radau as co
 from planner.transcription.nlp import Transcription
 
@@ -158,11 +159,13 @@ def solve_adaptive(problem: Problem, *, tol: float = DEFAULT_TOL, max_passes: in
     breaks = np.linspace(0.0, 1.0, int(intervals or problem.mesh.intervals) + 1)
     history: list[dict[str, object]] = []
     sol: Solution | None = None
+    spent: dict[str, float] = {}
     for _ in range(max_passes):
         if sol is None:
             sol, start = solve(problem, degree=deg, breaks=breaks, **kwargs), "simulated guess"
         else:
             sol, start = solve_from_previous(problem, sol, breaks, degree=deg, **kwargs)
+        spent = merged(spent, sol.timings)
         tr = mesh_transcription(problem, sol)
         errors = interval_errors(tr, sol) if sol.ok else np.full(breaks.size - 1, np.inf)
         history.append({"intervals": int(breaks.size - 1), "degree": deg, "max_error": float(errors.max()),
@@ -175,7 +178,7 @@ def solve_adaptive(problem: Problem, *, tol: float = DEFAULT_TOL, max_passes: in
             break
         breaks, deg = new, new_deg
     assert sol is not None
-    return dataclasses.replace(sol, mesh_history=history)
+    return dataclasses.replace(sol, mesh_history=history, timings=spent)
 
 
 def solve_from_previous(problem: Problem, prev: Solution, breaks: np.ndarray,
@@ -194,9 +197,10 @@ def solve_from_previous(problem: Problem, prev: Solution, breaks: np.ndarray,
     if sol.ok and sol.objective <= prev.objective * (1 + OBJECTIVE_JUMP):
         return sol, "previous mesh"
     cold = solve(problem, breaks=breaks, **kwargs)
+    both = merged(sol.timings, cold.timings)
     if cold.ok and (not sol.ok or cold.objective < sol.objective):
-        return cold, "simulated guess (warm start reached a worse optimum)"
-    return sol, "previous mesh"
+        return dataclasses.replace(cold, timings=both), "simulated guess (warm start reached a worse optimum)"
+    return dataclasses.replace(sol, timings=both), "previous mesh"
 
 
 def mesh_transcription(problem: Problem, sol: Solution) -> Transcription:

@@ -88,6 +88,10 @@ class Solution:
     """Where the solver's Jacobian and Hessian came from: ``"compiled"`` (the per-interval
     templates of :mod:`planner.transcription.blocks` compiled to C), ``"templates"`` (the same, not
     compiled) or ``"casadi"`` (CasADi's derivatives of the whole graph); ``None``: not recorded."""
+    timings: dict[str, float] | None = None
+    """Seconds per stage of the solves that produced this solution (``precheck_s``,
+    ``reference_orbit_s``, ``build_s``, ``guess_s``, ``solve_s``, ``kkt_s``; a warm start retried
+    from the simulated guess counts both solves); ``None``: not recorded."""
 
     # ------------------------------------------------------------------ status
     @property

@@ -3,8 +3,9 @@
 IPOPT runs with the exact Hessian and MUMPS; the defaults below are overridden by the
 problem's ``solver.options`` (data: IPOPT option names, with or without the ``ipopt.``
 prefix). Build time (transcription and solver construction, derivatives included) and
-solve time are measured separately. ``solve`` never raises for a non-converged or
-infeasible run: it returns the Solution with its status, and
+solve time are measured separately; ``Solution.timings`` also splits off the precheck, the
+reference orbit, the starting point (the simulated guess) and the KKT check. ``solve`` never
+raises for a non-converged or infeasible run: it returns the Solution with its status, and
 :meth:`Solution.raise_for_status` raises the typed error.
 """
 
@@ -26,6 +27,7 @@ from planner.problem.spec import Problem
 from planner.solving.kkt import KKTReport, kkt_check, solver_kkt_functions, violations_by_family
 from planner.solving.solution import Solution
 from planner.solving.warm_start import warm_start_guess
+from planner.timing import Stopwatch, merged
 from planner.transcription.blocks import block_derivatives
 from planner.transcription.guess import Guess, naive_guess, simulated_guess
 from planner.transcription.nlp import Transcription
@@ -161,6 +163,8 @@ class Prepared:
     """``Solution.derivatives``: ``"compiled"``, ``"templates"`` or ``"casadi"``."""
     callback: ca.Callback | None = None
     """The IPOPT iteration callback, kept alive as long as the solver that calls it."""
+    reference_orbit_s: float = 0.0
+    """The part of ``build_time_s`` spent on the reference orbit and the initial state."""
 
 
 class _ProgressCallback(ca.Callback):
@@ -239,6 +243,7 @@ def prepare(problem: Problem, *, intervals: int | None = None, degree: int | Non
         raise InputError(f"unknown solver backend {backend!r}: expected one of {', '.join(BACKENDS)}")
     reference = reference_orbit(problem.orbit, problem.units)
     initial = initial_state(problem, reference)
+    reference_s = time.perf_counter() - start
     tr = Transcription(problem, initial, reference, intervals=intervals, degree=degree, breaks=breaks,
                        explicit_starts=explicit_starts or backend == "fatrop", graph=graph,
                        check_points=check_points, extra_checks=extra_checks, hull_checks=hull_checks,
@@ -248,7 +253,7 @@ def prepare(problem: Problem, *, intervals: int | None = None, degree: int | Non
         sf = stage_form(tr)
         opts.update(structure_detection="manual", **sf.structure)
         solver = ca.nlpsol("tetherplan", "fatrop", sf.nlp, opts)
-        return Prepared(tr, initial, solver, time.perf_counter() - start, sf)
+        return Prepared(tr, initial, solver, time.perf_counter() - start, sf, reference_orbit_s=reference_s)
     progress = None if callback is None else _ProgressCallback(tr, callback)
     if progress is not None:
         opts["iteration_callback"] = progress
@@ -260,7 +265,8 @@ def prepare(problem: Problem, *, intervals: int | None = None, degree: int | Non
         opts.update(blocks.options())
     solver = ca.nlpsol("tetherplan", "ipopt", tr.nlp, opts)
     kind = "casadi" if blocks is None else "compiled" if codegen else "templates"
-    return Prepared(tr, initial, solver, time.perf_counter() - start, derivatives=kind, callback=progress)
+    return Prepared(tr, initial, solver, time.perf_counter() - start, derivatives=kind, callback=progress,
+                    reference_orbit_s=reference_s)
 
 
 def run(prep: Prepared, guess: Guess) -> Solution:
@@ -283,8 +289,10 @@ def run(prep: Prepared, guess: Guess) -> Solution:
         stats = {"return_status": f"Solver_Error: {str(exc).splitlines()[0][:200]}", "iter_count": 0}
     solve_time = time.perf_counter() - start
     # The independent check runs in the solver's own ordering (CasADi's derivatives of that NLP).
+    start = time.perf_counter()
     report = kkt_check(solver_kkt_functions(prep.solver), np.asarray(res["x"]).ravel(),
                        np.asarray(res["lam_g"]).ravel(), np.asarray(res["lam_x"]).ravel(), *bounds)
+    kkt_s = time.perf_counter() - start
     if sf is not None:
         res["x"], res["lam_g"], res["lam_x"] = sf.back(res["x"], res["lam_g"], res["lam_x"])
         stats = _fatrop_stats(stats)
@@ -293,7 +301,9 @@ def run(prep: Prepared, guess: Guess) -> Solution:
     status = classify(solver_status, tr, x, report)
     message = failure_message(status, solver_status, tr, x, solver="IPOPT" if sf is None else "fatrop")
     sol = package(tr, x, res, stats, status, message, prep.build_time_s, solve_time)
-    return dataclasses.replace(sol, kkt=report.as_dict(), derivatives=prep.derivatives)
+    timings = {"reference_orbit_s": prep.reference_orbit_s,
+               "build_s": prep.build_time_s - prep.reference_orbit_s, "solve_s": solve_time, "kkt_s": kkt_s}
+    return dataclasses.replace(sol, kkt=report.as_dict(), derivatives=prep.derivatives, timings=timings)
 
 
 def _fatrop_stats(stats: dict) -> dict:
@@ -327,7 +337,7 @@ def precheck_report(problem: Problem, violations: list[Violation], *, intervals:
     message = summarize(violations) + " (found before the solve)"
     sol = package(tr, x, res, stats, "infeasible", message, time.perf_counter() - start, 0.0)
     report = kkt_check(tr.nlp, x, sol.lam_g, sol.lam_x, tr.lbx, tr.ubx, tr.lbg, tr.ubg)
-    return dataclasses.replace(sol, kkt=report.as_dict())
+    return dataclasses.replace(sol, kkt=report.as_dict(), timings={"build_s": time.perf_counter() - start})
 
 
 def package(tr: Transcription, x: np.ndarray, res: dict, stats: dict, status: str, message: str,
@@ -407,9 +417,12 @@ def solve(problem: Problem, *, intervals: int | None = None, degree: int | None 
         opts["ipopt.max_wall_time"] = float(time_limit_s)
     n_int = int(intervals or problem.mesh.intervals) if breaks is None else int(np.size(breaks) - 1)
     deg = int(degree or problem.mesh.degree)
-    violations = necessary_conditions(problem)
+    watch = Stopwatch()
+    with watch("precheck_s"):
+        violations = necessary_conditions(problem)
     if violations:
-        return precheck_report(problem, violations, intervals=n_int, degree=deg, check_points=check_points)
+        sol = precheck_report(problem, violations, intervals=n_int, degree=deg, check_points=check_points)
+        return dataclasses.replace(sol, timings=merged(watch.seconds, sol.timings))
     same_mesh = warm_start is not None and warm_start.intervals == n_int and warm_start.degree == deg
     if same_mesh and breaks is not None and warm_start is not None:
         same_mesh = bool(np.allclose(warm_start.breaks_hill / warm_start.breaks_hill[-1], breaks))
@@ -419,17 +432,23 @@ def solve(problem: Problem, *, intervals: int | None = None, degree: int | None 
                    check_points=check_points, backend=backend, extra_checks=extra_checks,
                    hull_checks=hull_checks)
     if guess is None:
-        tr = prep.transcription
-        if warm_start is not None:
-            guess = warm_start_guess(tr, warm_start)
-        else:
-            try:
-                guess = simulated_guess(tr, prep.initial)
-            except (SolveError, ValueError):
-                # The heuristic law could not be simulated (integration failure, degenerate
-                # geometry): start from the constant initial state instead.
-                guess = naive_guess(tr)
-    return run(prep, guess)
+        with watch("guess_s"):
+            guess = _starting_point(prep, warm_start)
+    sol = run(prep, guess)
+    return dataclasses.replace(sol, timings=merged(watch.seconds, sol.timings))
+
+
+def _starting_point(prep: Prepared, warm_start: Solution | None) -> Guess:
+    """The warm start interpolated onto the prepared mesh, else the simulated guess."""
+    tr = prep.transcription
+    if warm_start is not None:
+        return warm_start_guess(tr, warm_start)
+    try:
+        return simulated_guess(tr, prep.initial)
+    except (SolveError, ValueError):
+        # The heuristic law could not be simulated (integration failure, degenerate
+        # geometry): start from the constant initial state instead.
+        return naive_guess(tr)
 
 
 def classify(solver_status: str, tr: Transcription, x: np.ndarray, kkt: KKTReport | None = None) -> str:

@@ -27,6 +27,9 @@ state agreement at every node, fine-grid tension floor and ceiling, no slack).
   The probing oracle is not the default: it needs 23 instead of 11 iterations on deploy and
   456 instead of 64 on deploy-min-time.
 
+Every pass is timed stage by stage (``Checked.timings``, the ``timings`` of ``summary.json``;
+:func:`sequence_timings`).
+
 ``max_refinements = 0`` disables every repair. A ``time_limit_s`` bounds the whole sequence:
 each solve gets what is left of it, and no further pass starts once less than
 :data:`MIN_PASS_S` remains.
@@ -51,6 +54,7 @@ from planner.solving.refine import MAX_DEGREE as REFINE_MAX_DEGREE
 from planner.solving.refine import mesh_transcription, solve_adaptive, solve_from_previous
 from planner.solving.solution import Solution
 from planner.solving.verify import Verification, solution_kkt, tension_dips, verify
+from planner.timing import Stopwatch, merged
 from planner.transcription import radau as co
 
 KKT_TOL = 1e-6
@@ -89,6 +93,10 @@ HULL_TRIGGER = 1e-3
 OVERSHOOT_SAMPLES = 64
 """Points per interval at which :func:`reel_overshoot` evaluates the control polynomials."""
 
+PASS_STAGES = ("precheck_s", "reference_orbit_s", "guess_s", "build_s", "solve_s", "kkt_s", "verification_s",
+               "integration_s", "tension_grid_s", "extreme_search_s", "repair_analysis_s")
+"""Stages of one pass in ``timings.passes[]``, in the order of the solve (``docs/outputs.md``)."""
+
 
 @dataclass
 class Checked:
@@ -98,6 +106,12 @@ class Checked:
     verification: Verification | None
     kkt: KKTReport | None
     note: str = ""
+    check_timings: dict[str, float] = dataclasses.field(default_factory=dict)
+    """Seconds of :func:`check`: ``kkt_s`` (a recorded KKT report costs nothing), ``verification_s``
+    and the replay's own stages (``Verification.timings``)."""
+    timings: dict[str, object] | None = None
+    """The stage times of the whole sequence of passes (:func:`sequence_timings`), set by
+    :func:`solve_verified`."""
 
     @property
     def verified(self) -> bool:
@@ -113,14 +127,36 @@ def is_verified(solution: Solution, verification: Verification | None, kkt: KKTR
 
 def check(problem: Problem, solution: Solution) -> Checked:
     """The KKT figures and, for an optimal solution, the simulator replay of ``solution``."""
-    kkt = solution_kkt(problem, solution)
+    watch = Stopwatch()
+    with watch("kkt_s"):
+        kkt = solution_kkt(problem, solution)
     if solution.status != "optimal":
-        return Checked(solution, None, kkt)
+        return Checked(solution, None, kkt, check_timings=watch.seconds)
     try:
-        verification = verify(problem, solution)
+        with watch("verification_s"):
+            verification = verify(problem, solution)
     except (SolveError, DegenerateFormationError) as exc:
-        return Checked(solution, None, kkt, f"the simulator replay failed: {exc}")
-    return Checked(solution, verification, kkt)
+        return Checked(solution, None, kkt, f"the simulator replay failed: {exc}",
+                       check_timings=watch.seconds)
+    replay_stages = {k: v for k, v in verification.timings.items() if k != "total_s"}
+    return Checked(solution, verification, kkt, check_timings={**watch.seconds, **replay_stages})
+
+
+def pass_timings(c: Checked, total_s: float, repair_analysis_s: float = 0.0) -> dict[str, object]:
+    """One entry of ``timings.passes``: the pass's intervals, its wall time ``total_s`` and the
+    seconds of each of :data:`PASS_STAGES` (0 for a stage it did not run)."""
+    spent = merged(c.solution.timings, c.check_timings, {"repair_analysis_s": repair_analysis_s})
+    return {"intervals": c.solution.intervals, "total_s": total_s,
+            **{stage: spent.get(stage, 0.0) for stage in PASS_STAGES}}
+
+
+def sequence_timings(passes: list[dict[str, object]]) -> dict[str, object]:
+    """The timings of a sequence of passes: each stage summed over them, the first pass's and the
+    repairs' wall times, the number of repair passes, and the passes themselves."""
+    totals = merged(*({k: cast(float, p[k]) for k in PASS_STAGES} for p in passes))
+    walls = [cast(float, p["total_s"]) for p in passes]
+    return {**totals, "first_solve_s": walls[0], "repairs_s": float(sum(walls[1:])),
+            "repair_passes": len(passes) - 1, "passes": passes}
 
 
 def _not_converged(c: Checked) -> bool:
@@ -320,7 +356,9 @@ def solve_verified(problem: Problem, *, intervals: int | None = None, refine_tol
     warm = cast("Solution | None", kwargs.pop("warm_start", None))
     limit = kwargs.get("time_limit_s")
     deadline = None if limit is None else time.monotonic() + float(limit)  # type: ignore[arg-type]
+    began = time.perf_counter()
     current, history = _first_pass(problem, n, refine_tol, warm, max_intervals, refine_max_degree, kwargs)
+    passes = [pass_timings(current, time.perf_counter() - began)]
     kwargs["degree"] = current.solution.degree
     breaks = current.solution.breaks_hill / current.solution.breaks_hill[-1]
     alt = _fallback(problem, kwargs) if _not_converged(current) and max_refinements > 0 else None
@@ -329,11 +367,14 @@ def solve_verified(problem: Problem, *, intervals: int | None = None, refine_tol
             on_refine(f"{problem.name}: the solver did not converge ({current.solution.solver_status}) at "
                       f"{breaks.size - 1} intervals: solving again with IPOPT's probing barrier oracle")
         kwargs = alt
+        began = time.perf_counter()
         current = check(problem, solve(problem, breaks=breaks, **timed))
+        passes.append(pass_timings(current, time.perf_counter() - began))
         history.append(_entry(current, "simulated guess, mu_oracle = probing"))
     extra = current.solution.extra_checks
     doublings = exchanges = 0
     while max_refinements > 0:
+        began = time.perf_counter()
         retry = _not_converged(current)
         denser = None
         if not retry and _refinable(current) and exchanges < MAX_EXCHANGES:
@@ -345,7 +386,11 @@ def solve_verified(problem: Problem, *, intervals: int | None = None, refine_tol
         timed = _left(kwargs, deadline)
         if (not (retry or _refinable(current)) or new.size - 1 > max_intervals or timed is None
                 or (denser is None and doublings >= max_refinements)):
+            last = passes[-1]
+            last["repair_analysis_s"] = cast(float, last["repair_analysis_s"]) + time.perf_counter() - began
+            last["total_s"] = cast(float, last["total_s"]) + time.perf_counter() - began
             break
+        analysis_s = time.perf_counter() - began
         doublings, exchanges = doublings + (denser is None), exchanges + (denser is not None)
         if on_refine is not None:
             on_refine(_reason(problem.name, current, breaks.size - 1, new.size - 1, denser, overshoot))
@@ -360,8 +405,9 @@ def solve_verified(problem: Problem, *, intervals: int | None = None, refine_tol
         else:
             sol, start = solve_from_previous(problem, current.solution, breaks, **timed)
         current = check(problem, sol)
+        passes.append(pass_timings(current, time.perf_counter() - began, analysis_s))
         history.append(_entry(current, start))
     if len(history) > 1 or refine_tol is not None:
         current = dataclasses.replace(current, solution=dataclasses.replace(current.solution,
                                                                               mesh_history=history))
-    return current
+    return dataclasses.replace(current, timings=sequence_timings(passes))

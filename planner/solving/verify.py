@@ -30,6 +30,7 @@ the fine-grid maximum tension is at most ``(1 + TENSION_MARGIN)`` times the ceil
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -45,6 +46,7 @@ from planner.problem.spec import Problem
 from planner.simulation.simulator import Trajectory, simulate, tension_on_grid
 from planner.solving.kkt import KKTReport, kkt_check
 from planner.solving.solution import Solution
+from planner.timing import Stopwatch
 from planner.transcription import radau as co
 from planner.transcription.nlp import Transcription
 
@@ -300,6 +302,10 @@ class Verification:
     rhs_calls: int
     reel_limits: dict[str, float | None]
     trajectory: Trajectory = field(repr=False)
+    timings: dict[str, float] = field(default_factory=dict, repr=False)
+    """Seconds per stage of :func:`verify`: ``integration_s`` (the replay), ``tension_grid_s``
+    (replayed and collocated tensions on the fine grid), ``extreme_search_s``
+    (:func:`near_extremes`) and ``total_s``."""
 
     def as_dict(self) -> dict[str, object]:
         """Plain figures for ``summary.json`` (SI units, tethers 1-based)."""
@@ -333,18 +339,24 @@ class Verification:
 def verify(problem: Problem, solution: Solution, *, state_rtol: float = STATE_RTOL,
            sim_rtol: float = SIM_RTOL, per_interval: int = FINE_PER_INTERVAL) -> Verification:
     """Replay ``solution`` through the forward simulator and check it (see the module docstring)."""
+    start = time.perf_counter()
     units = problem.units
-    traj = replay(problem, solution, rtol=sim_rtol)
+    watch = Stopwatch()
+    with watch("integration_s"):
+        traj = replay(problem, solution, rtol=sim_rtol)
     _, usk = replay_inputs(solution)
     agreement = state_agreement(solution, traj, units, state_rtol)
     t_eval, label = fine_grid(solution.breaks_hill, per_interval)
     nodes = node_times(solution)
     t_eval, label = np.concatenate([t_eval, nodes]), np.concatenate([label, nodes])
-    T_sim = tension_on_grid(traj, t_eval)
-    t_near, T_near = near_extremes(traj, solution.breaks_hill, t_eval, T_sim, per_interval)
+    with watch("tension_grid_s"):
+        T_sim = tension_on_grid(traj, t_eval)
+    with watch("extreme_search_s"):
+        t_near, T_near = near_extremes(traj, solution.breaks_hill, t_eval, T_sim, per_interval)
     t_eval, label, T_sim = (np.concatenate([t_eval, t_near]), np.concatenate([label, t_near]),
                             np.vstack([T_sim, T_near]))
-    T_col = units.force_rel_to_n(solution.tension_at(t_eval))
+    with watch("tension_grid_s"):
+        T_col = units.force_rel_to_n(solution.tension_at(t_eval))
     sample = traj.sample(t_eval)
     length, ldot, lddot = traj.reel.profile(t_eval)
     drift = derived_quantities(traj.formation, t_eval, sample.R, sample.V, sample.r, sample.v, length).drift
@@ -366,7 +378,8 @@ def verify(problem: Problem, solution: Solution, *, state_rtol: float = STATE_RT
         first_slack_time_s=None if slack is None else float(units.time_to_s(slack)),
         max_drift=float(np.max(drift, initial=0.0)), reel_limits=reel_limit_ratios(problem, ldot, lddot),
         delta_v_mps=station_keeping_delta_v_mps(solution, usk, units),
-        rhs_calls=traj.rhs_calls, trajectory=traj)
+        rhs_calls=traj.rhs_calls, trajectory=traj,
+        timings={**watch.seconds, "total_s": time.perf_counter() - start})
 
 
 DIP_SAMPLES = 400

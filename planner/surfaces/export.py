@@ -24,7 +24,9 @@ solve that is not optimal writes ``summary.json`` (status ``infeasible`` or ``fa
 from __future__ import annotations
 
 import dataclasses
+import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -103,7 +105,8 @@ def remove_stale(path: Path) -> None:
 def write_results(out_dir: str | Path, problem: Problem, solution: Solution,
                   verification: Verification | None, kkt: KKTReport | None, *, wall_time_s: float,
                   warm_start: str | None = None,
-                  figures: bool = True) -> list[Path]:
+                  figures: bool = True, timings: dict[str, Any] | None = None,
+                  started: float | None = None) -> list[Path]:
     """Write every export of one solve into ``out_dir``; returns the written paths.
 
     Parameters
@@ -120,7 +123,13 @@ def write_results(out_dir: str | Path, problem: Problem, solution: Solution,
         Folder of the solution used as a warm start, if any.
     figures
         Draw ``figures/*.png``.
+    timings
+        Seconds per stage so far (``summary.json``'s ``timings``, ``docs/outputs.md``); written
+        with ``export_s``, ``figures_s`` and ``total_s`` added, or ``null`` when ``None``.
+    started
+        ``time.perf_counter()`` at the start of what ``total_s`` measures.
     """
+    began = time.perf_counter()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
@@ -134,10 +143,15 @@ def write_results(out_dir: str | Path, problem: Problem, solution: Solution,
     written.append(solution.save(out / "solution.npz"))
     data = summary(problem, solution, verification, kkt, wall_time_s=wall_time_s, warm_start=warm_start,
                    files=[p.name for p in written] + ["summary.json"])
+    drawn = time.perf_counter()
     if figures:
         fig_paths = plots.draw_all(out / "figures", solution, data)
         written += fig_paths
         data["files"] += [str(p.relative_to(out)) for p in fig_paths]
+    if timings is not None:
+        now = time.perf_counter()
+        data["timings"] = {**timings, "export_s": drawn - began, "figures_s": now - drawn if figures else 0.0,
+                           "total_s": now - (began if started is None else started)}
     write_text_atomic(out / "summary.json", to_json(data))
     written.append(out / "summary.json")
     return written

@@ -6,7 +6,8 @@ Keys: ``problem``, ``status`` (``optimal``, ``infeasible`` or ``failed``), ``ver
 floor) and ``tension_max_N``, ``units`` (``n_radps``, ``L_H_m``, ``mu_E_m3ps2``), ``kkt``
 (the independent KKT residuals, scaled NLP), ``simulation`` (the verification figures of
 :class:`planner.solving.verify.Verification`), ``station_keeping_delta_v_mps``,
-``solve_time_s``, ``build_time_s``, ``wall_time_s``, ``duration_s``, ``mesh``,
+``solve_time_s``, ``build_time_s``, ``wall_time_s``, ``timings`` (seconds per stage of the
+command, filled in by :func:`planner.surfaces.export.write_results`), ``duration_s``, ``mesh``,
 ``parameters`` (the resolved problem: formation, orbit, horizon, bounds, final conditions,
 weights, scales, guess, solver options), ``versions`` and ``files``. Non-finite numbers are
 written as ``null`` so the file is strict JSON. Every key, nested ones included, with its unit
@@ -124,6 +125,7 @@ def summary(problem: Problem, solution: Solution, verification: Verification | N
         "solve_time_s": solution.solve_time_s,
         "build_time_s": solution.build_time_s,
         "wall_time_s": wall_time_s,
+        "timings": None,
         "duration_s": float(solution.breaks_hill[-1]) / solution.n_radps,
         "mesh": {"intervals": solution.intervals, "degree": solution.degree, "collocation": "Radau IIA",
                  "breaks_s": (solution.breaks_hill / solution.n_radps).tolist()},

@@ -17,6 +17,7 @@ from planner.solving.solve import solve
 from planner.solving.verified_solve import (
     FALLBACK_IPOPT_OPTIONS,
     MIN_PASS_S,
+    PASS_STAGES,
     Checked,
     _fallback,
     _split_extra,
@@ -64,6 +65,15 @@ def test_a_coarse_benchmark_is_refined_until_the_replay_agrees() -> None:
     # The refined optimum is the benchmark's best one (0.0457275 on 160 uniform intervals,
     # tests/solving/test_refine.py), not the other local optimum 0.05288.
     assert c.solution.objective == pytest.approx(0.0457275, rel=1e-3)
+    # One timing entry per pass, on the same meshes; the stages sum to the sequence's figures.
+    t = c.timings
+    assert [p["intervals"] for p in t["passes"]] == [h["intervals"] for h in hist]
+    assert t["repair_passes"] == len(hist) - 1 and t["repairs_s"] > 0.0
+    assert t["solve_s"] == pytest.approx(sum(h["solve_time_s"] for h in hist), rel=1e-12)
+    for p in t["passes"]:
+        assert p["build_s"] > 0.0 and p["solve_s"] > 0.0 and p["verification_s"] > 0.0
+        assert sum(p[k] for k in PASS_STAGES[:7] + PASS_STAGES[10:]) <= p["total_s"]
+    assert t["passes"][0]["repair_analysis_s"] == 0.0 and t["passes"][-1]["repair_analysis_s"] > 0.0
 
 
 @pytest.mark.slow

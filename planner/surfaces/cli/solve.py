@@ -1,6 +1,6 @@
 """``tetherplan solve NAME|FILE [--intervals N] [--degree D] [--out DIR] [--warm-start DIR] [--quiet]
 [--time-limit-s S] [--max-refinements K] [--refine-tol TOL] [--refine-max-degree D] [--backend ipopt|fatrop]
-[--codegen]``.
+[--codegen] [--timings]``.
 
 Solves a named maneuver or a problem file, verifies the optimum (independent KKT check and
 simulator replay, :mod:`planner.solving.verify`), repairs what the checks reject
@@ -9,8 +9,10 @@ mesh where the states disagree, at most ``--max-refinements`` doublings; a secon
 strategy where IPOPT does not converge) and writes the exports (``profile.csv``,
 ``summary.json``, ``solution.npz``, figures) into ``--out`` (default ``results/NAME/`` under
 the current directory). On a terminal a one-line progress display follows IPOPT's
-iterations. Exit code 0 for a verified optimum, 1 for an infeasible, failed or unverified
-solve (the summary is still written and says so), 2 for bad input.
+iterations. Every stage is timed into ``summary.json``'s ``timings``
+(:mod:`planner.surfaces.timings`); ``--timings`` also prints them. Exit code 0 for a verified
+optimum, 1 for an infeasible, failed or unverified solve (the summary is still written and says
+so), 2 for bad input.
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ from planner.surfaces.export_json import unverified_message
 from planner.surfaces.progress import IterationProgress
 from planner.surfaces.results_folder import load_summary
 from planner.surfaces.summary_table import summary_table
+from planner.surfaces.timings import startup_s, timings_table
 
 _HELP = """Solve a named maneuver or a problem file by Radau collocation and IPOPT, verify the optimum
 (independent KKT check, replay through the forward simulator) and write profile.csv, summary.json,
@@ -150,8 +153,10 @@ def _report(problem: Problem, sol: Solution, ver: Verification | None, kkt: KKTR
 def run(args: argparse.Namespace) -> int:
     """Solve, verify, export; see the module docstring for the exit codes."""
     start = time.perf_counter()
+    age = startup_s()
     _check_mesh(args)
     problem = load_problem(args.problem, check_orbit=True)
+    loaded = time.perf_counter()
     if args.codegen:
         problem = dataclasses.replace(problem, solver=dataclasses.replace(problem.solver, codegen=True))
     out = Path(args.out) if args.out else Path("results") / safe_name(problem.name)
@@ -170,12 +175,16 @@ def run(args: argparse.Namespace) -> int:
     sol, verification, kkt, note = checked.solution, checked.verification, checked.kkt, checked.note
     signals.raise_if_interrupted(f"during the solve of {problem.name} at IPOPT iteration "
                                  f"{max(sol.iterations, progress.calls - 1)}; nothing written to {out}")
+    timings = {"startup_s": age, "problem_load_s": loaded - start, **(checked.timings or {})}
     with signals.deferred(f"after writing the results of {problem.name} to {out}"):
         write_results(out, problem, sol, verification, kkt, wall_time_s=time.perf_counter() - start,
-                      warm_start=args.warm_start)
+                      warm_start=args.warm_start, timings=timings, started=start - (age or 0.0))
     for line in _report(problem, sol, verification, kkt, out, note):
         print(line)
-    print(f"\n{problem.name} summary:\n{summary_table(load_summary(out), out)}")
+    data = load_summary(out)
+    print(f"\n{problem.name} summary:\n{summary_table(data, out)}")
+    if args.timings:
+        print(f"\n{timings_table(data['timings'])}")
     return 0 if is_verified(sol, verification, kkt) else 1
 
 
@@ -214,4 +223,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         "cc), cached in $TETHERPLAN_CACHE_DIR (default ~/.cache/tetherplan/codegen); the "
                         "first build of a layout compiles for ~10 s; IPOPT only (default: the problem's "
                         "[solver] codegen)")
+    p.add_argument("--timings", action="store_true",
+                   help="print the seconds of every stage (start-up, load, reference orbit, guess, build, "
+                        "solve, checks, replay, repairs, export, figures); summary.json has them anyway")
     p.set_defaults(handler=run)

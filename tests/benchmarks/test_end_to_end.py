@@ -1,0 +1,49 @@
+"""The end-to-end benchmark (benchmarks/end_to_end.py): fresh processes, medians, its section of a file."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+import end_to_end as e2e  # noqa: E402
+
+
+def test_the_section_is_replaced_and_the_rest_kept(tmp_path: Path) -> None:
+    path = tmp_path / "bench.md"
+    path.write_text(f"# Title\n\nintro\n\n{e2e.HEADING}\n\nold table\n\n## Later\n\nkept\n")
+    e2e.replace_section(path, f"{e2e.HEADING}\n\nnew table\n")
+    assert path.read_text() == f"# Title\n\nintro\n\n{e2e.HEADING}\n\nnew table\n\n## Later\n\nkept\n"
+    e2e.replace_section(path, f"{e2e.HEADING}\n\nnewer\n")
+    assert path.read_text().count(e2e.HEADING) == 1 and "newer" in path.read_text()
+    other = tmp_path / "other.md"
+    other.write_text("# Other\n\ntext\n")
+    e2e.replace_section(other, f"{e2e.HEADING}\n\nt\n")
+    assert other.read_text() == f"# Other\n\ntext\n\n{e2e.HEADING}\n\nt\n"
+
+
+@pytest.mark.slow
+def test_one_fresh_solve_per_repeat_and_the_table(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                  capsys: pytest.CaptureFixture) -> None:
+    path = tmp_path / "bench.md"
+    path.write_text("# Benchmarks\n\n## Earlier\n\nkept\n")
+    monkeypatch.setattr(sys, "argv", ["end_to_end.py", "--repeats", "2", "--problems", "reshape",
+                                      "--markdown", str(path), "--solve-args", "--intervals", "12"])
+    e2e.main()
+    text = path.read_text()
+    assert text.startswith("# Benchmarks\n\n## Earlier\n\nkept\n\n" + e2e.HEADING)
+    rows = [line for line in text.splitlines() if line.startswith("| reshape --intervals 12 |")]
+    assert len(rows) == 1
+    cells = [c.strip() for c in rows[0].strip("|").split("|")]
+    heads = ["problem", "wall_s", "min_s"] + [h for _, h in e2e.STAGES]
+    row = dict(zip(heads, cells, strict=False))
+    # The outside wall time covers the process's own total (both medians of two runs, each
+    # outside >= inside: the process starts after the clock and exits before it stops).
+    assert float(row["wall_s"]) >= float(row["total"]) > float(row["solve"]) > 0.0
+    assert float(row["min_s"]) <= float(row["wall_s"])
+    assert "| True |" in rows[0]
+    for command in ("`tetherplan --help`", "`tetherplan list`", "`tetherplan check problems/deploy.toml`"):
+        line = next(line for line in text.splitlines() if line.startswith(f"| {command} |"))
+        assert line.endswith("| 0 |")
