@@ -21,7 +21,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 
-TIMING_KEYS = {"solve_time_s", "build_time_s", "wall_time_s"}
+TIMING_KEYS = {"solve_time_s", "build_time_s", "wall_time_s", "timings"}
 """summary.json keys that measure the run rather than describe the result."""
 
 
