@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def sweep_base_toml(*, duration_days: float = 20.0, final_length_m: float = 1200.0,
@@ -42,3 +46,25 @@ def write_sweep_base() -> Callable[..., Path]:
         return path
 
     return write
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Run the slow tests first (in their collection order), then the others.
+
+    Under ``pytest -n 2`` the workers take the tests in this order, so the long end-to-end solves
+    start at once and the many short tests fill the gaps at the end, instead of one long solve
+    collected late (tests/transcription) running alone on one core while the other is idle.
+    """
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
+
+
+@pytest.fixture(scope="session")
+def fresh_reshape(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
+    """A results folder written now by a fresh ``tetherplan solve reshape --intervals 20 --timings``
+    process, and what it printed; shared by the tests of what a fresh solve writes."""
+    out = tmp_path_factory.mktemp("fresh") / "reshape"
+    cmd = [sys.executable, "-m", "planner", "solve", "reshape", "--intervals", "20", "--quiet", "--timings",
+           "--out", str(out)]
+    done = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=900)
+    assert done.returncode == 0, done.stdout + done.stderr
+    return out, done.stdout

@@ -12,8 +12,6 @@ is checked.
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -195,14 +193,9 @@ def check_folder(folder: Path) -> None:
 
 
 @pytest.fixture(scope="module")
-def fresh(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A results folder written now by the command line (reshape on a coarse mesh)."""
-    out = tmp_path_factory.mktemp("fresh") / "reshape"
-    cmd = [sys.executable, "-m", "planner", "solve", "reshape", "--intervals", "20", "--quiet",
-           "--out", str(out)]
-    done = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=600)
-    assert done.returncode == 0, done.stdout + done.stderr
-    return out
+def fresh(fresh_reshape: tuple[Path, str]) -> Path:
+    """A results folder written now by the command line (reshape on a coarse mesh, tests/conftest.py)."""
+    return fresh_reshape[0]
 
 
 @pytest.mark.slow

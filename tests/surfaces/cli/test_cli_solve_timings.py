@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import json
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -37,11 +35,9 @@ def _paths(value: object, prefix: str) -> set[str]:
 
 
 @pytest.mark.slow
-def test_a_fresh_solve_reports_where_its_time_went(tmp_path: Path) -> None:
-    out = tmp_path / "reshape"
-    run = subprocess.run([sys.executable, "-m", "planner", "solve", "reshape", "--intervals", "12", "--out",
-                          str(out), "--quiet", "--timings"], capture_output=True, text=True, cwd=tmp_path)
-    assert run.returncode == 0, run.stderr
+def test_a_fresh_solve_reports_where_its_time_went(fresh_reshape: tuple[Path, str]) -> None:
+    # tetherplan solve reshape --intervals 20 --quiet --timings, a fresh process (tests/conftest.py).
+    out, stdout = fresh_reshape
     data = json.loads((out / "summary.json").read_text())
     t = data["timings"]
     missing = _paths(t, "timings") - _documented_timing_keys()
@@ -64,6 +60,6 @@ def test_a_fresh_solve_reports_where_its_time_went(tmp_path: Path) -> None:
         assert t[k] == pytest.approx(sum(p[k] for p in passes), rel=1e-12, abs=1e-15)
     assert t["solve_s"] > 0.0 and t["build_s"] > 0.0 and t["integration_s"] > 0.0 and t["figures_s"] > 0.0
     # The table printed after the summary's.
-    table = run.stdout[run.stdout.index("timings (s):"):]
+    table = stdout[stdout.index("timings (s):"):]
     assert re.search(rf"\n  total\s+{t['total_s']:.3f}\n", table)
     assert re.search(rf"\n\s+1\s+{passes[0]['intervals']}\s", table)
