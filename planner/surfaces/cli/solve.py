@@ -1,6 +1,6 @@
 """``tetherplan solve NAME|FILE [--intervals N] [--degree D] [--out DIR] [--warm-start DIR] [--quiet]
 [--time-limit-s S] [--max-refinements K] [--refine-tol TOL] [--refine-max-degree D] [--backend ipopt|fatrop]
-[--codegen]``.
+[--codegen] [--timings]``.
 
 Solves a named maneuver or a problem file, verifies the optimum (independent KKT check and
 simulator replay, :mod:`planner.solving.verify`), repairs what the checks reject
@@ -9,7 +9,9 @@ mesh where the states disagree, at most ``--max-refinements`` doublings; a secon
 strategy where IPOPT does not converge) and writes the exports (``profile.csv``,
 ``summary.json``, ``solution.npz``, figures) into ``--out`` (default ``tetherplan-out/NAME/``
 under the current directory: :func:`~planner.surfaces.results_folder.default_out_dir`). On a
-terminal a one-line progress display follows IPOPT's iterations. Exit code 0 for a verified
+terminal a one-line progress display follows IPOPT's iterations. Every stage is timed into
+``summary.json``'s ``timings`` (:mod:`planner.surfaces.timings`); ``--timings`` also prints them.
+Exit code 0 for a verified
 optimum, 1 for an infeasible, failed or unverified solve (the summary is still written and says
 so), 2 for bad input.
 """
@@ -43,6 +45,7 @@ from planner.surfaces.export_json import unverified_message
 from planner.surfaces.progress import IterationProgress, StageLines
 from planner.surfaces.results_folder import default_out_dir, load_summary
 from planner.surfaces.summary_table import summary_table
+from planner.surfaces.timings import startup_s, timings_table
 from planner.transcription import codegen
 
 _HELP = """Solve a named maneuver or a problem file by Radau collocation and IPOPT, verify the optimum
@@ -170,9 +173,11 @@ def _report(problem: Problem, sol: Solution, ver: Verification | None, kkt: KKTR
 def run(args: argparse.Namespace) -> int:
     """Solve, verify, export; see the module docstring for the exit codes."""
     start = time.perf_counter()
+    age = startup_s()
     _check_mesh(args)
     problem = load_problem(args.problem, check_orbit=True)
     presolve_checks(problem)  # bad input is refused before --out is touched (infeasibility is reported)
+    loaded = time.perf_counter()
     if args.codegen:
         problem = dataclasses.replace(problem, solver=dataclasses.replace(problem.solver, codegen=True))
     if problem.solver.codegen and (why := codegen.cache_problem()) is not None:
@@ -187,7 +192,7 @@ def run(args: argparse.Namespace) -> int:
     output_set.probe(out)
     try:
         with output_set.locked(out):
-            return _solve_and_write(args, problem, warm, out, start)
+            return _solve_and_write(args, problem, warm, out, start, age, loaded)
     except InputError:
         if created:  # bad input found only by the solver: leave no empty folder behind
             with contextlib.suppress(OSError):
@@ -196,7 +201,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _solve_and_write(args: argparse.Namespace, problem: Problem, warm: Solution | None, out: Path,
-                     start: float) -> int:
+                     start: float, age: float | None, loaded: float) -> int:
     progress = IterationProgress(sys.stderr, enabled=False if args.quiet else None, label=problem.name)
     stage = StageLines(sys.stderr, enabled=not args.quiet and not progress.enabled, label=problem.name)
     progress.show(f"{problem.name}: building the transcription and the solver ...")
@@ -233,16 +238,20 @@ def _solve_and_write(args: argparse.Namespace, problem: Problem, warm: Solution 
         progress.finish()
     sol, verification, kkt, note = checked.solution, checked.verification, checked.kkt, checked.note
     signals.raise_if_interrupted(where())
+    timings = {"startup_s": age, "problem_load_s": loaded - start, **(checked.timings or {})}
     stage(f"writing the results to {out}")
     with signals.deferred(f"after writing the results of {problem.name} to {out}"):
         write_results(out, problem, sol, verification, kkt, wall_time_s=time.perf_counter() - start,
-                      warm_start=args.warm_start)
+                      warm_start=args.warm_start, timings=timings, started=start - (age or 0.0))
     if args.json:  # the summary.json just written, on stdout
         print(json.dumps(load_summary(out), indent=2, allow_nan=False))
         return 0 if is_verified(sol, verification, kkt) else 1
     for line in _report(problem, sol, verification, kkt, out, note):
         print(line)
-    print(f"\n{problem.name} summary:\n{summary_table(load_summary(out), out)}")
+    data = load_summary(out)
+    print(f"\n{problem.name} summary:\n{summary_table(data, out)}")
+    if args.timings:
+        print(f"\n{timings_table(data['timings'])}")
     return 0 if is_verified(sol, verification, kkt) else 1
 
 
@@ -282,4 +291,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         "cc), cached in $TETHERPLAN_CACHE_DIR (default ~/.cache/tetherplan/codegen); the "
                         "first build of a layout compiles for ~10 s; IPOPT only (default: the problem's "
                         "[solver] codegen)")
+    p.add_argument("--timings", action="store_true",
+                   help="print the seconds of every stage (start-up, load, reference orbit, guess, build, "
+                        "solve, checks, replay, repairs, export, figures); summary.json has them anyway")
     p.set_defaults(handler=run)
