@@ -17,6 +17,10 @@ quadratic in the rotated positions, so for fixed ``psi`` and CM position
 and on the orbit phase is sampled: :data:`PSI_SAMPLES` azimuths and the CM positions given.
 For an equilateral triangle in the ecliptic plane at L2 the result is the rigid-triangle law
 ``T = (m L / 3)(W^2 + 2 + 12 cos 2 phi)`` at its minimum over ``phi``, ``(m L / 3)(W^2 - 10)``.
+
+Where along the orbit that minimum is lowest follows from the tidal field alone
+(:func:`critical_spin_squared`): the taut-after-stop condition includes the orbit point where it
+is largest (:mod:`planner.problem.taut`).
 """
 
 from __future__ import annotations
@@ -28,10 +32,14 @@ import numpy as np
 
 from planner.physics import formation as fm
 
-PSI_SAMPLES = 4
+PSI_SAMPLES = 12
 """Azimuths about +z sampled over ``[0, pi)`` (the tension has period ``pi`` in ``psi``). The
-azimuthal variation is first order in the tilt of the spin axis and small (0.5 % of ``m L W^2 / 3``
-at 8 degrees, see the tests), far below that along the orbit, so four samples suffice."""
+azimuthal variation is first order in the tilt of the spin axis and small against the tension
+scale (0.5 % of ``m L W^2 / 3`` at 8 degrees, see the tests), but a plan that ends near the
+critical spin keeps a least tension only a few per cent of that scale above the floor: with
+four samples the minimum over the azimuth was missed by 0.3 % of the floor on deploy-min-time
+(5 degrees of tilt), more than the verification's 0.1 % margin. Twelve samples miss at most
+``1 - cos(pi / 12) = 3.4 %`` of the azimuthal amplitude, about 0.04 % of the floor there."""
 
 _Z = np.array([0.0, 0.0, 1.0])
 
@@ -95,3 +103,45 @@ def rigid_spin_min_tensions(formation: fm.Formation, r: ca.SX, v: ca.SX,
             out.append(_min_over_theta(formation, R if isinstance(R, ca.SX | ca.MX) else ca.DM(R),
                                        Rz @ r, Rz @ nvec, spin))
     return ca.vertcat(*out)
+
+
+def inertial_tidal_tensor(R: np.ndarray) -> np.ndarray:
+    """Gravity-gradient tensor of the Sun and the Earth at the CM position ``R`` (Hill units, ``n^2``).
+
+    Hill's potential ``Phi = (3/2) x^2 - (1/2) z^2 + 1/|R|`` holds the centrifugal term
+    ``(x^2 + y^2) / 2`` of the rotating frame; without it the Sun's tide is ``x^2 - (y^2 + z^2) / 2``
+    and the Earth's (at the origin) ``(3 u u^T - I) / |R|^3`` with ``u = R / |R|``, so
+
+        G(R) = diag(2, -1, -1) + (3 u u^T - I) / |R|^3,
+
+    ``diag(8, -4, -4)`` at L2 (``|R|^3 = 1/3``). A body spinning about an inertially fixed axis
+    feels this field (the Hill frame's own turn at rate 1 is then no fictitious force).
+    """
+    R = np.asarray(R, dtype=float).reshape(3)
+    r = float(np.linalg.norm(R))
+    u = R / r
+    return np.diag([2.0, -1.0, -1.0]) + (3.0 * np.outer(u, u) - np.eye(3)) / r**3
+
+
+def critical_spin_squared(R: np.ndarray, normal: np.ndarray) -> float:
+    """Least squared spin (``n^2``) at which a rigid equilateral triangle of equal masses stays taut.
+
+    With ``lambda_1 >= lambda_2`` the eigenvalues of the tidal tensor
+    (:func:`inertial_tidal_tensor`) restricted to the spin plane (normal ``normal``), the
+    tidal force on a satellite at in-plane angle ``phi`` from the first eigenvector has the
+    radial part ``m r (g0 + a cos 2 phi)`` with ``g0 = (lambda_1 + lambda_2) / 2`` and
+    ``a = (lambda_1 - lambda_2) / 2``. Two tethers at 30 degrees from the radius carry the
+    centripetal force: the isotropic part adds ``(m L / 3) g0`` to every tension and the
+    anisotropic part ``(m L / 3) 2 a cos 2 phi`` (the rigid-triangle law of the module
+    docstring: ``g0 = 2``, ``a = 6`` at L2), so
+
+        min_phi T = (m L / 3) (W^2 - kappa),   kappa = 2 a - g0 = (lambda_1 - 3 lambda_2) / 2,
+
+    to first order in ``L / |R|``. ``kappa = 10`` in the ecliptic at L2 (``W = sqrt(10)``).
+    """
+    n = np.asarray(normal, dtype=float).reshape(3)
+    n = n / np.linalg.norm(n)
+    e1, e2, _ = fm.plane_basis(n)
+    P = np.column_stack([e1, e2])
+    lam = np.linalg.eigvalsh(P.T @ inertial_tidal_tensor(R) @ P)
+    return float(0.5 * (lam[1] - 3.0 * lam[0]))

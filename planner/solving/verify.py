@@ -25,7 +25,10 @@ from the solution's initial node, with ``rtol = 1e-10``. Reported:
 
 The verification passes when ``e <= 1``, the replay's fine-grid minimum tension is at least
 ``(1 - TENSION_MARGIN)`` times the floor, no tether went slack and, where a ceiling is set,
-the fine-grid maximum tension is at most ``(1 + TENSION_MARGIN)`` times the ceiling.
+the fine-grid maximum tension is at most ``(1 + TENSION_MARGIN)`` times the ceiling. With
+``final.taut_after_stop`` the replay's final state must moreover stay taut with the reels
+stopped over a whole orbit (:mod:`planner.solving.after_stop`: a dense rigid-spin check and a
+simulation of the stopped formation).
 """
 
 from __future__ import annotations
@@ -43,6 +46,7 @@ from planner.problem.reels import PiecewisePolynomialReel
 from planner.problem.reference import reference_orbit
 from planner.problem.spec import Problem
 from planner.simulation.simulator import Trajectory, simulate, tension_on_grid
+from planner.solving.after_stop import AfterStop, after_stop
 from planner.solving.kkt import KKTReport, kkt_check
 from planner.solving.solution import Solution
 from planner.transcription import radau as co
@@ -299,6 +303,7 @@ class Verification:
     delta_v_mps: float
     rhs_calls: int
     reel_limits: dict[str, float | None]
+    after_stop: AfterStop | None
     trajectory: Trajectory = field(repr=False)
 
     def as_dict(self) -> dict[str, object]:
@@ -324,6 +329,7 @@ class Verification:
             "fine_grid_points": self.fine_grid_points, "first_slack_time_s": self.first_slack_time_s,
             "max_constraint_drift": self.max_drift, "station_keeping_delta_v_mps": self.delta_v_mps,
             "rhs_calls": self.rhs_calls, "reel_limits": dict(self.reel_limits),
+            "after_stop": None if self.after_stop is None else self.after_stop.as_dict(),
         }
 
     def _n(self) -> float:
@@ -358,6 +364,10 @@ def verify(problem: Problem, solution: Solution, *, state_rtol: float = STATE_RT
               "no_slack": slack is None}
     if ceiling is not None:
         checks["tension_ceiling"] = t_max.tension_N <= (1.0 + TENSION_MARGIN) * ceiling
+    stopped = None
+    if problem.final.taut_after_stop:
+        stopped = after_stop(problem, reference_orbit(problem.orbit, units), traj, TENSION_MARGIN)
+        checks["taut_after_stop"] = stopped.passed
     return Verification(
         passed=all(checks.values()), checks=checks, state_rtol=state_rtol, simulator_rtol=sim_rtol,
         agreement=agreement, tension_floor_N=floor, tension_min=t_min,
@@ -366,7 +376,7 @@ def verify(problem: Problem, solution: Solution, *, state_rtol: float = STATE_RT
         first_slack_time_s=None if slack is None else float(units.time_to_s(slack)),
         max_drift=float(np.max(drift, initial=0.0)), reel_limits=reel_limit_ratios(problem, ldot, lddot),
         delta_v_mps=station_keeping_delta_v_mps(solution, usk, units),
-        rhs_calls=traj.rhs_calls, trajectory=traj)
+        rhs_calls=traj.rhs_calls, after_stop=stopped, trajectory=traj)
 
 
 DIP_SAMPLES = 400

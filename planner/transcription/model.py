@@ -23,10 +23,12 @@ from planner.physics import hill
 from planner.physics.rigid_spin import PSI_SAMPLES, rigid_spin_min_tensions
 from planner.problem.reference import reference_orbit
 from planner.problem.spec import Problem
+from planner.problem.taut import taut_orbit_times
 from planner.transcription.scaling import Scales, problem_scales
 
 TAUT_ORBIT_SAMPLES = 6
-"""Reference-orbit points (evenly spaced in time) at which the taut-after-stop condition holds."""
+"""Reference-orbit points (evenly spaced in time, the first at the orbit's tidal peak,
+:func:`planner.problem.taut.taut_orbit_times`) at which the taut-after-stop condition holds."""
 
 
 @dataclass(frozen=True)
@@ -293,7 +295,7 @@ class PointModel:
 
         Over every in-plane angle, every azimuth of the inertially fixed normal as the Hill
         frame turns, and the CM at its final position and at :data:`TAUT_ORBIT_SAMPLES`
-        points of the reference orbit (:func:`planner.physics.rigid_spin.rigid_spin_min_tensions`),
+        points of the reference orbit, the first where its tidal field is strongest (:func:`planner.physics.rigid_spin.rigid_spin_min_tensions`),
         in tension scale units; rows named by :meth:`taut_after_stop_names`.
         """
         q = self.unpack(xs, ca.DM.zeros(self.layout.nu), ca.DM.zeros(self.layout.nz), R_ref)
@@ -311,5 +313,5 @@ class PointModel:
         ref = reference_orbit(self.problem.orbit, self.problem.units)
         if not np.isfinite(ref.period):
             return []
-        t = ref.period * np.arange(TAUT_ORBIT_SAMPLES) / TAUT_ORBIT_SAMPLES
+        t = taut_orbit_times(ref, self.n_ref0, TAUT_ORBIT_SAMPLES)
         return [np.asarray(ref.state(ti), float).ravel()[0:3] for ti in t]
