@@ -32,14 +32,18 @@ import numpy as np
 
 from planner.physics import formation as fm
 
-PSI_SAMPLES = 12
+PSI_SAMPLES = 4
 """Azimuths about +z sampled over ``[0, pi)`` (the tension has period ``pi`` in ``psi``). The
-azimuthal variation is first order in the tilt of the spin axis and small against the tension
-scale (0.5 % of ``m L W^2 / 3`` at 8 degrees, see the tests), but a plan that ends near the
-critical spin keeps a least tension only a few per cent of that scale above the floor: with
-four samples the minimum over the azimuth was missed by 0.3 % of the floor on deploy-min-time
-(5 degrees of tilt), more than the verification's 0.1 % margin. Twelve samples miss at most
-``1 - cos(pi / 12) = 3.4 %`` of the azimuthal amplitude, about 0.04 % of the floor there."""
+azimuthal variation is first order in the tilt of the spin axis and small (0.5 % of ``m L W^2 / 3``
+at 8 degrees, see the tests), far below that along the orbit, so four samples suffice away from
+the orbit's tidal peak."""
+
+PEAK_PSI_SAMPLES = 12
+"""Azimuths at the orbit's tidal peak, where a plan that ends near the critical spin keeps a least
+tension only a few per cent of ``m L W^2 / 3`` above the floor: with four samples the minimum
+over the azimuth was missed by 0.3 % of the floor on deploy-min-time (5 degrees of tilt), more
+than the verification's 0.1 % margin. Twelve miss at most ``1 - cos(pi / 12) = 3.4 %`` of the
+azimuthal amplitude, about 0.04 % of the floor there."""
 
 _Z = np.array([0.0, 0.0, 1.0])
 
@@ -71,7 +75,7 @@ def _min_over_theta(formation: fm.Formation, R: ca.DM | ca.SX | ca.MX, r: ca.SX,
 
 def rigid_spin_min_tensions(formation: fm.Formation, r: ca.SX, v: ca.SX,
                             cm_positions: Sequence[np.ndarray | ca.SX | ca.MX],
-                            psi_samples: int = PSI_SAMPLES) -> ca.SX:
+                            psi_samples: int | Sequence[int] = PSI_SAMPLES) -> ca.SX:
     """Least rigid-spin tension per tether, azimuth sample and CM position.
 
     Parameters
@@ -85,19 +89,21 @@ def rigid_spin_min_tensions(formation: fm.Formation, r: ca.SX, v: ca.SX,
         CM positions (Hill units) at which the condition must hold, e.g. samples of the
         reference orbit.
     psi_samples
-        Number of azimuths about +z.
+        Number of azimuths about +z, one for all CM positions or one per position.
 
     Returns
     -------
     casadi.SX
-        ``K * psi_samples * len(cm_positions)`` tensions in ``kg m n^2`` (tether fastest).
+        ``K * sum of the azimuth counts`` tensions in ``kg m n^2`` (tether fastest, then
+        azimuth, then CM position).
     """
     nvec = fm.triangle_normal(r)
     spin = fm.inertial_spin_rate(formation, r, v, nvec)
+    counts = [psi_samples] * len(cm_positions) if isinstance(psi_samples, int) else list(psi_samples)
     out = []
-    for R in cm_positions:
-        for j in range(psi_samples):
-            psi = np.pi * j / psi_samples
+    for R, count in zip(cm_positions, counts, strict=True):
+        for j in range(count):
+            psi = np.pi * j / count
             c, s = np.cos(psi), np.sin(psi)
             Rz = ca.DM([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
             out.append(_min_over_theta(formation, R if isinstance(R, ca.SX | ca.MX) else ca.DM(R),

@@ -72,7 +72,8 @@ class AfterStop:
         return {"passed": self.passed, "rigid_min_N": self.rigid_min_N,
                 "rigid_min_time_s": self.rigid_min_time_s, "orbit_samples": self.orbit_samples,
                 "simulated_min_N": self.simulated_min_N, "simulated_min_time_s": self.simulated_min_time_s,
-                "simulated_duration_s": self.simulated_duration_s, "first_slack_time_s": self.first_slack_time_s}
+                "simulated_duration_s": self.simulated_duration_s,
+                "first_slack_time_s": self.first_slack_time_s}
 
 
 def _dense_rigid(formation: fm.Formation, r: np.ndarray, v: np.ndarray,
@@ -87,7 +88,8 @@ def _dense_rigid(formation: fm.Formation, r: np.ndarray, v: np.ndarray,
 
 def _hold_reel(lengths: np.ndarray, duration: float) -> PiecewisePolynomialReel:
     K = lengths.size
-    return PiecewisePolynomialReel(PPoly(np.zeros((1, 1, K)), np.array([0.0, duration])), lengths, np.zeros(K))
+    hold = PPoly(np.zeros((1, 1, K)), np.array([0.0, duration]))
+    return PiecewisePolynomialReel(hold, lengths, np.zeros(K))
 
 
 def stopped_simulation(problem: Problem, reference: ReferenceOrbit, traj: Trajectory) -> Trajectory:

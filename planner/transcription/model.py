@@ -20,7 +20,7 @@ import numpy as np
 from planner.errors import InputError
 from planner.physics import formation as fm
 from planner.physics import hill
-from planner.physics.rigid_spin import PSI_SAMPLES, rigid_spin_min_tensions
+from planner.physics.rigid_spin import PEAK_PSI_SAMPLES, PSI_SAMPLES, rigid_spin_min_tensions
 from planner.problem.reference import reference_orbit
 from planner.problem.spec import Problem
 from planner.problem.taut import taut_orbit_times
@@ -295,17 +295,24 @@ class PointModel:
 
         Over every in-plane angle, every azimuth of the inertially fixed normal as the Hill
         frame turns, and the CM at its final position and at :data:`TAUT_ORBIT_SAMPLES`
-        points of the reference orbit, the first where its tidal field is strongest (:func:`planner.physics.rigid_spin.rigid_spin_min_tensions`),
+        points of the reference orbit, the first where its tidal field is strongest (with
+        :data:`~planner.physics.rigid_spin.PEAK_PSI_SAMPLES` azimuths there)
+        (:func:`planner.physics.rigid_spin.rigid_spin_min_tensions`),
         in tension scale units; rows named by :meth:`taut_after_stop_names`.
         """
         q = self.unpack(xs, ca.DM.zeros(self.layout.nu), ca.DM.zeros(self.layout.nz), R_ref)
         cms = [q["R"], *self._taut_orbit_positions()]
-        return rigid_spin_min_tensions(self.formation, q["r"], q["v"], cms) / self.scales.tension
+        T = rigid_spin_min_tensions(self.formation, q["r"], q["v"], cms, self._taut_azimuths())
+        return T / self.scales.tension
+
+    def _taut_azimuths(self) -> list[int]:
+        """Azimuth samples per CM position of :meth:`taut_after_stop` (more at the tidal peak)."""
+        n_orbit = len(self._taut_orbit_positions())
+        return [PSI_SAMPLES] + ([PEAK_PSI_SAMPLES] if n_orbit else []) + [PSI_SAMPLES] * max(n_orbit - 1, 0)
 
     def taut_after_stop_names(self) -> list[str]:
         """Constraint family names of the rows of :meth:`taut_after_stop`."""
-        n_cm = 1 + len(self._taut_orbit_positions())
-        return [f"taut after stop on tether {k + 1}" for _ in range(n_cm * PSI_SAMPLES)
+        return [f"taut after stop on tether {k + 1}" for _ in range(sum(self._taut_azimuths()))
                 for k in range(self.layout.n_teth)]
 
     def _taut_orbit_positions(self) -> list[np.ndarray]:

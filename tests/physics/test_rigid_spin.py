@@ -6,7 +6,7 @@ import pytest
 
 from planner.physics import formation as fm
 from planner.physics import hill
-from planner.physics.rigid_spin import rigid_spin_min_tensions
+from planner.physics.rigid_spin import critical_spin_squared, rigid_spin_min_tensions
 
 FORMATION = fm.Formation((100.0, 100.0, 100.0), fm.TetherGraph.triangle())
 L2 = np.array([hill.L2_X, 0.0, 0.0])
@@ -74,3 +74,39 @@ def test_the_cm_position_along_the_orbit_matters() -> None:
     both = np.asarray(ca.evalf(rigid_spin_min_tensions(FORMATION, ca.DM(r), ca.DM(v), [far, L2]))).ravel()
     assert at_far.min() > 0.0
     assert both.min() < 0.0
+
+
+def test_critical_spin_at_l2_is_sqrt10() -> None:
+    # docs/model.md section 6: the rigid-triangle law (m L / 3)(W^2 + 2 + 12 cos 2 phi) is slack below W^2 = 10.
+    assert critical_spin_squared(L2, np.array([0.0, 0.0, 1.0])) == pytest.approx(10.0, abs=1e-12)
+
+
+def test_critical_spin_is_where_the_tension_system_goes_slack() -> None:
+    # Two derivations of the same threshold: the eigenvalue formula of critical_spin_squared and the
+    # root in W of the least rigid-spin tension from the full tension system A T = b. At the
+    # near-Earth crossing of the Az = 120,000 km halo (x, z of its half-period state, y = 0) and off
+    # the orbit. Tolerance 1e-4 relative: the second-order gravity terms (L / L_H ~ 1e-6) and the
+    # bisection (1e-7).
+    near = np.array([0.578101998, 0.0, -0.0444421072])
+    for R in (near, np.array([0.7, 0.1, 0.05])):
+        kappa = critical_spin_squared(R, np.array([0.0, 0.0, 1.0]))
+        lo, hi = 1.0, 6.0
+        while hi - lo > 1e-7:
+            mid = 0.5 * (lo + hi)
+            r, v = _state(2000.0, mid, 0.0, 0.0)
+            least = float(ca.mmin(ca.evalf(rigid_spin_min_tensions(FORMATION, ca.DM(r), ca.DM(v), [R]))))
+            lo, hi = (mid, hi) if least < 0.0 else (lo, mid)
+        assert lo**2 == pytest.approx(kappa, rel=1e-4)
+
+
+def test_critical_spin_at_the_near_earth_crossing_by_hand() -> None:
+    # At y = 0 the Earth's tide (3 u u^T - I) / r^3 has no xy coupling, so in the ecliptic the
+    # eigenvalues are G_xx = 2 + (3 x^2 / r^2 - 1) / r^3 and G_yy = -1 - 1 / r^3, and the threshold
+    # is (G_xx - 3 G_yy) / 2: W = 3.91 n at the halo's near-Earth crossing (state from `tetherplan
+    # orbit halo --az-km 120000`, half a period after state0).
+    x, z = 0.578101998, -0.0444421072
+    r = np.hypot(x, z)
+    gxx, gyy = 2.0 + (3.0 * x**2 / r**2 - 1.0) / r**3, -1.0 - 1.0 / r**3
+    got = critical_spin_squared(np.array([x, 0.0, z]), np.array([0.0, 0.0, 1.0]))
+    assert got == pytest.approx(0.5 * (gxx - 3.0 * gyy), rel=1e-12)
+    assert np.sqrt(got) == pytest.approx(3.91, abs=0.005)
