@@ -18,7 +18,7 @@ import functools
 import numpy as np
 from scipy.optimize import minimize
 
-from planner.physics.rigid_spin import critical_spin_squared
+from planner.physics.rigid_spin import critical_spin_squared, inertial_tidal_tensor
 from planner.problem.reference import ReferenceOrbit
 
 PEAK_GRID = 256
@@ -31,6 +31,23 @@ AZIMUTH_GRID = 24
 def _rotated(normal: np.ndarray, psi: float) -> np.ndarray:
     c, s = np.cos(psi), np.sin(psi)
     return np.array([c * normal[0] - s * normal[1], s * normal[0] + c * normal[1], normal[2]])
+
+
+def _kappa_grid(R: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """:func:`critical_spin_squared` for every CM position ``(N, 3)`` and unit normal ``(M, 3)``.
+
+    With ``g`` the tide in the plane (2 x 2, entries ``a, b, d``), ``kappa = (lambda_1 - 3 lambda_2) / 2
+    = 2 rho - mu`` with ``mu = (a + d) / 2`` and ``rho = sqrt(((a - d) / 2)^2 + b^2)``.
+    """
+    G = np.array([inertial_tidal_tensor(Ri) for Ri in R])
+    ref = np.where(np.abs(normals[:, 0:1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    e1 = ref - np.sum(ref * normals, axis=1, keepdims=True) * normals
+    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+    e2 = np.cross(normals, e1)
+    a = np.einsum("mi,nij,mj->nm", e1, G, e1)
+    b = np.einsum("mi,nij,mj->nm", e1, G, e2)
+    d = np.einsum("mi,nij,mj->nm", e2, G, e2)
+    return 2.0 * np.hypot(0.5 * (a - d), b) - 0.5 * (a + d)
 
 
 def _kappa(reference: ReferenceOrbit, normal: np.ndarray, t: float, psi: float) -> float:
@@ -57,8 +74,8 @@ def _peak(reference: ReferenceOrbit, normal: tuple[float, float, float]) -> tupl
     T = reference.period
     ts = T * np.arange(PEAK_GRID) / PEAK_GRID
     psis = np.pi * np.arange(AZIMUTH_GRID) / AZIMUTH_GRID
-    states = np.asarray(reference.state(ts), float)
-    grid = np.array([[critical_spin_squared(s[0:3], _rotated(n, p)) for p in psis] for s in states])
+    normals = np.array([_rotated(n, p) for p in psis])
+    grid = _kappa_grid(np.asarray(reference.state(ts), float)[:, 0:3], normals)
     i, j = np.unravel_index(int(np.argmax(grid)), grid.shape)
     res = minimize(lambda z: -_kappa(reference, n, z[0] * T, z[1]), np.array([ts[i] / T, psis[j]]),
                    method="Nelder-Mead", options={"xatol": 1e-10, "fatol": 1e-14, "maxiter": 2000})

@@ -171,7 +171,7 @@ def is_planar(problem: Problem, r: np.ndarray, v: np.ndarray, scales: Scales) ->
 class PointModel:
     """Per-point CasADi functions of a problem in scaled variables (built once per problem)."""
 
-    def __init__(self, problem: Problem, n_ref0: np.ndarray) -> None:
+    def __init__(self, problem: Problem, n_ref0: np.ndarray, spin_inertia0: float | None = None) -> None:
         self.problem = problem
         self.scales = problem_scales(problem)
         self.layout = make_layout(problem, self.scales)
@@ -180,6 +180,9 @@ class PointModel:
             raise InputError("the libration objective needs a triangle formation: set libration = 0")
         self.n_ref0 = np.asarray(n_ref0, dtype=float)
         self.w0 = problem.units.rate_to_hill(problem.formation.spin_rate_radps)
+        self.spin_inertia0 = spin_inertia0
+        if problem.objective.spin_deviation > 0 and spin_inertia0 is None:
+            raise ValueError("the spin_deviation objective needs the initial moment of inertia")
         self.point = self._point_function()
         self.check = self._check_function()
 
@@ -219,14 +222,26 @@ class PointModel:
         if ob.libration:
             total += ob.libration * fm.sin2_libration(nvec, fm.reference_normal(ca.DM(self.n_ref0), t_hill))
         if ob.spin_deviation:
-            w = fm.inertial_spin_rate(self.formation, q["r"], q["v"], nvec)
-            w0 = self.w0 if abs(self.w0) > 0 else self.scales.spin_hill
-            total += ob.spin_deviation * ((w - self.w0) / w0) ** 2
+            total += ob.spin_deviation * self._spin_deviation(q, nvec)
         if ob.station_keeping and self.layout.station_keeping:
             total += ob.station_keeping * ca.sumsqr(q["usk"] / self.scales.usk)
         if ob.reel_effort:
             total += ob.reel_effort * ca.sumsqr(q["lddot"][0:K] / self.scales.accel)
         return total
+
+    def _spin_deviation(self, q: dict[str, ca.SX], nvec: ca.SX) -> ca.SX:
+        """``((W - W_tf) / W_0)^2``: the spin against the torque-free spin ``W_tf = W_0 I_0 / I``.
+
+        ``I = n^T J(r) n`` is the moment of inertia about the current normal and ``I_0`` its
+        initial value, so that reeling alone (which conserves the angular momentum ``I W``)
+        costs nothing and only what the gravity-gradient torque adds or removes is penalised.
+        ``W_0`` is the initial spin (the spin scale when it is zero).
+        """
+        w = fm.inertial_spin_rate(self.formation, q["r"], q["v"], nvec)
+        inertia = ca.mtimes([nvec.T, fm.inertia_tensor(self.formation, q["r"]), nvec])
+        torque_free = self.w0 * float(self.spin_inertia0 or 0.0) / inertia
+        w0 = self.w0 if abs(self.w0) > 0 else self.scales.spin_hill
+        return ((w - torque_free) / w0) ** 2
 
     def path_constraints(self, q: dict[str, ca.SX]) -> tuple[ca.SX, np.ndarray, np.ndarray, list[str]]:
         """Scaled path constraints at a collocation point: ``(g, lb, ub, family names)``."""

@@ -118,7 +118,7 @@ class Transcription:
         triangle = problem.formation.graph().is_triangle()
         n_ref0 = (fm.triangle_normal(ca.DM(np.asarray(initial.r, float))).full().ravel() if triangle
                   else np.asarray(problem.formation.normal, float))
-        self.model = PointModel(problem, n_ref0)
+        self.model = PointModel(problem, n_ref0, spin_inertia0=_spin_inertia(problem, initial.r, n_ref0))
         self.layout = self.model.layout
         self.scales = self.model.scales
         full = Reduction(np.arange(self.layout.nx), np.eye(self.layout.nx))
@@ -550,3 +550,10 @@ class Transcription:
     def reference_states(self, t_hill: np.ndarray) -> np.ndarray:
         """Reference CM states ``(len(t), 6)`` at Hill times."""
         return np.asarray(self.reference.state(np.atleast_1d(t_hill)), float).reshape(-1, 6)
+
+
+def _spin_inertia(problem: Problem, r0: np.ndarray, n_ref0: np.ndarray) -> float:
+    """Initial moment of inertia about the initial normal, ``n^T J(r_0) n`` (kg m^2)."""
+    J = fm.inertia_tensor(problem.formation.formation(problem.units), ca.DM(np.asarray(r0, float)))
+    n = ca.DM(np.asarray(n_ref0, float))
+    return float(n.T @ J @ n)

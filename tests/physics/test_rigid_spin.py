@@ -77,7 +77,8 @@ def test_the_cm_position_along_the_orbit_matters() -> None:
 
 
 def test_critical_spin_at_l2_is_sqrt10() -> None:
-    # docs/model.md section 6: the rigid-triangle law (m L / 3)(W^2 + 2 + 12 cos 2 phi) is slack below W^2 = 10.
+    # docs/model.md section 6: the rigid-triangle law (m L / 3)(W^2 + 2 + 12 cos 2 phi) is slack
+    # below W^2 = 10.
     assert critical_spin_squared(L2, np.array([0.0, 0.0, 1.0])) == pytest.approx(10.0, abs=1e-12)
 
 

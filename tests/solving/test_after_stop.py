@@ -9,7 +9,6 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from planner.physics import formation as fm
 from planner.physics.rigid_spin import rigid_spin_min_tensions
 from planner.problem.files import load_problem
 from planner.problem.initial import triangle_state
@@ -57,7 +56,8 @@ def test_terminal_rows_find_the_least_tension_over_the_orbit(phase: float) -> No
     f = p.formation.formation(p.units)
     rs, Rs = ca.SX.sym("r", 3, 3), ca.SX.sym("R", 3)
     least = ca.Function("least", [rs, Rs], [ca.mmin(rigid_spin_min_tensions(f, rs, ca.DM(v), [Rs], 12))])
-    dense = float(np.min(np.asarray(least.map(cms.shape[0])(ca.repmat(ca.DM(r), 1, cms.shape[0]), ca.DM(cms.T)))))
+    mapped = least.map(cms.shape[0])(ca.repmat(ca.DM(r), 1, cms.shape[0]), ca.DM(cms.T))
+    dense = float(np.min(np.asarray(mapped)))
     scale = 100.0 * SIDE * 4.05**2 / 3.0
     assert dense > 0.0
     assert abs(least_rows - dense) < 1e-3 * scale

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from planner.errors import InputError
+from planner.physics import formation as fm
 from planner.physics.rigid_spin import PSI_SAMPLES
 from planner.problem.files import load_problem
 from planner.problem.initial import initial_state
@@ -269,3 +270,30 @@ def test_free_time_with_a_tracked_cm_carries_check_state_copies() -> None:
     assert len(rows) == n * m * (nx + 3)
     np.testing.assert_allclose(g[rows], 0.0, atol=1e-9)
     np.testing.assert_allclose(w[tr.ixc[1][0]], w[tr.ix[1, 0]], rtol=1e-13)
+
+
+@pytest.mark.parametrize(("side_m", "spin_n", "expected"), [
+    (2000.0, 11.0 / 4.0, 0.0),          # reeled out to twice the side at the torque-free spin
+    (2000.0, 11.0, (11.0 - 2.75)**2 / 11.0**2),  # the same lengths still at the initial spin
+    (1000.0, 11.0, 0.0),                # the initial state
+])
+def test_spin_deviation_is_measured_from_the_torque_free_spin(side_m: float, spin_n: float,
+                                                              expected: float) -> None:
+    """``((W - W_0 I_0 / I) / W_0)^2`` (docs/model.md section 11.5): for an equilateral triangle of
+    equal masses ``I = m L^2`` about its normal (``3 m (L / sqrt 3)^2``), so doubling the side
+    leaves the torque-free spin at a quarter of the initial 11 n, and costs nothing there."""
+    p = load_problem("bench-planar-deploy")
+    p = dataclasses.replace(p, objective=dataclasses.replace(p.objective, libration=0.0, reel_effort=0.0,
+                                                             spin_deviation=1.0))
+    ref = reference_orbit(p.orbit, p.units)
+    tr = Transcription(p, initial_state(p, ref), ref, intervals=2, degree=2)
+    assert tr.model.spin_inertia0 == pytest.approx(100.0 * 1000.0**2, rel=1e-12)
+    f = p.formation.formation(p.units)
+    r = fm.triangle_positions(f, (side_m,) * 3, np.array([0.0, 0.0, 1.0]), 0.3)
+    v = fm.consistent_velocities(f, r, np.array([0.0, 0.0, 1.0]), spin_n)
+    lay = tr.layout
+    x = np.concatenate([r.T.ravel(), v.T.ravel(), np.full(3, side_m), np.zeros(3)])
+    q = tr.model.unpack(ca.DM(x / lay.x_scale), ca.DM.zeros(lay.nu), ca.DM.zeros(lay.nz),
+                        ca.DM(ref.state(0.0)[0:3]))
+    got = float(ca.evalf(tr.model.integrand(q, ca.DM(0.0))))
+    assert got == pytest.approx(expected, abs=1e-12)
