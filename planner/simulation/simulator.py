@@ -2,8 +2,27 @@
 
 Integrates the CM (Hill units) and the satellites relative to the CM (metres) with
 :func:`scipy.integrate.solve_ivp`, solving the tension system ``A T = b`` of
-:func:`planner.physics.formation.tension_system` at every right-hand-side call. It shares no
-code with the collocation transcription and is the ground truth for tests and sweeps.
+:func:`planner.physics.formation.tension_system` at every right-hand-side call.
+
+What it shares with the collocation transcription, and what it does not:
+
+- shared: the equations themselves. Both build their right-hand side from
+  :mod:`planner.physics.formation` (``tension_system``, ``free_accelerations``,
+  ``tether_accelerations``, ``cm_acceleration``) and :mod:`planner.physics.hill`, and both take
+  the reference orbit from :mod:`planner.problem.reference` and the units from
+  :mod:`planner.physics.constants`. A wrong term there (a flipped Coriolis sign, a wrong
+  constant) is in both, so a replay agreeing with a plan does not exclude it;
+- independent: the discretisation (adaptive DOP853 against fixed Radau collocation), the state
+  (the full CM state integrated here, a deviation from the reference there; the full relative
+  state here, reduced coordinates there), the tensions (solved numerically from ``A T = b`` at
+  every call, algebraic unknowns there), the reel kinematics (exact antiderivatives of the
+  prescribed profile) and the slack detection. The replay therefore catches transcription,
+  mesh and solver errors, not model errors.
+
+The model is checked against code that shares nothing with the package in
+``tests/simulation/test_simulator.py`` (a right-hand side written from docs/model.md) and
+``tests/surfaces/test_profile_replay.py`` (an exported plan re-simulated from its CSV alone,
+with the physical constants from their published sources).
 
 The integration is split at the reel's breakpoints so no step crosses a discontinuity of
 the prescribed profile; within a segment ``[a, b]`` the reel is sampled from the left at

@@ -5,24 +5,49 @@ SciPy (the planner is used only to produce a fresh results folder through the co
 the reel profiles are rebuilt by quintic Hermite interpolation of (l, ldot, lddot) through the
 rows, the relative and CM equations of docs/model.md section 4 are integrated from the first
 row's state with the tensions of A T = b, and the tensions at the rows, the fine-grid minimum
-tension and the satellite positions are compared with the file. This is how an exported plan
-is checked.
+tension, the satellite positions and the CM are compared with the file. The other columns are
+recomputed from the file's own positions and velocities (lengths, length rates, tilt, spin,
+velocities against the derivatives of the positions, station keeping against its delta-v).
+This is how an exported plan is checked.
+
+Nothing is taken from the ``summary.json`` under test but the tether pairs (checked against the
+documented order) and the delta-v it reports: the physical constants come from their published
+sources (below) and the masses and the floor from the problem file the plan solves.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
-from scipy.interpolate import BPoly
+from scipy.interpolate import BPoly, CubicSpline
 
 ROOT = Path(__file__).resolve().parents[2]
 COMMITTED = sorted(p.parent for p in (ROOT / "results").glob("*/profile.csv"))
+FAST = "reshape"
+"""The committed folder replayed in the fast tier (halo orbit, station keeping, unequal sides, 1 s)."""
+
+SIDEREAL_YEAR_S = 365.256363004 * 86400.0
+"""Sidereal year (J2000), The Astronomical Almanac (USNO/HMNAO), section K: 365.256 363 004 days."""
+
+MU_EARTH_M3PS2 = 3.986004418e14
+"""Geocentric gravitational constant GM_E (TT-compatible), IERS Conventions (2010), table 1.1."""
+
+N_RADPS = 2.0 * math.pi / SIDEREAL_YEAR_S
+"""Mean motion of the Hill frame (docs/model.md section 2)."""
+
+L_H_M = (MU_EARTH_M3PS2 / N_RADPS**2) ** (1.0 / 3.0)
+"""Hill length unit (GM_E / n^2)^(1/3) (docs/model.md section 2)."""
+
+TRIANGLE_TETHERS = [[2, 3], [3, 1], [1, 2]]
+"""Tether k of a triangle joins the two satellites other than k (docs/model.md section 5)."""
 
 TENSION_TOL = 1e-3
 """Tensions must match to 1e-3 of the floor (the plan is rebuilt from profile.csv alone, docs/outputs.md)."""
@@ -74,11 +99,11 @@ class Model:
     Arrays carry a leading sample axis: R (N, 3), r and v (N, 3, S), reel values (N, K).
     """
 
-    def __init__(self, summary: dict) -> None:
-        self.m = np.array(summary["masses_kg"], float)
-        self.edges = [(a - 1, b - 1) for a, b in summary["tethers"]]
-        self.n = summary["units"]["n_radps"]
-        self.LH = summary["units"]["L_H_m"]
+    def __init__(self, problem: dict) -> None:
+        self.m = np.array(problem["formation"]["masses_kg"], float)
+        self.edges = [(a - 1, b - 1) for a, b in TRIANGLE_TETHERS]
+        self.n = N_RADPS
+        self.LH = L_H_M
         self.S, self.K = self.m.size, len(self.edges)
 
     def free(self, R: np.ndarray, r: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -151,6 +176,7 @@ def replay(cols: dict[str, np.ndarray], model: Model, fine: int = 10) -> dict[st
                         *[[cols[f"v{a}{i}_mps"][0] / n for a in "xyz"] for i in range(1, S + 1)]])
     T_rows = np.zeros((th.size, K))
     r_rows = np.zeros((th.size, 3, S))
+    R_rows = np.zeros((th.size, 3))
     T_fine_min = np.inf
     for i0, i1 in segments(th):
         ts = th[i0:i1 + 1]
@@ -175,16 +201,24 @@ def replay(cols: dict[str, np.ndarray], model: Model, fine: int = 10) -> dict[st
         R, _, r, v = model.unpack(sol.sol(ts))
         T_rows[i0:i1 + 1] = model.tensions(R, r, v, *profile(ts)) * n**2
         r_rows[i0:i1 + 1] = r
+        R_rows[i0:i1 + 1] = R
         y = sol.y[:, -1]
-    return {"T": T_rows, "r": r_rows, "T_fine_min": np.array(T_fine_min)}
+    return {"T": T_rows, "r": r_rows, "R": R_rows, "T_fine_min": np.array(T_fine_min)}
+
+
+def problem_file(summary: dict) -> dict:
+    """The problem file the plan solves (problems/<name>.toml), read with tomllib."""
+    return tomllib.loads((ROOT / "problems" / f"{summary['problem']}.toml").read_text())
 
 
 def check_folder(folder: Path) -> None:
     cols, summary = read_profile(folder)
     assert summary["status"] == "optimal"
-    model = Model(summary)
+    problem = problem_file(summary)
+    assert summary["tethers"] == TRIANGLE_TETHERS
+    model = Model(problem)
     out = replay(cols, model)
-    floor = summary["tension_min_N"]
+    floor = problem["bounds"]["tension_min_N"]
     T_file = np.stack([cols[f"T{k}_N"] for k in range(1, model.K + 1)], axis=1)
     assert np.max(np.abs(out["T"] - T_file)) <= TENSION_TOL * floor
     assert float(out["T_fine_min"]) >= (1.0 - FLOOR_MARGIN) * floor
@@ -192,6 +226,71 @@ def check_folder(folder: Path) -> None:
                        for i in range(1, model.S + 1)], axis=2)
     size = float(np.max(np.abs(r_file)))
     assert np.max(np.abs(out["r"] - r_file)) <= POSITION_TOL * size
+    # The CM: the replay integrates it from the first row with the file's u_sk; CM_TOL of |R|.
+    R_file = np.stack([cols[f"cm_{a}_km"] for a in "xyz"], axis=1) * 1e3 / model.LH
+    R_size = float(np.max(np.linalg.norm(R_file, axis=1)))
+    assert np.max(np.linalg.norm(out["R"] - R_file, axis=1)) <= CM_TOL * R_size
+    check_columns(cols, summary, model)
+
+
+CM_TOL = 1e-8
+"""The replayed CM must match the file's to 1e-8 of its distance from the Earth (15 m near L2):
+both integrate the same ballistic orbit at rtol 1e-10 (the station keeping of the named plans is
+below 1e-13 m/s^2); m/s written as km/s moves it by 1e3 of the orbit's speed."""
+
+DERIVATIVE_TOL = 1e-3
+"""Velocity columns against the derivative of a cubic spline through the position rows (within
+each interval, 12 rows), relative to the largest speed: the spline's error ~ (h w)^4 / 384 is far
+below it; a wrong unit (1e3) or sign fails it."""
+
+
+def _spline_derivative(t: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """d x / d t by a cubic spline through the rows of each segment (rows with repeated times split)."""
+    out = np.zeros_like(x)
+    for i0, i1 in segments(t):
+        out[i0:i1 + 1] = CubicSpline(t[i0:i1 + 1], x[i0:i1 + 1], axis=0)(t[i0:i1 + 1], 1)
+    return out
+
+
+def check_columns(cols: dict[str, np.ndarray], summary: dict, model: Model) -> None:
+    """Every other column from the file's own positions and velocities (docs/outputs.md)."""
+    S = model.S
+    t = cols["t_s"]
+    assert np.all(np.diff(t) >= 0.0) and t[0] == 0.0
+    assert set(np.unique(cols["node"])) <= {0.0, 1.0} and cols["node"][0] == 1.0
+    r = np.stack([np.stack([cols[f"{a}{i}_m"] for a in "xyz"], axis=1) for i in range(1, S + 1)], axis=2)
+    v = np.stack([np.stack([cols[f"v{a}{i}_mps"] for a in "xyz"], axis=1) for i in range(1, S + 1)], axis=2)
+    R = np.stack([cols[f"cm_{a}_km"] for a in "xyz"], axis=1)
+    V = np.stack([cols[f"cm_v{a}_kmps"] for a in "xyz"], axis=1)
+    # Velocities are the time derivatives of the positions (Hill-frame components).
+    for pos, vel in ((r, v), (R, V)):
+        speed = float(np.max(np.abs(vel)))
+        assert np.max(np.abs(_spline_derivative(t, pos) - vel)) <= DERIVATIVE_TOL * speed
+    # Tethers: length = distance (the constraint drift is below 1e-8), rate = its derivative.
+    for k, (a, b) in enumerate(model.edges, start=1):
+        d, dv = r[:, :, b] - r[:, :, a], v[:, :, b] - v[:, :, a]
+        dist = np.linalg.norm(d, axis=1)
+        assert np.max(np.abs(cols[f"l{k}_m"] - dist)) <= 1e-8 * float(np.max(dist))
+        rate = np.sum(d * dv, axis=1) / dist
+        assert np.max(np.abs(cols[f"ldot{k}_mps"] - rate)) <= 1e-6 * float(np.max(np.abs(dv))) + 1e-15
+    # Tilt: the angle of the normal (r2 - r1) x (r3 - r1) from +z.
+    normal = np.cross(r[:, :, 1] - r[:, :, 0], r[:, :, 2] - r[:, :, 0])
+    normal /= np.linalg.norm(normal, axis=1)[:, None]
+    assert np.max(np.abs(cols["tilt_deg"] - np.degrees(np.arccos(np.clip(normal[:, 2], -1, 1))))) <= 1e-9
+    # Spin: n . h / (n . I n), h = sum m_i r_i x (v_i + n_H z x r_i), the inertial velocity
+    # relative to the CM (the Hill frame turns at n_H about +z).
+    z = np.array([0.0, 0.0, 1.0])
+    h = sum(model.m[i] * np.cross(r[:, :, i], v[:, :, i] + N_RADPS * np.cross(z, r[:, :, i]))
+            for i in range(S))
+    inertia = sum(model.m[i] * (np.sum(r[:, :, i] ** 2, axis=1) - np.sum(normal * r[:, :, i], axis=1) ** 2)
+                  for i in range(S))
+    spin = np.sum(normal * h, axis=1) / inertia
+    assert np.max(np.abs(cols["spin_radps"] - spin)) <= 1e-9 * float(np.max(np.abs(spin)))
+    # Station keeping: int |u_sk| dt by the trapezoid rule over the rows against the summary's
+    # delta-v (Gauss-Legendre on the control polynomials): 2 % (rows 1/10 of an interval apart).
+    usk = np.linalg.norm(np.stack([cols[f"usk_{a}_mps2"] for a in "xyz"], axis=1), axis=1)
+    dv = float(np.sum(0.5 * (usk[1:] + usk[:-1]) * np.diff(t)))
+    assert dv == pytest.approx(summary["station_keeping_delta_v_mps"], rel=2e-2, abs=1e-30)
 
 
 @pytest.fixture(scope="module")
@@ -221,8 +320,34 @@ def test_hermite_rebuild_is_exact_for_a_quartic() -> None:
     assert np.max(np.abs(bp(s, 2) - p.deriv(2)(s))) < 1e-12 * 1000.0
 
 
+def test_constants_from_their_sources() -> None:
+    # docs/model.md section 2, to the digits given there: n = 1.9909866e-7 rad/s, L_H = 2.158409e9 m.
+    assert N_RADPS == pytest.approx(1.9909866e-7, rel=1e-7)
+    assert L_H_M == pytest.approx(2.158409e9, rel=1e-6)
+
+
+def test_one_committed_profile_replays() -> None:
+    check_folder(ROOT / "results" / FAST)
+
+
+def test_the_writer_exports_what_the_replay_finds(tmp_path: Path) -> None:
+    # The same committed plan exported again by the current writer (no solve: its solution and a
+    # fresh verification), so a unit or column error of the export fails the fast tier.
+    from planner.problem.files import load_problem
+    from planner.solving.solution import Solution
+    from planner.solving.verify import solution_kkt, verify
+    from planner.surfaces.export import write_results
+
+    problem = load_problem(FAST)
+    sol = Solution.load(ROOT / "results" / FAST / "solution.npz")
+    ver = verify(problem, sol)
+    write_results(tmp_path, problem, sol, ver, solution_kkt(problem, sol), wall_time_s=1.0, figures=False)
+    check_folder(tmp_path)
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("folder", COMMITTED, ids=[p.name for p in COMMITTED])
+@pytest.mark.parametrize("folder", [p for p in COMMITTED if p.name != FAST],
+                         ids=[p.name for p in COMMITTED if p.name != FAST])
 def test_committed_profile_replays(folder: Path) -> None:
     check_folder(folder)
 
