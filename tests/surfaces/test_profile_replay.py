@@ -263,9 +263,14 @@ def check_columns(cols: dict[str, np.ndarray], summary: dict, model: Model) -> N
     R = np.stack([cols[f"cm_{a}_km"] for a in "xyz"], axis=1)
     V = np.stack([cols[f"cm_v{a}_kmps"] for a in "xyz"], axis=1)
     # Velocities are the time derivatives of the positions (Hill-frame components).
+    # A CM held at L2 moves by ~1e-15 of its distance, the file's 17-digit resolution: the
+    # derivative then carries round-off of 10 ulp of the position per row spacing.
+    dt = float(np.min(np.diff(t)[np.diff(t) > 0.0]))
     for pos, vel in ((r, v), (R, V)):
         speed = float(np.max(np.abs(vel)))
-        assert np.max(np.abs(_spline_derivative(t, pos) - vel)) <= DERIVATIVE_TOL * speed
+        resolution = 10.0 * np.finfo(float).eps * float(np.max(np.abs(pos))) / dt
+        err = np.max(np.abs(_spline_derivative(t, pos - pos[0]) - vel))
+        assert err <= DERIVATIVE_TOL * speed + resolution
     # Tethers: length = distance (the constraint drift is below 1e-8), rate = its derivative.
     for k, (a, b) in enumerate(model.edges, start=1):
         d, dv = r[:, :, b] - r[:, :, a], v[:, :, b] - v[:, :, a]
