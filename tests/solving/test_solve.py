@@ -28,7 +28,8 @@ independent reference: a regression value that says the default path still reach
 of the local optima the planner found (its optimality rests on the KKT and replay tests).
 Without check points (check_points=0) the optimum is 0.0457315537: the default guess and
 about 60 alternative reel guesses (cosine over part of the horizon, time-warped, with
-phase-shifted and per-tether asymmetric modulations) all reached either that value or 0.0528779; the check points make the floor bind more and cost 2e-6."""
+phase-shifted and per-tether asymmetric modulations) all reached either that value or
+0.0528779; the check points make the floor bind more and cost 2e-6."""
 
 
 @pytest.fixture(scope="module")
