@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from planner.physics.rigid_spin import critical_spin_squared
 from planner.studies import sweep_run
 from planner.problem.initial import initial_state
 from planner.problem.reference import reference_orbit
@@ -90,6 +91,41 @@ def slack_claims(recs: list[dict[str, Any]]) -> dict[str, Any]:
             "slack_boundary_bracket": table}
 
 
+def slack_estimate(spec: SweepSpec) -> list[dict[str, Any]]:
+    """The slack boundary of a constant-rate deployment derived from the tide along the orbit.
+
+    With the reel at a constant rate (no reel acceleration) ``W L^2`` is conserved, so
+    ``W(t) = W0 (l0 / L(t))^2``, and a rigid equilateral triangle stays taut while
+    ``W(t)^2 >= kappa(t)``, the critical squared spin of the tide at the CM position ``R(t)`` in
+    the spin plane (``planner.physics.rigid_spin.critical_spin_squared``; the normal inertially
+    fixed, so ``Rz(-t) n0`` in the Hill frame). The least initial spin that stays taut over the
+    window is therefore ``max_t sqrt(kappa(t)) (L(t) / l0)^2``: per reel rate, that spin and the
+    day and length where the maximum is reached.
+    """
+    problem = spec.problem
+    units = problem.units
+    ref = reference_orbit(problem.orbit, units)
+    l0 = float(problem.formation.initial_lengths_m[0])
+    l1 = float(problem.final.lengths_m[0])
+    n0 = np.asarray(problem.formation.normal, float)
+    t = np.linspace(0.0, units.days_to_hill(spec.simulate.horizon_days), 20001)
+    R = ref.state(t)[:, 0:3]
+    c, s_ = np.cos(-t), np.sin(-t)
+    normals = np.stack([c * n0[0] - s_ * n0[1], s_ * n0[0] + c * n0[1], np.full_like(t, n0[2])], axis=1)
+    kappa = np.array([critical_spin_squared(Ri, ni) for Ri, ni in zip(R, normals, strict=True)])
+    out = []
+    for axis in spec.axes:
+        if axis.name != "reel_rate_mps":
+            continue
+        for rate in axis.values:
+            length = np.minimum(l0 + rate * units.time_to_s(t), l1)
+            need = np.sqrt(kappa) * (length / l0) ** 2
+            i = int(np.argmax(need))
+            out.append({"reel_rate_mps": rate, "spin_n": float(need[i]),
+                        "day": float(units.hill_to_days(t[i])), "length_m": float(length[i])})
+    return out
+
+
 def summary_rows(recs: list[dict[str, Any]], keys: tuple[str, ...]) -> list[dict[str, Any]]:
     return [{"run_id": r["run_id"], **r["parameters"], **{k: r["metrics"].get(k) for k in keys}}
             for r in recs if r["status"] == "ok"]
@@ -105,6 +141,8 @@ def main() -> None:
         failed = [r["run_id"] for r in recs if r["status"] != "ok"]
         entry: dict[str, Any] = {"runs": len(recs), "failed": failed}
         entry.update(cm_claims(recs))
+        if name == "spin-reel-deploy":
+            entry["slack_boundary_derived"] = slack_estimate(spec)
         if name.startswith("spin-reel"):
             entry.update(slack_claims(recs))
         else:
