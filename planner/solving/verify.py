@@ -52,15 +52,17 @@ from planner.solving.solution import Solution
 from planner.transcription import radau as co
 from planner.transcription.nlp import Transcription
 
-STATE_RTOL = 1e-2
+STATE_RTOL = 1e-3
 """Relative accuracy claimed for the collocated states (and ``atol = STATE_RTOL x_ref``).
 
 The node error of Radau IIA of degree 3 is dominated by the spin phase accumulated over
 many revolutions and falls as ``h^5``: measured on deploy, ``max |r_sim - r_col|`` is 170 m
-at 20 intervals, 5.5 m at 40 and 0.17 m at 80 (2 km triangle, 5 revolutions), i.e. a scaled
-error of 3.9, 0.13 and 0.004 against this claim. One per cent of the reference magnitudes
-is what the default meshes of the named problems can claim; a wrong replay (a control
-shifted by one node, a missing input) exceeds it by orders of magnitude."""
+at 20 intervals, 23 m at 30, 5.5 m at 40 and 0.17 m at 80 (2 km triangle, 5 revolutions),
+i.e. a scaled error of 39, 6.0, 1.3 and 0.04 against this claim. An exported plan should be
+what it claims to within 0.1 % of the reference magnitudes (2 m on a 2 km triangle); the
+repair loop refines the mesh where the default one does not reach it (deploy: 30 -> 60
+intervals). A wrong replay (a control shifted by one node, a missing input) exceeds it by
+orders of magnitude more."""
 
 SIM_RTOL = 1e-10
 """Integrator tolerance of the replay."""

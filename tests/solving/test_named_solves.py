@@ -3,7 +3,7 @@ way ``tetherplan solve`` does (planner.solving.verified_solve: repairs included)
 
 Verified means: IPOPT status optimal, the independent KKT residuals <= 1e-6 (scaled NLP), and
 the simulator replay of the collocated controls agreeing with the collocation (scaled state
-error <= 1 at rtol = atol / x_ref = 1e-2, see planner.solving.verify.STATE_RTOL), its
+error <= 1 at rtol = atol / x_ref = 1e-3, see planner.solving.verify.STATE_RTOL), its
 fine-grid minimum tension at least 99.9 % of the floor, no slack and, where set, the ceiling
 kept within 0.1 %.
 """
@@ -27,8 +27,8 @@ COARSE = {
 }
 """Coarse meshes (intervals, Radau degree 3). Spin phase dominates the node error, which falls as
 h^5: deploy (5 revolutions), retrieve and halo-hold (one 179-day halo period at 10 n: scaled error
-1.67 at 20 intervals, 0.04 at 40) need 30 intervals for the 1 % claim, reshape and
-deploy-min-time pass at 20. bench-planar-deploy starts from its own 40 intervals: at 20 the replay
+1.67 at 20 intervals, 0.04 at 40, against a 1 % claim) need 30 intervals for a 1 % claim (the
+0.1 % one the repair loop's doubling reaches), reshape and deploy-min-time pass at 20. bench-planar-deploy starts from its own 40 intervals: at 20 the replay
 dips to 0.86 of the floor near the end; check points at 40 intervals give 0.9955, so the verified
 solve goes on to 80.
 deploy-fast-spin spins fastest while it is short (W L^2 conserved) and keeps its default 40

@@ -18,8 +18,9 @@ from planner.solving import verify as vf
 from planner.solving.solution import Solution
 from planner.solving.solve import solve
 
-INTERVALS = 20
-"""A coarse mesh: the benchmark solves in ~15 iterations and its node error is ~0.26 of the claim."""
+INTERVALS = 40
+"""The benchmark's own mesh: its node error is 2.6 times the 0.1 % claim at 20 intervals and falls
+as h^5, to about 0.08 of it here."""
 
 
 @pytest.fixture(scope="module")
@@ -54,8 +55,8 @@ def test_replay_agrees_with_the_collocation(bench_check: vf.Verification) -> Non
 
 
 def test_a_wrong_plan_is_detected(bench: Problem, bench_solution: Solution) -> None:
-    # Reel accelerations 5 % too large move the lengths by ~50 m over the maneuver, five times the
-    # claimed 1 % of the 1 km reference: the replay must disagree.
+    # Reel accelerations 5 % too large move the lengths by ~50 m over the maneuver, fifty times the
+    # claimed 0.1 % of the 1 km reference: the replay must disagree.
     U = bench_solution.U.copy()
     U[..., :3] *= 1.05
     wrong = dataclasses.replace(bench_solution, U=U)
