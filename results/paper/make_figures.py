@@ -126,6 +126,20 @@ def slack_estimate(spec: SweepSpec) -> list[dict[str, Any]]:
     return out
 
 
+PHASES = tuple(k / 10 for k in range(10))
+"""Start phases (fractions of the orbit period after its far crossing) of the start-phase estimate."""
+
+
+def start_phase_estimate(spec: SweepSpec) -> list[dict[str, Any]]:
+    """:func:`slack_estimate` for the same deployments started at each of :data:`PHASES`."""
+    out = []
+    for phase in PHASES:
+        orbit = dataclasses.replace(spec.problem.orbit, start_phase=phase)
+        shifted = dataclasses.replace(spec, problem=dataclasses.replace(spec.problem, orbit=orbit))
+        out.append({"start_phase": phase, "boundary": slack_estimate(shifted)})
+    return out
+
+
 def summary_rows(recs: list[dict[str, Any]], keys: tuple[str, ...]) -> list[dict[str, Any]]:
     return [{"run_id": r["run_id"], **r["parameters"], **{k: r["metrics"].get(k) for k in keys}}
             for r in recs if r["status"] == "ok"]
@@ -143,6 +157,7 @@ def main() -> None:
         entry.update(cm_claims(recs))
         if name == "spin-reel-deploy":
             entry["slack_boundary_derived"] = slack_estimate(spec)
+            entry["start_phase_derived"] = start_phase_estimate(spec)
         if name.startswith("spin-reel"):
             entry.update(slack_claims(recs))
         else:
