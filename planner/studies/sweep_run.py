@@ -5,7 +5,10 @@ Metrics (the table columns of :mod:`planner.surfaces.sweep`):
 - ``min_tension_N``, ``min_tension_days``: least tension on a grid of ``samples_per_spin``
   samples per spin period; ``first_slack_days``: the first negative tension (simulator event
   root, tether impulse, or a negative tension on the metric grid), empty if the tethers stay
-  taut;
+  taut; ``slack``: whether there is one. After the first slack time the simulator carries on
+  with the tethers as struts, which is not physical: every metric below except the
+  station-keeping delta-v is taken up to the first slack time only (the tension metrics up to
+  the last grid row before it);
 - ``max_libration_deg``: largest angle between the formation normal and its inertially fixed
   initial direction; ``spin_min_n``, ``spin_max_n``: range of the inertial
   spin rate;
@@ -203,19 +206,27 @@ def trajectory_metrics(traj: Trajectory, reference: ReferenceOrbit, cm_dt_hill: 
     t_cm = cm_dt_hill * np.arange(n_cm)
     hist = cm_deviation(traj, reference, t_cm)
     raw = traj.R - reference.state(t)[:, 0:3]
-    i_min = np.unravel_index(int(np.argmin(traj.T_N)), traj.T_N.shape)
-    min_t = min(float(traj.T_N[i_min]), traj.min_tension_N)
     slack = first_slack_time(traj)
-    spin = traj.derived.spin_n
+    keep = np.ones(t.size, bool) if slack is None else t <= slack
+    keep[0] = True
+    before = np.flatnonzero(keep & (t < slack)) if slack is not None else np.flatnonzero(keep)
+    T_before = traj.T_N[before if before.size else [0]]
+    rows = before if before.size else np.array([0])
+    i_min = np.unravel_index(int(np.argmin(T_before)), T_before.shape)
+    min_t = float(T_before[i_min])
+    if slack is None or traj.min_tension_time < slack:
+        min_t = min(min_t, traj.min_tension_N)
+    spin = traj.derived.spin_n[keep]
     return {
         "min_tension_N": min_t,
-        "min_tension_days": units.hill_to_days(float(t[i_min[0]])),
+        "min_tension_days": units.hill_to_days(float(t[rows[i_min[0]]])),
         "first_slack_days": None if slack is None else units.hill_to_days(slack),
-        "max_libration_deg": float(np.max(traj.derived.libration_deg)),
+        "slack": slack is not None,
+        "max_libration_deg": float(np.max(traj.derived.libration_deg[keep])),
         "spin_min_n": float(np.min(spin)),
         "spin_max_n": float(np.max(spin)),
-        "cm_dev_reference_max_km": units.hill_to_km(float(np.max(np.linalg.norm(dev.d, axis=1)))),
-        "cm_dev_sim_max_km": units.hill_to_km(float(np.max(np.linalg.norm(raw, axis=1)))),
+        "cm_dev_reference_max_km": units.hill_to_km(float(np.max(np.linalg.norm(dev.d[keep], axis=1)))),
+        "cm_dev_sim_max_km": units.hill_to_km(float(np.max(np.linalg.norm(raw[keep], axis=1)))),
         "sk_delta_v_mps": dev.coupling_dv_hill * units.velocity_mps,
         "_cm_dev_m": (hist.d * units.length_m).tolist(),
     }

@@ -35,7 +35,7 @@ from planner.surfaces.sweep_executors import Chain, Task, TaskResult, check_opti
 
 METRIC_COLUMNS: dict[str, tuple[str, ...]] = {
     "min_tension": ("min_tension_N", "min_tension_days"),
-    "first_slack": ("first_slack_days",),
+    "first_slack": ("first_slack_days", "slack"),
     "max_libration": ("max_libration_deg",),
     "spin_range": ("spin_min_n", "spin_max_n"),
     "cm_deviation_baseline": ("cm_dev_baseline_max_m",),

@@ -19,6 +19,7 @@ from typing import Any
 import matplotlib
 
 matplotlib.use("Agg")
+import matplotlib.patches  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
@@ -106,17 +107,49 @@ def _grid(records: Sequence[Record], key: str) -> tuple[np.ndarray, np.ndarray, 
     return xs, ys, z
 
 
+def _slack_grid(records: Sequence[Record]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Spin by reel rate: 1 where the run went slack, 0 where it stayed taut, NaN where it failed."""
+    pts = [(r["metrics"]["spin_rate_n"], r["metrics"]["reel_rate_mps"],
+            float(r["metrics"].get("first_slack_days") is not None)) for r in _ok(records)]
+    xs = np.array(sorted({p[0] for p in pts}))
+    ys = np.array(sorted({p[1] for p in pts}))
+    z = np.full((ys.size, xs.size), np.nan)
+    for x, y, v in pts:
+        z[np.searchsorted(ys, y), np.searchsorted(xs, x)] = v
+    return xs, ys, z
+
+
 def slack_boundary(records: Sequence[Record]) -> list[tuple[float, float]]:
-    """Per reel rate, the spin rate (n) where the minimum tension crosses zero (linear interpolation)."""
-    xs, ys, z = _grid(records, "min_tension_N")
+    """Per reel rate, the spin rate (n) above which every run stayed taut: the midpoint between
+    the highest spin that went slack and the next one (the metrics of a slack run stop at its
+    slack time, so its minimum tension says nothing about how far it is from the boundary)."""
+    xs, ys, z = _slack_grid(records)
     out = []
     for j, y in enumerate(ys):
-        row = z[j]
-        for i in range(xs.size - 1):
-            if np.isfinite(row[i]) and np.isfinite(row[i + 1]) and row[i] < 0.0 <= row[i + 1]:
-                out.append((float(y), float(xs[i] - row[i] * (xs[i + 1] - xs[i]) / (row[i + 1] - row[i]))))
-                break
+        slack = np.flatnonzero(z[j] == 1.0)
+        if slack.size and slack[-1] + 1 < xs.size and z[j, slack[-1] + 1] == 0.0:
+            i = int(slack[-1])
+            out.append((float(y), float(0.5 * (xs[i] + xs[i + 1]))))
     return out
+
+
+def _hatch_slack(ax: Any, records: Sequence[Record]) -> None:
+    """Grey hatching over the cells of the runs that went slack (their metrics stop at the slack time)."""
+    xs, ys, z = _slack_grid(records)
+    if xs.size < 2 or ys.size < 2:
+        return
+    def edges(c: np.ndarray) -> np.ndarray:
+        inner = 0.5 * (c[1:] + c[:-1])
+        return np.concatenate([[1.5 * c[0] - 0.5 * c[1]], inner, [1.5 * c[-1] - 0.5 * c[-2]]])
+
+    ex, ey = edges(xs), edges(ys)
+    first = True
+    for j, i in zip(*np.nonzero(z == 1.0), strict=True):
+        label = "slack run (metrics up to its slack time)" if first else None
+        ax.add_patch(matplotlib.patches.Rectangle(
+            (ex[i], ey[j] * 1e4), ex[i + 1] - ex[i], (ey[j + 1] - ey[j]) * 1e4,
+            facecolor=(0.6, 0.6, 0.6, 0.55), edgecolor="0.3", hatch="///", lw=0.0, label=label))
+        first = False
 
 
 def _optimized_points(ax: Any, optimized: Sequence[Record]) -> None:
@@ -137,7 +170,7 @@ def _optimized_points(ax: Any, optimized: Sequence[Record]) -> None:
 
 
 def stability_map(records: Sequence[Record], path: Path, optimized: Sequence[Record] = ()) -> Path:
-    """Minimum tension and maximum libration over initial spin and reel rate, slack boundary drawn.
+    """Minimum tension and maximum libration over initial spin and reel rate, slack runs hatched grey.
 
     With ``optimized`` records, their slack boundary is drawn on the same axes.
     """
@@ -151,12 +184,11 @@ def stability_map(records: Sequence[Record], path: Path, optimized: Sequence[Rec
             norm = matplotlib.colors.TwoSlopeNorm(vcenter=0.0)  # slack (red) and taut (green) apart at 0
         mesh = ax.pcolormesh(xs, ys * 1e4, z, shading="nearest", cmap=cmap, norm=norm)
         fig.colorbar(mesh, ax=ax, label=title)
-        if np.nanmin(tension) < 0.0 < np.nanmax(tension):
-            ax.contour(xs, ys * 1e4, tension, levels=[0.0], colors="k", linewidths=2)
-        slack = [(r["metrics"]["spin_rate_n"], r["metrics"]["reel_rate_mps"]) for r in _ok(records)
-                 if r["metrics"].get("first_slack_days") is not None]
-        if slack:
-            ax.plot([s[0] for s in slack], [s[1] * 1e4 for s in slack], "kx", ms=5, label="went slack")
+        _hatch_slack(ax, records)
+        boundary = slack_boundary(records)
+        if boundary:
+            ax.plot([b[1] for b in boundary], [b[0] * 1e4 for b in boundary], "k-", lw=2,
+                    label="slack boundary (midpoint)")
         if optimized:
             _optimized_points(ax, optimized)
         ax.set(xlabel="initial spin rate (n)", ylabel="mean reel rate (1e-4 m/s)", title=title)

@@ -48,7 +48,8 @@ def cm_claims(recs: list[dict[str, Any]]) -> dict[str, Any]:
             if pair is not None:
                 out[f"{label}_max_cm_difference_{name}_km"] = diff / 1e3
                 out[f"{label}_max_cm_difference_{name}_pair"] = list(pair)
-    ok = [r for r in recs if r["status"] == "ok"]
+    # Over the whole window: the runs that stay taut (a slack run's metrics stop at its slack time).
+    ok = taut(recs) or [r for r in recs if r["status"] == "ok"]
     out["max_cm_deviation_from_reference_km"] = max(r["metrics"]["cm_dev_reference_max_km"] for r in ok)
     out["min_cm_deviation_from_reference_km"] = min(r["metrics"]["cm_dev_reference_max_km"] for r in ok)
     return out
@@ -87,7 +88,7 @@ def slack_claims(recs: list[dict[str, Any]]) -> dict[str, Any]:
         ok = [r["metrics"]["spin_rate_n"] for r in row if r["metrics"]["first_slack_days"] is None]
         table[f"{rate:g}"] = {"highest_spin_that_went_slack_n": max(slack, default=None),
                               "lowest_spin_that_stayed_taut_n": min(ok, default=None)}
-    return {"slack_boundary_interpolated": [{"reel_rate_mps": y, "spin_n": x} for y, x in boundary],
+    return {"slack_boundary_midpoint": [{"reel_rate_mps": y, "spin_n": x} for y, x in boundary],
             "slack_boundary_bracket": table}
 
 

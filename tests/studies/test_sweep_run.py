@@ -92,3 +92,25 @@ def test_first_slack_takes_the_earlier_of_event_and_grid() -> None:
     assert first_slack_time(SimpleNamespace(first_slack_time=None, T_N=T, t=t)) == 1.0
     assert first_slack_time(SimpleNamespace(first_slack_time=0.5, T_N=T, t=t)) == 0.5
     assert first_slack_time(SimpleNamespace(first_slack_time=None, T_N=np.abs(T), t=t)) is None
+
+
+def test_a_slack_run_is_measured_up_to_its_slack_time_only(make_spec: MakeSpec) -> None:
+    """1 km -> 1.5 km at 6 n: W L^2 conserved leaves 2.67 n < sqrt(10) n (docs/model.md section 6),
+    so the run goes slack; after that the simulator carries the tethers as struts. Every metric
+    must come from the rows before the slack time (here recomputed from the trajectory itself)."""
+    spec = make_spec("spin_rate_n = [6.0]", "reel_rate_mps = 1.0e-4\nhorizon_days = 116.3")
+    m, traj = simulate_run(spec, spec.runs()[0])
+    assert m["slack"] is True and m["first_slack_days"] is not None
+    units = spec.problem.units
+    t_slack = units.days_to_hill(m["first_slack_days"])
+    before = traj.t <= t_slack
+    assert 0 < before.sum() < traj.t.size  # the window goes on after the slack time
+    lib, spin = traj.derived.libration_deg, traj.derived.spin_n
+    assert m["max_libration_deg"] == pytest.approx(float(np.max(lib[before])), rel=1e-12)
+    assert m["spin_min_n"] == pytest.approx(float(np.min(spin[before])), rel=1e-12)
+    assert m["min_tension_days"] <= m["first_slack_days"]
+    rows = float(np.min(traj.T_N[traj.t < t_slack]))
+    assert min(rows, traj.min_tension_N) <= m["min_tension_N"] <= rows
+    taut = make_spec("spin_rate_n = [16.0]", "reel_rate_mps = 1.0e-4\nhorizon_days = 60.0")
+    mt, _ = simulate_run(taut, taut.runs()[0])
+    assert mt["slack"] is False and mt["first_slack_days"] is None

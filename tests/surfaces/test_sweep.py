@@ -177,3 +177,24 @@ def test_optimized_run_is_refined_until_verified(tmp_path: Path) -> None:
     assert hist[0]["intervals"] == 20 and not hist[0]["verified"] and hist[-1]["verified"]
     assert sol.intervals == hist[-1]["intervals"] > 20 and len(hist) >= 2
     assert int(rows[0]["iterations"]) == sum(int(h["iterations"]) for h in sol.mesh_history)
+
+
+def _record(spin: float, rate: float, slack: bool) -> dict:
+    metrics = {"spin_rate_n": spin, "reel_rate_mps": rate, "first_slack_days": 50.0 if slack else None,
+               "min_tension_N": 1e-10 if slack else 5e-9, "max_libration_deg": 5.0}
+    return {"status": "ok", "run_id": f"{spin}-{rate}",
+            "parameters": {"spin_rate_n": spin, "reel_rate_mps": rate}, "metrics": metrics}
+
+
+def test_slack_boundary_is_the_midpoint_above_the_last_slack_run(tmp_path: Path) -> None:
+    # A slack run's metrics stop at its slack time, so the boundary comes from which runs went
+    # slack: above the highest slack spin, midway to the next (taut) one; a rate where the
+    # highest spin went slack has no boundary.
+    from planner.surfaces.sweep_plots import slack_boundary, stability_map
+
+    recs = [_record(s, 1e-4, s <= 12.0) for s in (10.0, 12.0, 14.0, 16.0)]
+    recs += [_record(s, 2e-4, s in (10.0, 14.0)) for s in (10.0, 12.0, 14.0, 16.0)]
+    recs += [_record(s, 3e-4, True) for s in (10.0, 12.0, 14.0, 16.0)]
+    assert slack_boundary(recs) == [(1e-4, 13.0), (2e-4, 15.0)]
+    out = stability_map(recs, tmp_path / "map.png")
+    assert out.is_file() and out.stat().st_size > 0
