@@ -72,9 +72,11 @@ def test_states_read_back_equal_ours_to_the_printed_precision(written: list[Path
         assert np.all(np.abs(pos - mine.position_km) <= _printed(mine.position_km))
         assert np.all(np.abs(vel - mine.velocity_kmps) <= _printed(mine.velocity_kmps))
         # Epochs: astropy's own arithmetic (TT, no leap second in 2030 either way); the file keeps
-        # microseconds, so each epoch is within 0.5 us (+ 1 ns of astropy's two-double sums).
+        # microseconds, so each epoch is within 0.5 us, plus the resolution of a double at the
+        # largest elapsed time (1.9e-9 s at 1e7 s; the difference of two epochs carries a few ulp).
         elapsed = np.array([(s.epoch.tt - states[0].epoch.tt).sec for s in states])
-        np.testing.assert_allclose(elapsed, mine.t_s, rtol=0.0, atol=0.5e-6 + 1e-9)
+        ulp = float(np.spacing(np.max(mine.t_s)))
+        np.testing.assert_allclose(elapsed, mine.t_s, rtol=0.0, atol=0.5e-6 + 4.0 * ulp)
 
 
 def test_read_back_states_keep_the_hill_geometry(written: list[Path]) -> None:
