@@ -28,6 +28,11 @@ from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ("planning", "srp", "eccentric", "full")
+REPLAN_LIMIT_S = 300.0
+"""Wall-clock limit of each re-plan (its solves and repairs together)."""
+REPLAN_ORDER = ("deploy-robust-spin", "deploy-fast-spin", "reshape", "halo-hold", "deploy", "retrieve",
+                "deploy-min-time", "bench-planar-deploy")
+"""The re-plans, cheapest first."""
 PROBLEMS = ("bench-planar-deploy", "deploy", "deploy-min-time", "deploy-fast-spin", "deploy-robust-spin",
             "retrieve", "reshape", "halo-hold")
 
@@ -58,7 +63,7 @@ def _replan(name: str) -> tuple[dict[str, Any], Any, Any]:
     model = dataclasses.replace(srp, eccentricity=0.0167086, tether_diameter_m=1e-3, name="problem")
     problem = dataclasses.replace(base, model=model)
     t0 = time.perf_counter()
-    checked = solve_verified(problem)
+    checked = solve_verified(problem, time_limit_s=REPLAN_LIMIT_S)
     sol = checked.solution
     record = {"status": sol.status, "verified": checked.verified, "objective": sol.objective,
               "solve_wall_s": time.perf_counter() - t0, "iterations": sol.iterations, "note": checked.note}
@@ -66,7 +71,8 @@ def _replan(name: str) -> tuple[dict[str, Any], Any, Any]:
                "tethers": [[a + 1, b + 1] for a, b in base.formation.tethers], "units": base.units.as_dict(),
                "tension_min_N": base.bounds.tension_min_N, "parameters": parameters(problem)}
     if checked.verification is not None:
-        record["planned_min_over_floor"] = checked.verification.tension_min_N / base.bounds.tension_min_N
+        least = checked.verification.tension_min.tension_N
+        record["planned_min_over_floor"] = least / base.bounds.tension_min_N
     return record, sol, summary
 
 
@@ -95,7 +101,7 @@ def run(args: argparse.Namespace) -> int:
 
     cache = Path(args.cache)
     cache.mkdir(parents=True, exist_ok=True)
-    for name in args.problems:
+    for name in sorted(args.problems, key=lambda n: REPLAN_ORDER.index(n) if n in REPLAN_ORDER else 99):
         done = data["replans"].get(name, {})
         if done and "error" not in done and ("full_held" in done or not done.get("verified")) \
                 and "error" not in done.get("full_held", {}):

@@ -25,7 +25,10 @@ from the solution's initial node, with ``rtol = 1e-10``. Reported:
 
 The verification passes when ``e <= 1``, the replay's fine-grid minimum tension is at least
 ``(1 - TENSION_MARGIN)`` times the floor, no tether went slack and, where a ceiling is set,
-the fine-grid maximum tension is at most ``(1 + TENSION_MARGIN)`` times the ceiling.
+the fine-grid maximum tension is at most ``(1 + TENSION_MARGIN)`` times the ceiling. With
+``final.taut_after_stop`` the replay's final state must moreover stay taut with the reels
+stopped over a whole orbit (:mod:`planner.solving.after_stop`: a dense rigid-spin check and a
+simulation of the stopped formation).
 """
 
 from __future__ import annotations
@@ -46,21 +49,24 @@ from planner.problem.reels import PiecewisePolynomialReel
 from planner.problem.reference import reference_orbit
 from planner.problem.spec import Problem
 from planner.simulation.simulator import Trajectory, simulate, tension_on_grid
+from planner.solving.after_stop import AfterStop, after_stop
 from planner.solving.kkt import KKTReport, kkt_check
 from planner.solving.solution import Solution
 from planner.timing import Stopwatch
 from planner.transcription import radau as co
 from planner.transcription.nlp import Transcription
 
-STATE_RTOL = 1e-2
+STATE_RTOL = 1e-3
 """Relative accuracy claimed for the collocated states (and ``atol = STATE_RTOL x_ref``).
 
 The node error of Radau IIA of degree 3 is dominated by the spin phase accumulated over
 many revolutions and falls as ``h^5``: measured on deploy, ``max |r_sim - r_col|`` is 170 m
-at 20 intervals, 5.5 m at 40 and 0.17 m at 80 (2 km triangle, 5 revolutions), i.e. a scaled
-error of 3.9, 0.13 and 0.004 against this claim. One per cent of the reference magnitudes
-is what the default meshes of the named problems can claim; a wrong replay (a control
-shifted by one node, a missing input) exceeds it by orders of magnitude."""
+at 20 intervals, 23 m at 30, 5.5 m at 40 and 0.17 m at 80 (2 km triangle, 5 revolutions),
+i.e. a scaled error of 39, 6.0, 1.3 and 0.04 against this claim. An exported plan should be
+what it claims to within 0.1 % of the reference magnitudes (2 m on a 2 km triangle); the
+repair loop refines the mesh where the default one does not reach it (deploy: 30 -> 60
+intervals). A wrong replay (a control shifted by one node, a missing input) exceeds it by
+orders of magnitude more."""
 
 SIM_RTOL = 1e-10
 """Integrator tolerance of the replay."""
@@ -312,6 +318,7 @@ class Verification:
     delta_v_mps: float
     rhs_calls: int
     reel_limits: dict[str, float | None]
+    after_stop: AfterStop | None
     trajectory: Trajectory = field(repr=False)
     timings: dict[str, float] = field(default_factory=dict, repr=False)
     """Seconds per stage of :func:`verify`: ``integration_s`` (the replay), ``tension_grid_s``
@@ -341,6 +348,7 @@ class Verification:
             "fine_grid_points": self.fine_grid_points, "first_slack_time_s": self.first_slack_time_s,
             "max_constraint_drift": self.max_drift, "station_keeping_delta_v_mps": self.delta_v_mps,
             "rhs_calls": self.rhs_calls, "reel_limits": dict(self.reel_limits),
+            "after_stop": None if self.after_stop is None else self.after_stop.as_dict(),
         }
 
     def _n(self) -> float:
@@ -381,6 +389,10 @@ def verify(problem: Problem, solution: Solution, *, state_rtol: float = STATE_RT
               "no_slack": slack is None}
     if ceiling is not None:
         checks["tension_ceiling"] = t_max.tension_N <= (1.0 + TENSION_MARGIN) * ceiling
+    stopped = None
+    if problem.final.taut_after_stop:
+        stopped = after_stop(problem, reference_orbit(problem.orbit, units), traj, TENSION_MARGIN)
+        checks["taut_after_stop"] = stopped.passed
     return Verification(
         passed=all(checks.values()), checks=checks, state_rtol=state_rtol, simulator_rtol=sim_rtol,
         agreement=agreement, tension_floor_N=floor, tension_min=t_min,
@@ -389,7 +401,7 @@ def verify(problem: Problem, solution: Solution, *, state_rtol: float = STATE_RT
         first_slack_time_s=None if slack is None else float(units.time_to_s(slack)),
         max_drift=float(np.max(drift, initial=0.0)), reel_limits=reel_limit_ratios(problem, ldot, lddot),
         delta_v_mps=station_keeping_delta_v_mps(solution, usk, units),
-        rhs_calls=traj.rhs_calls, trajectory=traj,
+        rhs_calls=traj.rhs_calls, after_stop=stopped, trajectory=traj,
         timings={**watch.seconds, "total_s": time.perf_counter() - start})
 
 

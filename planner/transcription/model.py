@@ -20,13 +20,15 @@ import numpy as np
 from planner.errors import InputError
 from planner.physics import formation as fm
 from planner.physics import hill
-from planner.physics.rigid_spin import PSI_SAMPLES, rigid_spin_min_tensions
+from planner.physics.rigid_spin import PEAK_PSI_SAMPLES, PSI_SAMPLES, rigid_spin_min_tensions
 from planner.problem.reference import reference_orbit
 from planner.problem.spec import Problem
+from planner.problem.taut import taut_orbit_times
 from planner.transcription.scaling import Scales, problem_scales
 
 TAUT_ORBIT_SAMPLES = 6
-"""Reference-orbit points (evenly spaced in time) at which the taut-after-stop condition holds."""
+"""Reference-orbit points (evenly spaced in time, the first at the orbit's tidal peak,
+:func:`planner.problem.taut.taut_orbit_times`) at which the taut-after-stop condition holds."""
 
 
 @dataclass(frozen=True)
@@ -171,7 +173,7 @@ def is_planar(problem: Problem, r: np.ndarray, v: np.ndarray, scales: Scales) ->
 class PointModel:
     """Per-point CasADi functions of a problem in scaled variables (built once per problem)."""
 
-    def __init__(self, problem: Problem, n_ref0: np.ndarray) -> None:
+    def __init__(self, problem: Problem, n_ref0: np.ndarray, spin_inertia0: float | None = None) -> None:
         self.problem = problem
         self.scales = problem_scales(problem)
         self.layout = make_layout(problem, self.scales)
@@ -180,6 +182,9 @@ class PointModel:
             raise InputError("the libration objective needs a triangle formation: set libration = 0")
         self.n_ref0 = np.asarray(n_ref0, dtype=float)
         self.w0 = problem.units.rate_to_hill(problem.formation.spin_rate_radps)
+        self.spin_inertia0 = spin_inertia0
+        if problem.objective.spin_deviation > 0 and spin_inertia0 is None:
+            raise ValueError("the spin_deviation objective needs the initial moment of inertia")
         self.point = self._point_function()
         self.check = self._check_function()
 
@@ -221,14 +226,26 @@ class PointModel:
         if ob.libration:
             total += ob.libration * fm.sin2_libration(nvec, fm.reference_normal(ca.DM(self.n_ref0), t_hill))
         if ob.spin_deviation:
-            w = fm.inertial_spin_rate(self.formation, q["r"], q["v"], nvec)
-            w0 = self.w0 if abs(self.w0) > 0 else self.scales.spin_hill
-            total += ob.spin_deviation * ((w - self.w0) / w0) ** 2
+            total += ob.spin_deviation * self._spin_deviation(q, nvec)
         if ob.station_keeping and self.layout.station_keeping:
             total += ob.station_keeping * ca.sumsqr(q["usk"] / self.scales.usk)
         if ob.reel_effort:
             total += ob.reel_effort * ca.sumsqr(q["lddot"][0:K] / self.scales.accel)
         return total
+
+    def _spin_deviation(self, q: dict[str, ca.SX], nvec: ca.SX) -> ca.SX:
+        """``((W - W_tf) / W_0)^2``: the spin against the torque-free spin ``W_tf = W_0 I_0 / I``.
+
+        ``I = n^T J(r) n`` is the moment of inertia about the current normal and ``I_0`` its
+        initial value, so that reeling alone (which conserves the angular momentum ``I W``)
+        costs nothing and only what the gravity-gradient torque adds or removes is penalised.
+        ``W_0`` is the initial spin (the spin scale when it is zero).
+        """
+        w = fm.inertial_spin_rate(self.formation, q["r"], q["v"], nvec)
+        inertia = ca.mtimes([nvec.T, fm.inertia_tensor(self.formation, q["r"]), nvec])
+        torque_free = self.w0 * float(self.spin_inertia0 or 0.0) / inertia
+        w0 = self.w0 if abs(self.w0) > 0 else self.scales.spin_hill
+        return ((w - torque_free) / w0) ** 2
 
     def path_constraints(self, q: dict[str, ca.SX]) -> tuple[ca.SX, np.ndarray, np.ndarray, list[str]]:
         """Scaled path constraints at a collocation point: ``(g, lb, ub, family names)``."""
@@ -301,7 +318,9 @@ class PointModel:
 
         Over every in-plane angle, every azimuth of the inertially fixed normal as the Hill
         frame turns, and the CM at its final position and at :data:`TAUT_ORBIT_SAMPLES`
-        points of the reference orbit (:func:`planner.physics.rigid_spin.rigid_spin_min_tensions`),
+        points of the reference orbit, the first where its tidal field is strongest (with
+        :data:`~planner.physics.rigid_spin.PEAK_PSI_SAMPLES` azimuths there)
+        (:func:`planner.physics.rigid_spin.rigid_spin_min_tensions`),
         in tension scale units; rows named by :meth:`taut_after_stop_names`.
         """
         q = self.unpack(xs, ca.DM.zeros(self.layout.nu), ca.DM.zeros(self.layout.nz), R_ref)
@@ -310,12 +329,17 @@ class PointModel:
         # formation's future under other forces is what a replay in that model judges.
         f = self.formation
         planning = fm.Formation(f.masses_kg, f.graph, f.units)
-        return rigid_spin_min_tensions(planning, q["r"], q["v"], cms) / self.scales.tension
+        T = rigid_spin_min_tensions(planning, q["r"], q["v"], cms, self._taut_azimuths())
+        return T / self.scales.tension
+
+    def _taut_azimuths(self) -> list[int]:
+        """Azimuth samples per CM position of :meth:`taut_after_stop` (more at the tidal peak)."""
+        n_orbit = len(self._taut_orbit_positions())
+        return [PSI_SAMPLES] + ([PEAK_PSI_SAMPLES] if n_orbit else []) + [PSI_SAMPLES] * max(n_orbit - 1, 0)
 
     def taut_after_stop_names(self) -> list[str]:
         """Constraint family names of the rows of :meth:`taut_after_stop`."""
-        n_cm = 1 + len(self._taut_orbit_positions())
-        return [f"taut after stop on tether {k + 1}" for _ in range(n_cm * PSI_SAMPLES)
+        return [f"taut after stop on tether {k + 1}" for _ in range(sum(self._taut_azimuths()))
                 for k in range(self.layout.n_teth)]
 
     def _taut_orbit_positions(self) -> list[np.ndarray]:
@@ -323,5 +347,5 @@ class PointModel:
         ref = reference_orbit(self.problem.orbit, self.problem.units)
         if not np.isfinite(ref.period):
             return []
-        t = ref.period * np.arange(TAUT_ORBIT_SAMPLES) / TAUT_ORBIT_SAMPLES
+        t = taut_orbit_times(ref, self.n_ref0, TAUT_ORBIT_SAMPLES)
         return [np.asarray(ref.state(ti), float).ravel()[0:3] for ti in t]

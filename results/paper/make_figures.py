@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from planner.physics.rigid_spin import critical_spin_squared
 from planner.studies import sweep_run
 from planner.problem.initial import initial_state
 from planner.problem.reference import reference_orbit
@@ -47,7 +48,8 @@ def cm_claims(recs: list[dict[str, Any]]) -> dict[str, Any]:
             if pair is not None:
                 out[f"{label}_max_cm_difference_{name}_km"] = diff / 1e3
                 out[f"{label}_max_cm_difference_{name}_pair"] = list(pair)
-    ok = [r for r in recs if r["status"] == "ok"]
+    # Over the whole window: the runs that stay taut (a slack run's metrics stop at its slack time).
+    ok = taut(recs) or [r for r in recs if r["status"] == "ok"]
     out["max_cm_deviation_from_reference_km"] = max(r["metrics"]["cm_dev_reference_max_km"] for r in ok)
     out["min_cm_deviation_from_reference_km"] = min(r["metrics"]["cm_dev_reference_max_km"] for r in ok)
     return out
@@ -86,8 +88,57 @@ def slack_claims(recs: list[dict[str, Any]]) -> dict[str, Any]:
         ok = [r["metrics"]["spin_rate_n"] for r in row if r["metrics"]["first_slack_days"] is None]
         table[f"{rate:g}"] = {"highest_spin_that_went_slack_n": max(slack, default=None),
                               "lowest_spin_that_stayed_taut_n": min(ok, default=None)}
-    return {"slack_boundary_interpolated": [{"reel_rate_mps": y, "spin_n": x} for y, x in boundary],
+    return {"slack_boundary_midpoint": [{"reel_rate_mps": y, "spin_n": x} for y, x in boundary],
             "slack_boundary_bracket": table}
+
+
+def slack_estimate(spec: SweepSpec) -> list[dict[str, Any]]:
+    """The slack boundary of a constant-rate deployment derived from the tide along the orbit.
+
+    With the reel at a constant rate (no reel acceleration) ``W L^2`` is conserved, so
+    ``W(t) = W0 (l0 / L(t))^2``, and a rigid equilateral triangle stays taut while
+    ``W(t)^2 >= kappa(t)``, the critical squared spin of the tide at the CM position ``R(t)`` in
+    the spin plane (``planner.physics.rigid_spin.critical_spin_squared``; the normal inertially
+    fixed, so ``Rz(-t) n0`` in the Hill frame). The least initial spin that stays taut over the
+    window is therefore ``max_t sqrt(kappa(t)) (L(t) / l0)^2``: per reel rate, that spin and the
+    day and length where the maximum is reached.
+    """
+    problem = spec.problem
+    units = problem.units
+    ref = reference_orbit(problem.orbit, units)
+    l0 = float(problem.formation.initial_lengths_m[0])
+    l1 = float(problem.final.lengths_m[0])
+    n0 = np.asarray(problem.formation.normal, float)
+    t = np.linspace(0.0, units.days_to_hill(spec.simulate.horizon_days), 20001)
+    R = ref.state(t)[:, 0:3]
+    c, s_ = np.cos(-t), np.sin(-t)
+    normals = np.stack([c * n0[0] - s_ * n0[1], s_ * n0[0] + c * n0[1], np.full_like(t, n0[2])], axis=1)
+    kappa = np.array([critical_spin_squared(Ri, ni) for Ri, ni in zip(R, normals, strict=True)])
+    out = []
+    for axis in spec.axes:
+        if axis.name != "reel_rate_mps":
+            continue
+        for rate in axis.values:
+            length = np.minimum(l0 + rate * units.time_to_s(t), l1)
+            need = np.sqrt(kappa) * (length / l0) ** 2
+            i = int(np.argmax(need))
+            out.append({"reel_rate_mps": rate, "spin_n": float(need[i]),
+                        "day": float(units.hill_to_days(t[i])), "length_m": float(length[i])})
+    return out
+
+
+PHASES = tuple(k / 10 for k in range(10))
+"""Start phases (fractions of the orbit period after its far crossing) of the start-phase estimate."""
+
+
+def start_phase_estimate(spec: SweepSpec) -> list[dict[str, Any]]:
+    """:func:`slack_estimate` for the same deployments started at each of :data:`PHASES`."""
+    out = []
+    for phase in PHASES:
+        orbit = dataclasses.replace(spec.problem.orbit, start_phase=phase)
+        shifted = dataclasses.replace(spec, problem=dataclasses.replace(spec.problem, orbit=orbit))
+        out.append({"start_phase": phase, "boundary": slack_estimate(shifted)})
+    return out
 
 
 def summary_rows(recs: list[dict[str, Any]], keys: tuple[str, ...]) -> list[dict[str, Any]]:
@@ -105,6 +156,9 @@ def main() -> None:
         failed = [r["run_id"] for r in recs if r["status"] != "ok"]
         entry: dict[str, Any] = {"runs": len(recs), "failed": failed}
         entry.update(cm_claims(recs))
+        if name == "spin-reel-deploy":
+            entry["slack_boundary_derived"] = slack_estimate(spec)
+            entry["start_phase_derived"] = start_phase_estimate(spec)
         if name.startswith("spin-reel"):
             entry.update(slack_claims(recs))
         else:
