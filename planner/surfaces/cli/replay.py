@@ -39,6 +39,8 @@ def run(args: argparse.Namespace) -> int:
           f"{report.min_over_floor:.4g} x floor, first slack {slack}, CM off the planned path by "
           f"{report.max_cm_deviation_km:.4g} km" + (f", hold delta-v {report.hold_delta_v_mps:.4g} m/s"
                                                       if report.hold_cm else ""))
+    if report.note:
+        print(f"  note: {report.note}")
     return 0 if report.verdict == "keeps floor" else 1
 
 
