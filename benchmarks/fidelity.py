@@ -97,6 +97,8 @@ def run(args: argparse.Namespace) -> int:
                     data["replays"][key] = {"error": f"{type(exc).__name__}: {exc}"}
                 print(key, data["replays"][key].get("verdict", data["replays"][key].get("error")), flush=True)
                 save()
+    if args.replays_only:
+        return 0
     from planner.solving.solution import Solution
 
     cache = Path(args.cache)
@@ -180,6 +182,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--resume", action="store_true")
     p.add_argument("--cache", default="/tmp/tetherplan-fidelity", help="re-planned solutions, for --resume")
     p.add_argument("--tables", action="store_true")
+    p.add_argument("--replays-only", action="store_true", help="part 1 only")
     args = p.parse_args(argv)
     return tables(args) if args.tables else run(args)
 
