@@ -8,10 +8,10 @@ Usage::
 Part 1, replays: the committed plan of each named problem (``results/NAME/``) replayed through
 ``problems/models/{planning,srp,eccentric,full}.toml``, open loop and with the CM held on the planned
 path (:func:`planner.solving.fidelity.replay_in_model`, ``hold_cm``). Part 2, re-plans: each problem
-solved again (``tetherplan solve``'s verified solve) with solar pressure on the satellites (the
-shipped ``srp`` values) and on 1 mm tethers and with the elliptic orbit (e = 0.0167086, perihelion at
-t = 0) in its ``[model]``, then replayed in ``full.toml`` with the CM held. Each case is stored in
-the JSON file as soon as it is done (``--resume`` skips the stored ones); ``--tables`` prints the
+solved again (``tetherplan solve``'s verified solve, at most :data:`REPLAN_LIMIT_S`) with solar
+pressure on the satellites (the shipped ``srp`` values) and the elliptic orbit (e = 0.0167086,
+perihelion at t = 0) in its ``[model]``, then replayed in ``full.toml`` with the CM held. Each case is
+stored in the JSON file as soon as it is done (``--resume`` skips the stored ones); ``--tables`` prints the
 Markdown tables of ``results/fidelity.md`` from it.
 """
 
@@ -60,7 +60,7 @@ def _replan(name: str) -> tuple[dict[str, Any], Any, Any]:
 
     base = load_problem(name)
     srp = load_model("srp", len(base.formation.masses_kg))
-    model = dataclasses.replace(srp, eccentricity=0.0167086, tether_diameter_m=1e-3, name="problem")
+    model = dataclasses.replace(srp, eccentricity=0.0167086, name="problem")
     problem = dataclasses.replace(base, model=model)
     t0 = time.perf_counter()
     checked = solve_verified(problem, time_limit_s=REPLAN_LIMIT_S)

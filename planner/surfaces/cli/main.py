@@ -39,7 +39,8 @@ COMMAND_HELP: dict[str, str] = {
     "plot": "redraw the figures of a results folder",
     "export": "write a results folder's plan for other tools (CCSDS OEM)",
     "animate": "animate the formation of a results folder (GIF or MP4)",
-    "replay": "judge a solved plan in another model (solar pressure, eccentricity, CR3BP, slack)"}
+    "replay": "judge a solved plan in another model (solar pressure, eccentricity, CR3BP, slack)",
+    "montecarlo": "the probability that a plan keeps its tethers taut under uncertainty"}
 """The one-line help of each sub-command, for ``tetherplan --help`` without importing the commands
 (a test keeps it equal to each command's own)."""
 
