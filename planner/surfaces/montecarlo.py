@@ -17,7 +17,6 @@ from __future__ import annotations
 import csv
 import io
 import json
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,9 +25,8 @@ from typing import Any, cast
 from planner.studies.montecarlo import MonteCarloStudy, run_sample, summarize
 from planner.surfaces import signals
 from planner.surfaces.atomic import write_bytes_atomic
+from planner.surfaces.sweep import csv_cell
 from planner.surfaces.sweep_executors import Chain, Task, TaskResult, check_options, execute
-
-CSV_DIGITS = 12
 
 
 @dataclass(frozen=True)
@@ -122,16 +120,6 @@ def table_columns(records: Sequence[dict[str, Any]]) -> list[str]:
     return ["sample", "status", *draws, *outcomes, "error"]
 
 
-def _cell(value: Any) -> str:
-    if value is None:
-        return ""
-    if isinstance(value, bool):
-        return "1" if value else "0"
-    if isinstance(value, float):
-        return "nan" if math.isnan(value) else format(value, f".{CSV_DIGITS}g")
-    return str(value)
-
-
 def write_table(records: Sequence[dict[str, Any]], path: Path) -> Path:
     """Write ``samples.csv`` atomically (one row per record, sorted by index)."""
     columns = table_columns(records)
@@ -141,6 +129,6 @@ def write_table(records: Sequence[dict[str, Any]], path: Path) -> Path:
     for r in sorted(records, key=lambda x: x["index"]):
         values = {**r.get("draws", {}), **r.get("outcomes", {}), "sample": r["index"], "status": r["status"],
                   "error": r.get("error", "")}
-        writer.writerow({c: _cell(values.get(c)) for c in columns})
+        writer.writerow({c: csv_cell(values.get(c)) for c in columns})
     write_bytes_atomic(path, buf.getvalue().encode())
     return path

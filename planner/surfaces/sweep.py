@@ -187,7 +187,8 @@ def table_columns(spec: SweepSpec) -> list[str]:
     return ["run_id", "status", *extra, *RESOLVED_COLUMNS, *metrics, "error"]
 
 
-def _cell(value: Any) -> str:
+def csv_cell(value: Any) -> str:
+    """A table value as CSV text: empty for None, 1/0 for booleans, floats to :data:`CSV_DIGITS` digits."""
     if value is None:
         return ""
     if isinstance(value, bool):
@@ -206,7 +207,7 @@ def table_rows(spec: SweepSpec, records: Sequence[dict[str, Any]]) -> list[dict[
         values = {**record["parameters"], **record.get("metrics", {})}
         values["cm_dev_baseline_max_m"] = baseline_deviation_m(record, base)
         values.update(run_id=record["run_id"], status=record["status"], error=record.get("error", ""))
-        rows.append({c: _cell(values.get(c)) for c in table_columns(spec)})
+        rows.append({c: csv_cell(values.get(c)) for c in table_columns(spec)})
     return rows
 
 
