@@ -80,11 +80,12 @@ def test_uniform_draws_stay_within_their_half_width_and_normal_ones_have_their_s
     assert abs(np.std(dn) / 0.2 - 1.0) < 0.05
 
 
-@pytest.mark.parametrize("name", ["default", "fast-spin"])
+@pytest.mark.parametrize("name", ["default", "fast-spin", "planning"])
 def test_shipped_uncertainty_files_load(name: str) -> None:
     spec = load_uncertainty(ROOT / "problems" / "uncertainty" / f"{name}.toml", 3)
     by_name = load_uncertainty(name, 3)  # the installed copy
     assert dataclasses.replace(by_name, source="") == dataclasses.replace(spec, source="")
-    assert spec.model.name == "full" and spec.station_keeping.mode == "continuous"
+    assert spec.model.name == ("planning" if name == "planning" else "full")
+    assert spec.station_keeping.mode == "continuous"
     assert spec.reels.rate_gain_per_s == pytest.approx(4.0 * spec.reels.length_gain_per_s)  # critical damping
     assert spec.reels.rate_gain_per_s * spec.reels.period_s < 1.0
