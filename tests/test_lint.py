@@ -33,3 +33,35 @@ def test_mypy_clean() -> None:
     the physics and problem layers have no untyped definition."""
     out = subprocess.run([_tool("mypy")], capture_output=True, text=True, cwd=ROOT)
     assert out.returncode == 0, out.stdout + out.stderr
+
+
+def _imported_modules(path: Path, name: str, known: set[str]) -> set[str]:
+    """The package modules that the module ``name`` (file ``path``) imports, at any depth of its code."""
+    import ast
+
+    package = name.split(".") if path.name == "__init__.py" else name.split(".")[:-1]
+    found: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            found.update(a.name for a in node.names if a.name in known)
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                base = ".".join(package[:len(package) - node.level + 1] + ([base] if base else []))
+            for a in node.names:
+                full = f"{base}.{a.name}"
+                found.add(full if full in known else base)
+    return found & known
+
+
+def test_no_two_modules_import_each_other() -> None:
+    """File-level import cycles, including imports inside functions and under TYPE_CHECKING, which the
+    layer contract (between packages) does not see."""
+    files = {}
+    for path in (ROOT / "planner").rglob("*.py"):
+        parts = path.relative_to(ROOT).with_suffix("").parts
+        files[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = path
+    known = set(files)
+    imports = {name: _imported_modules(path, name, known) for name, path in files.items()}
+    cycles = sorted((a, b) for a in imports for b in imports[a] if a < b and a in imports.get(b, set()))
+    assert not cycles, f"modules that import each other: {cycles}"

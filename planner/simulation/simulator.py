@@ -36,86 +36,29 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Literal
+from typing import Any
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
 from planner.errors import InputError, SolveError
 from planner.physics import formation as fm
-from planner.physics.derived import DerivedQuantities, derived_quantities
+from planner.physics.derived import derived_quantities
 from planner.problem.initial import InitialState
 from planner.problem.reels import ReelProfile
-from planner.simulation.dense import DenseState, StateSample, pack_state, unpack_states
+from planner.simulation.dense import DenseState, pack_state, unpack_states
 from planner.simulation.rhs import CmFeedback, Evaluator, UskFn, WFn, mapped_tensions
-
-if TYPE_CHECKING:
-    from planner.simulation.unilateral_record import UnilateralRecord
-
-EventFn = Callable[[float, np.ndarray], float]
-TetherModel = Literal["rigid", "unilateral"]
-
-FINE_PER_STEP = 8
-"""Sub-intervals of every integrator step on which the least tension is searched."""
-
-
-@dataclass(frozen=True)
-class ReelImpulse:
-    """Tether impulses at a rate jump: time (Hill units) and ``J`` per tether (N s)."""
-
-    t: float
-    impulse_Ns: np.ndarray
-
-
-@dataclass(frozen=True, eq=False)
-class Trajectory:
-    """A simulated trajectory at ``N`` output times.
-
-    ``R, V`` ``(N, 3)`` Hill units; ``r, v`` ``(N, 3, S)`` metres and metres per Hill time;
-    ``l, ldot, lddot`` ``(N, K)`` in m, m per Hill time, m per Hill time^2; ``T_N`` tensions
-    ``(N, K)`` in newtons; ``usk`` ``(N, 3)`` Hill accelerations. Where the reel profile
-    jumps (a rate jump, or an acceleration jump at a breakpoint) the default output holds two
-    rows with the same time, the left limit first. ``first_slack_time`` (Hill
-    units) is the first time any tension is negative (an event root, a negative reel
-    impulse, or a negative tension at a segment start), ``None`` if none. ``min_tension_N``
-    (with its time and 0-based tether) is the least tension over the rows and
-    :data:`FINE_PER_STEP` points inside every integrator step.
-
-    With unilateral tethers (``simulate(..., tethers="unilateral")``) ``T_N`` is zero for a
-    slack tether, ``first_slack_time`` is the first time any tether goes slack, ``impulses``
-    holds the impulses at the reel's rate jumps only, the drift of a slack tether is its
-    relative gap, and ``unilateral`` records the slack intervals and every impulse
-    (:class:`~planner.simulation.unilateral_record.UnilateralRecord`); it is ``None`` for rigid tethers.
-    """
-
-    formation: fm.Formation
-    t: np.ndarray
-    R: np.ndarray
-    V: np.ndarray
-    r: np.ndarray
-    v: np.ndarray
-    l: np.ndarray
-    ldot: np.ndarray
-    lddot: np.ndarray
-    T_N: np.ndarray
-    usk: np.ndarray
-    derived: DerivedQuantities
-    first_slack_time: float | None
-    min_tension_N: float
-    min_tension_time: float
-    min_tension_tether: int
-    impulses: tuple[ReelImpulse, ...]
-    event_times: tuple[np.ndarray, ...]
-    rhs_calls: int
-    reel: ReelProfile = field(repr=False)
-    usk_fn: UskFn | None = field(repr=False)
-    w_fn: WFn | None = field(repr=False)
-    dense: DenseState = field(repr=False)
-    unilateral: UnilateralRecord | None = None
-
-    def sample(self, t_hill: float | np.ndarray) -> StateSample:
-        """The state at arbitrary times from the dense output (right limit at a rate jump)."""
-        return self.dense(t_hill)
+from planner.simulation.trajectory import (
+    FINE_PER_STEP,
+    EventFn,
+    ReelImpulse,
+    TetherModel,
+    Trajectory,
+    default_atol,
+    inputs_on,
+    reel_jumps,
+    segments,
+)
 
 
 @dataclass
@@ -127,22 +70,6 @@ class _Run:
     impulses: list[ReelImpulse] = field(default_factory=list)
     user_events: list[list[np.ndarray]] = field(default_factory=list)
     stopped: bool = False
-
-
-def _default_atol(state0: InitialState, rtol: float) -> np.ndarray:
-    """``rtol`` times a scale per component: 1 for the CM (Hill units), the formation size for ``r``
-    and the larger of its velocity and size for ``v`` (metres versus Hill units differ by 1e9)."""
-    r, v = np.asarray(state0.r, float), np.asarray(state0.v, float)
-    size = max(float(np.max(np.linalg.norm(r, axis=0))), 1e-3)
-    speed = max(float(np.max(np.linalg.norm(v, axis=0))), size)
-    S = r.shape[1]
-    return rtol * np.concatenate([np.ones(6), np.full(3 * S, size), np.full(3 * S, speed)])
-
-
-def _segments(reel: ReelProfile, duration: float, extra: Sequence[float]) -> list[tuple[float, float]]:
-    cuts = sorted({float(b) for b in (*reel.breakpoints, *extra) if 0.0 < b < duration})
-    edges = [0.0, *cuts, float(duration)]
-    return list(zip(edges[:-1], edges[1:], strict=True))
 
 
 def _slack_events(run: _Run, b: float) -> list[EventFn]:
@@ -189,12 +116,6 @@ def _integrate(run: _Run, seg: tuple[float, float], y0: np.ndarray, opts: dict[s
     return sol
 
 
-def _reel_jumps(reel: ReelProfile, t: float) -> bool:
-    """Whether the reel values differ between the left and right limits at ``t``."""
-    left, right = reel.profile(np.nextafter(t, -np.inf)), reel.profile(t)
-    return any(not np.allclose(a, b, rtol=1e-12, atol=0.0) for a, b in zip(left, right, strict=True))
-
-
 def _output(run: _Run, dense: DenseState, sols: list[Any], jumps: list[bool],
             t_eval: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Output times, states and the times at which to sample the reel (left limit at segment ends)."""
@@ -209,18 +130,11 @@ def _output(run: _Run, dense: DenseState, sols: list[Any], jumps: list[bool],
         t_i, y_i = sol.t, sol.y.T
         tr = t_i.copy()
         tr[-1] = np.nextafter(t_i[-1], -np.inf)
-        skip = 0 if (i == 0 or jumps[i] or _reel_jumps(run.ev.reel, float(t_i[0]))) else 1
+        skip = 0 if (i == 0 or jumps[i] or reel_jumps(run.ev.reel, float(t_i[0]))) else 1
         ts.append(t_i[skip:])
         ys.append(y_i[skip:])
         trs.append(tr[skip:])
     return np.concatenate(ts), np.vstack(ys), np.concatenate(trs)
-
-
-def _inputs_on(fn: Callable[[float], np.ndarray] | None, t: np.ndarray, width: int) -> np.ndarray:
-    if fn is None:
-        return np.zeros((t.size, width))
-    rows = [np.asarray(fn(float(x)), float).reshape(-1, order="F") for x in t]
-    return np.array(rows).reshape(t.size, width)
 
 
 def _w_fn_flat(w: WFn | None, S: int) -> Callable[[float], np.ndarray] | None:
@@ -253,7 +167,7 @@ def simulate(formation: fm.Formation, state0: InitialState, reel: ReelProfile, d
         thrust ``t -> (3, S)`` (m per Hill time^2, with ``sum m_i w_i = 0``).
     rtol, atol
         Integrator tolerances; the default ``atol`` is ``rtol`` times the scale of each
-        component (see :func:`_default_atol`).
+        component (see :func:`~planner.simulation.trajectory.default_atol`).
     method, max_step
         :func:`solve_ivp` method and maximum step (Hill time).
     t_eval
@@ -321,12 +235,12 @@ def simulate(formation: fm.Formation, state0: InitialState, reel: ReelProfile, d
     run = _Run(Evaluator(formation, reel, usk, w, max_condition, cm_hold))
     y = pack_state(state0.R, state0.V, state0.r, state0.v)
     opts: dict[str, object] = {"method": method, "rtol": rtol,
-                               "atol": _default_atol(state0, rtol) if atol is None else atol,
+                               "atol": default_atol(state0, rtol) if atol is None else atol,
                                "max_step": np.inf if max_step is None else max_step}
     y = _jump(run, 0.0, y, force=False)
     jumps_at = set(reel.rate_jumps)
     sols, jumps, starts, ends = [], [], [], []
-    for i, seg in enumerate(_segments(reel, duration_hill, breakpoints)):
+    for i, seg in enumerate(segments(reel, duration_hill, breakpoints)):
         jumped = i > 0 and seg[0] in jumps_at
         if jumped:
             y = _jump(run, seg[0], y, force=True)
@@ -355,8 +269,8 @@ def _least_tension(run: _Run, dense: DenseState, t: np.ndarray, T_N: np.ndarray)
         ev = run.ev
         y = dense.y(tf)
         length, ldot, lddot = ev.reel.profile(tf)
-        usk = _inputs_on(ev.usk, tf, 3)
-        w = _inputs_on(_w_fn_flat(ev.w, ev.S), tf, 3 * ev.S)
+        usk = inputs_on(ev.usk, tf, 3)
+        w = inputs_on(_w_fn_flat(ev.w, ev.S), tf, 3 * ev.S)
         Tf = ev.formation.units.force_rel_to_n(
             mapped_tensions(ev.formation, y, length, ldot, lddot, usk, w, tf))
         j, kf = np.unravel_index(int(np.argmin(Tf)), Tf.shape)
@@ -370,8 +284,8 @@ def _assemble(run: _Run, dense: DenseState, t: np.ndarray, ys: np.ndarray, t_ree
     ev = run.ev
     formation, S = ev.formation, ev.S
     length, ldot, lddot = ev.reel.profile(t_reel)
-    usk = _inputs_on(ev.usk, t_reel, 3)
-    w = _inputs_on(_w_fn_flat(ev.w, S), t_reel, 3 * S)
+    usk = inputs_on(ev.usk, t_reel, 3)
+    w = inputs_on(_w_fn_flat(ev.w, S), t_reel, 3 * S)
     T_N = formation.units.force_rel_to_n(mapped_tensions(formation, ys, length, ldot, lddot, usk, w, t))
     R, V, r, v = unpack_states(ys, S)
     t_min, k_min, T_min = _least_tension(run, dense, t, T_N)
@@ -402,7 +316,7 @@ def tension_on_grid(trajectory: Trajectory, t_grid: np.ndarray) -> np.ndarray:
     ys = trajectory.dense.y(t)
     length, ldot, lddot = trajectory.reel.profile(t_reel)
     S = trajectory.formation.n_satellites
-    usk = _inputs_on(trajectory.usk_fn, t_reel, 3)
-    w = _inputs_on(_w_fn_flat(trajectory.w_fn, S), t_reel, 3 * S)
+    usk = inputs_on(trajectory.usk_fn, t_reel, 3)
+    w = inputs_on(_w_fn_flat(trajectory.w_fn, S), t_reel, 3 * S)
     T = mapped_tensions(trajectory.formation, ys, length, ldot, lddot, usk, w, t)
     return trajectory.formation.units.force_rel_to_n(T)

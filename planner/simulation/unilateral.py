@@ -40,17 +40,17 @@ from planner.problem.reels import ReelProfile
 from planner.simulation import contact
 from planner.simulation.dense import DenseState, pack_state, unpack_states
 from planner.simulation.rhs import CmFeedback, Evaluator, UskFn, WFn
-from planner.simulation.simulator import (
+from planner.simulation.stepping import integrate_to_event
+from planner.simulation.trajectory import (
     FINE_PER_STEP,
     EventFn,
     ReelImpulse,
     Trajectory,
-    _default_atol,
-    _inputs_on,
-    _reel_jumps,
-    _segments,
+    default_atol,
+    inputs_on,
+    reel_jumps,
+    segments,
 )
-from planner.simulation.stepping import integrate_to_event
 from planner.simulation.unilateral_record import TetherImpulse, UnilateralRecord
 
 BAND = 10.0
@@ -291,7 +291,7 @@ def simulate_unilateral(formation: fm.Formation, state0: InitialState, reel: Ree
     if not (np.isfinite(duration_hill) and duration_hill > 0.0):
         raise ValueError(f"the simulated duration must be positive, got {duration_hill!r}")
     ev = Evaluator(formation, reel, usk, w, max_condition, cm_hold)
-    scale_atol = _default_atol(state0, 1.0)
+    scale_atol = default_atol(state0, 1.0)
     run = _Run(ev, float(restitution), rtol, float(scale_atol[-1]))
     y = pack_state(state0.R, state0.V, state0.r, state0.v)
     run.tol_T = run.band * _tension_scale(ev, y)
@@ -301,7 +301,7 @@ def simulate_unilateral(formation: fm.Formation, state0: InitialState, reel: Ree
                                "max_step": np.inf if max_step is None else max_step}
     jumps_at = set(reel.rate_jumps)
     pieces: list[_Piece] = []
-    for i, seg in enumerate(_segments(reel, duration_hill, breakpoints)):
+    for i, seg in enumerate(segments(reel, duration_hill, breakpoints)):
         y, J = run.settle(seg[0], y, seg[0], run.taut.copy())
         if (i == 0 or seg[0] in jumps_at) and np.any(J != 0.0):
             run.reel_impulses.append(ReelImpulse(seg[0], formation.units.n_radps * J))
@@ -332,7 +332,7 @@ def _rows(run: _Run, pieces: list[_Piece], dense: DenseState, t_eval: np.ndarray
         if i > 0:
             q = pieces[i - 1]
             same = (q.sol.t[-1] == t_i[0] and np.array_equal(q.sol.y[:, -1], y_i[0])
-                    and np.array_equal(q.taut, p.taut) and not _reel_jumps(run.ev.reel, float(t_i[0])))
+                    and np.array_equal(q.taut, p.taut) and not reel_jumps(run.ev.reel, float(t_i[0])))
             skip = 1 if same else 0
         ts.append(t_i[skip:])
         ys.append(y_i[skip:])
@@ -388,7 +388,7 @@ def _assemble(run: _Run, pieces: list[_Piece], t_eval: np.ndarray | None, n_ref0
                         for col in zip(*run.user_events, strict=True)) if run.user_events else ()
     return Trajectory(
         formation=ev.formation, t=t, R=R, V=V, r=r, v=v, l=length, ldot=ldot, lddot=lddot, T_N=T_N,
-        usk=_inputs_on(ev.usk, t_reel, 3),
+        usk=inputs_on(ev.usk, t_reel, 3),
         derived=derived_quantities(ev.formation, t, R, V, r, v, length, n_ref0),
         first_slack_time=min(firsts) if firsts else None,
         min_tension_N=T_min, min_tension_time=t_min, min_tension_tether=k_min,

@@ -36,7 +36,8 @@ from planner.problem.initial import InitialState
 from planner.problem.reels import PiecewisePolynomialReel
 from planner.problem.reference import ReferenceOrbit
 from planner.problem.spec import Problem
-from planner.simulation.simulator import Trajectory, simulate
+from planner.simulation.simulator import simulate
+from planner.simulation.trajectory import Trajectory
 
 DENSE_ORBIT_SAMPLES = 240
 """CM positions per reference-orbit period of the dense rigid check."""

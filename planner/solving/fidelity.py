@@ -39,7 +39,8 @@ from planner.physics.formation import Formation, TetherGraph
 from planner.problem.model_files import model_of_plan
 from planner.problem.spec import ModelSpec
 from planner.simulation.rhs import CmHold
-from planner.simulation.simulator import Trajectory, tension_on_grid
+from planner.simulation.simulator import tension_on_grid
+from planner.simulation.trajectory import Trajectory
 from planner.solving.solution import Solution
 from planner.solving.verify import (
     SIM_RTOL,

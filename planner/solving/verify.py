@@ -48,7 +48,8 @@ from planner.problem.initial import InitialState, initial_state
 from planner.problem.reels import PiecewisePolynomialReel
 from planner.problem.reference import reference_orbit
 from planner.problem.spec import Problem
-from planner.simulation.simulator import Trajectory, simulate, tension_on_grid
+from planner.simulation.simulator import simulate, tension_on_grid
+from planner.simulation.trajectory import Trajectory
 from planner.solving.after_stop import AfterStop, after_stop
 from planner.solving.kkt import KKTReport, kkt_check
 from planner.solving.solution import Solution

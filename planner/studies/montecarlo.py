@@ -41,7 +41,8 @@ from planner.physics.formation import Formation
 from planner.problem.model_files import model_of_plan
 from planner.problem.uncertainty import UncertaintySpec
 from planner.simulation.closed_loop import HillTracker, ReelLoop, SplinePath, closed_loop_reel
-from planner.simulation.simulator import Trajectory, simulate, tension_on_grid
+from planner.simulation.simulator import simulate, tension_on_grid
+from planner.simulation.trajectory import Trajectory
 from planner.solving.fidelity import MAX_SWITCHES, fine_tensions, first_slack_per_tether, solution_formation
 from planner.solving.solution import Solution
 from planner.solving.verify import initial_node_state, replay_commands, replay_inputs

@@ -50,7 +50,8 @@ from planner.problem import reels
 from planner.problem.initial import initial_state
 from planner.problem.reference import ReferenceOrbit, reference_orbit
 from planner.problem.spec import OrbitParameter, Problem
-from planner.simulation.simulator import Trajectory, simulate
+from planner.simulation.simulator import simulate
+from planner.simulation.trajectory import Trajectory
 from planner.studies.sweep_spec import RunSpec, SweepSpec
 
 DEVIATION_RTOL = 1e-12

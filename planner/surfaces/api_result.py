@@ -18,14 +18,15 @@ import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 
 from planner.errors import InputError, SolveError
 from planner.physics.formation import DegenerateFormationError
 from planner.problem.files import safe_name
-from planner.simulation.simulator import Trajectory
+from planner.problem.spec import Problem
+from planner.simulation.trajectory import Trajectory
 from planner.solving.kkt import KKTReport
 from planner.solving.solution import Solution
 from planner.solving.verified_solve import is_verified
@@ -35,8 +36,15 @@ from planner.surfaces.export_json import summary, unverified_message
 from planner.surfaces.results_folder import default_out_dir
 from planner.surfaces.trajectory_csv import csv_columns, trajectory_table
 
-if TYPE_CHECKING:
-    from planner.surfaces.api import Maneuver
+
+class Solved(Protocol):
+    """What a :class:`Result` needs of the maneuver it solved (a :class:`~planner.surfaces.api.Maneuver`)."""
+
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def spec(self) -> Problem: ...
 
 QUANTITIES: dict[str, tuple[str, str]] = {
     "length": ("m", "tether lengths, shape (..., K)"),
@@ -77,7 +85,7 @@ def check_quantity(name: str) -> str:
 class Motion:
     """A forward-simulated motion of a solution's reel plan (:func:`planner.solving.verify.replay`).
 
-    ``trajectory`` is the simulator's :class:`~planner.simulation.simulator.Trajectory` (internal
+    ``trajectory`` is the simulator's :class:`~planner.simulation.trajectory.Trajectory` (internal
     units); :meth:`sample` gives any of :data:`QUANTITIES` in SI and named units.
     """
 
@@ -159,7 +167,7 @@ class Result:
     independent KKT residuals), ``note`` (what the repairs did), ``wall_time_s``.
     """
 
-    def __init__(self, maneuver: Maneuver, solution: Solution, verification: Verification | None,
+    def __init__(self, maneuver: Solved, solution: Solution, verification: Verification | None,
                  kkt: KKTReport | None, *, wall_time_s: float, note: str = "", warm_start: str | None = None,
                  checked: bool = True) -> None:
         self.maneuver = maneuver

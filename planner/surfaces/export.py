@@ -34,7 +34,8 @@ import numpy as np
 
 from planner.physics.derived import derived_quantities
 from planner.problem.spec import Problem
-from planner.simulation.simulator import Trajectory, tension_on_grid
+from planner.simulation.simulator import tension_on_grid
+from planner.simulation.trajectory import Trajectory
 from planner.solving.kkt import KKTReport
 from planner.solving.solution import Solution
 from planner.solving.verified_solve import is_verified

@@ -18,7 +18,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from planner.simulation.simulator import Trajectory  # noqa: E402
+from planner.simulation.trajectory import Trajectory  # noqa: E402
 from planner.solving.fidelity import ReplayReport  # noqa: E402
 from planner.surfaces.atomic import atomic_path, write_text_atomic  # noqa: E402
 

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from planner.physics.constants import Units
-from planner.simulation.simulator import Trajectory
+from planner.simulation.trajectory import Trajectory
 from planner.surfaces.atomic import write_atomic
 
 

@@ -19,7 +19,8 @@ import numpy as np
 
 from planner.problem import reels
 from planner.problem.initial import InitialState
-from planner.simulation.simulator import Trajectory, simulate, tension_on_grid
+from planner.simulation.simulator import simulate, tension_on_grid
+from planner.simulation.trajectory import Trajectory
 from planner.transcription.nlp import Transcription
 
 

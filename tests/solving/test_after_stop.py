@@ -15,7 +15,8 @@ from planner.problem.initial import triangle_state
 from planner.problem.reels import CosineReel
 from planner.problem.reference import reference_orbit
 from planner.problem.spec import Problem
-from planner.simulation.simulator import Trajectory, simulate
+from planner.simulation.simulator import simulate
+from planner.simulation.trajectory import Trajectory
 from planner.solving.after_stop import after_stop
 from planner.solving.verified_solve import solve_verified
 from planner.transcription.model import PointModel

@@ -29,7 +29,8 @@ from planner.problem.files import load_problem
 from planner.problem.initial import triangle_state
 from planner.problem.reference import reference_orbit
 from planner.problem.spec import FormationSpec, OrbitSpec, Problem, tilt_azimuth_normal
-from planner.simulation.simulator import Trajectory, simulate
+from planner.simulation.simulator import simulate
+from planner.simulation.trajectory import Trajectory
 from planner.surfaces.trajectory_csv import write_trajectory_csv
 
 _HELP = """Simulate the coupled CM and formation motion with the forward simulator. The reel law
