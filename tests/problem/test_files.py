@@ -8,7 +8,6 @@ valid file in exactly one respect.
 from __future__ import annotations
 
 import copy
-import json
 import math
 import time
 import tomllib
@@ -19,6 +18,7 @@ from typing import Any
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from tomli_w import dumps as toml_dumps
 
 from planner.errors import InputError, ProblemFileError
 from planner.problem.files import (
@@ -35,43 +35,6 @@ ROOT = Path(__file__).resolve().parents[2]
 PROBLEMS = ROOT / "problems"
 DATA = ROOT / "tests" / "data"
 NAMED = sorted(p.stem for p in PROBLEMS.glob("*.toml"))
-
-
-def toml_value(v: Any) -> str:
-    """One TOML value (the subset the problem files use)."""
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        if math.isnan(v):
-            return "nan"
-        if math.isinf(v):
-            return "inf" if v > 0 else "-inf"
-        return repr(v)
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, list):
-        return "[" + ", ".join(toml_value(x) for x in v) + "]"
-    raise TypeError(type(v))
-
-
-def toml_dumps(data: dict[str, Any]) -> str:
-    """Write a parsed problem back to TOML (scalars first, then sub-tables)."""
-    lines: list[str] = []
-
-    def emit(table: dict[str, Any], prefix: str) -> None:
-        if prefix:
-            lines.append(f"[{prefix}]")
-        for k, v in table.items():
-            if not isinstance(v, dict):
-                lines.append(f"{k} = {toml_value(v)}")
-        for k, v in table.items():
-            if isinstance(v, dict):
-                emit(v, f"{prefix}.{k}" if prefix else k)
-
-    emit(data, "")
-    return "\n".join(lines) + "\n"
 
 
 def base(name: str = "deploy") -> dict[str, Any]:

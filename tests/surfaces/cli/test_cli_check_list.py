@@ -18,6 +18,7 @@ from typing import Any
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from tomli_w import dumps as toml_dumps
 
 from planner.surfaces.cli.main import build_parser, main
 
@@ -125,28 +126,6 @@ def test_list_text_and_json() -> None:
 # -- property test: malformed variants of the valid files through the CLI -------------------------
 
 BASES = {name: tomllib.loads((ROOT / "problems" / f"{name}.toml").read_text()) for name in NAMED}
-
-
-def toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, float) and not math.isfinite(v):
-        return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf")
-    if isinstance(v, int | float):
-        return repr(v)
-    if isinstance(v, str):
-        return json.dumps(v)
-    return "[" + ", ".join(toml_value(x) for x in v) + "]"
-
-
-def toml_dumps(data: dict[str, Any], prefix: str = "") -> str:
-    lines = [f"[{prefix}]"] if prefix else []
-    lines += [f"{k} = {toml_value(v)}" for k, v in data.items() if not isinstance(v, dict)]
-    text = "\n".join(lines) + "\n"
-    for k, v in data.items():
-        if isinstance(v, dict):
-            text += toml_dumps(v, f"{prefix}.{k}" if prefix else k)
-    return text
 
 
 @st.composite

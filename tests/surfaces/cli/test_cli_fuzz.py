@@ -16,9 +16,7 @@ from __future__ import annotations
 import contextlib
 import io
 import json
-import math
 import os
-import re
 import tempfile
 import time
 import tomllib
@@ -28,6 +26,7 @@ from typing import Any
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from tomli_w import dumps
 
 from planner.surfaces.cli.main import main
 
@@ -35,47 +34,6 @@ ROOT = Path(__file__).resolve().parents[3]
 BASES = {"minimal": ROOT / "tests" / "data" / "minimal.toml",
          "bench-planar-deploy": ROOT / "problems" / "bench-planar-deploy.toml"}
 ESCAPES = (Path("/tmp/tetherplan-escape"), Path("/tmp/tetherplan-pwned"))
-
-_BARE = re.compile(r"^[A-Za-z0-9_-]+$")
-
-
-def _key(k: str) -> str:
-    return k if _BARE.match(k) else json.dumps(k)
-
-
-def _value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf") if math.isinf(v) else repr(v)
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, list):
-        return "[" + ", ".join(_value(x) for x in v) + "]"
-    if isinstance(v, dict):
-        return "{" + ", ".join(f"{_key(k)} = {_value(x)}" for k, x in v.items()) + "}"
-    raise TypeError(type(v))
-
-
-def dumps(data: dict[str, Any]) -> str:
-    """TOML text of ``data`` (scalars first, then sub-tables)."""
-    lines: list[str] = []
-
-    def emit(table: dict[str, Any], prefix: str) -> None:
-        if prefix:
-            lines.append(f"[{prefix}]")
-        for k, v in table.items():
-            if not isinstance(v, dict):
-                lines.append(f"{_key(k)} = {_value(v)}")
-        for k, v in table.items():
-            if isinstance(v, dict):
-                emit(v, f"{prefix}.{_key(k)}" if prefix else _key(k))
-
-    emit(data, "")
-    return "\n".join(lines) + "\n"
-
 
 FLOATS = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.sampled_from(
     [0.0, -0.0, 5e-324, 1e-310, 1e-300, 1e300, 1.7976931348623157e308, -1.0, 1e-9, 1e9]))
