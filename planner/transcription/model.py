@@ -187,6 +187,7 @@ class PointModel:
             raise ValueError("the spin_deviation objective needs the initial moment of inertia")
         self.point = self._point_function()
         self.check = self._check_function()
+        self.check_rows = self._check_residual_function()
 
     def unpack(self, xs: ca.SX, us: ca.SX, zs: ca.SX, R_ref: ca.SX) -> dict[str, ca.SX]:
         """Physical quantities of one node from its scaled variables."""
@@ -306,12 +307,26 @@ class PointModel:
         T = ca.cse(ca.solve(A, bvec) / self.scales.tension)
         return ca.Function("check_point", [xs, us, R_ref, t], [T], ["xs", "us", "R_ref", "t"], ["T"])
 
-    def check_residual(self, xs: ca.SX, us: ca.SX, zs: ca.SX, R_ref: ca.SX, t: ca.SX | float) -> ca.SX:
-        """``(A T - b) / (l_ref^2 w_ref^2)`` of scaled variables at a check point (Hill time ``t``)."""
+    def _check_residual_function(self) -> ca.Function:
+        """``(xs, us, zs, R_ref, t) -> (A T - b) / (l_ref^2 w_ref^2)`` at a check point.
+
+        One function of the tension system built once and called at every check point: building
+        the expression anew at each of them was three quarters of the NLP build
+        (bench-planar-deploy at 40 intervals: 2.6 of 3.4 s).
+        """
+        lay = self.layout
+        xs, us, R_ref = ca.SX.sym("xs", lay.nx), ca.SX.sym("us", lay.nu), ca.SX.sym("R_ref", 3)
+        zs, t = ca.SX.sym("zs", lay.nz), ca.SX.sym("t")
         q = self.unpack(xs, us, zs, R_ref)
         A, bvec = fm.tension_system(self.formation, q["R"], q["r"], q["v"], q["l"], q["ldot"], q["lddot"],
                                     t=t)
-        return (A @ q["T"] - bvec) / self.scales.tension_equation
+        res = ca.cse((A @ q["T"] - bvec) / self.scales.tension_equation)
+        return ca.Function("check_residual", [xs, us, zs, R_ref, t], [res], ["xs", "us", "zs", "R_ref", "t"],
+                           ["res"])
+
+    def check_residual(self, xs: ca.SX, us: ca.SX, zs: ca.SX, R_ref: ca.SX, t: ca.SX | float) -> ca.SX:
+        """``(A T - b) / (l_ref^2 w_ref^2)`` of scaled variables at a check point (Hill time ``t``)."""
+        return self.check_rows(xs, us, zs, R_ref, t)
 
     def taut_after_stop(self, xs: ca.SX, R_ref: ca.SX) -> ca.SX:
         """Least tensions of the final configuration left spinning rigidly with the reels stopped.
