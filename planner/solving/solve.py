@@ -263,10 +263,25 @@ def prepare(problem: Problem, *, intervals: int | None = None, degree: int | Non
     blocks = block_derivatives(tr, codegen=codegen) if derivatives == "blocks" else None
     if blocks is not None:
         opts.update(blocks.options())
-    solver = ca.nlpsol("tetherplan", "ipopt", tr.nlp, opts)
+    solver = ca.nlpsol("tetherplan", "ipopt", tr.nlp if blocks is None else _called_oracle(tr), opts)
     kind = "casadi" if blocks is None else "compiled" if codegen else "templates"
     return Prepared(tr, initial, solver, time.perf_counter() - start, derivatives=kind, callback=progress,
                     reference_orbit_s=reference_s)
+
+
+def _called_oracle(tr: Transcription) -> dict[str, ca.MX]:
+    """The NLP as calls of two functions of the flat graph, ``f(x)`` and ``g(x)``.
+
+    With the derivatives assembled from blocks the solver needs of the flat graph only ``f``, ``g``
+    and the gradient of ``f``; handed the SX expressions, ``nlpsol`` builds each of its functions from
+    the whole graph anew (bench-planar-deploy at 80 intervals: 2.3 s of initialisation against
+    1.2 s for the same solver on the two calls). The values are the same functions'.
+    """
+    x = tr.nlp["x"]
+    f = ca.Function("nlp_objective", [x], [tr.nlp["f"]], ["x"], ["f"])
+    g = ca.Function("nlp_constraints", [x], [tr.nlp["g"]], ["x"], ["g"])
+    w = ca.MX.sym("x", x.numel())
+    return {"x": w, "f": f(w), "g": g(w)}
 
 
 def run(prep: Prepared, guess: Guess) -> Solution:
