@@ -41,9 +41,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
-import casadi as ca
-
+from planner.lazy import lazy_module
 from planner.physics import hill
 from planner.physics.constants import (
     AU_M,
@@ -55,6 +55,11 @@ from planner.physics.constants import (
 )
 from planner.physics.hill import Expr
 from planner.physics.sun import mean_anomaly_at_epoch, sun_geometry
+
+if TYPE_CHECKING:
+    import casadi as ca
+else:
+    ca = lazy_module("casadi")
 
 GRAVITY_MODELS = ("hill", "cr3bp")
 """Names of the gravity models: Hill's expansion, or the exact restricted three-body problem."""

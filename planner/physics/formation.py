@@ -20,15 +20,21 @@ Every expression builder takes CasADi ``SX``/``MX``/``DM`` arguments; ``r`` and 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import casadi as ca
 import numpy as np
 
+from planner.lazy import lazy_module
 from planner.physics import forces as fc
 from planner.physics import hill
 from planner.physics.constants import DEFAULT_UNITS, Units
 from planner.physics.forces import ForceModel
 from planner.physics.hill import Expr
+
+if TYPE_CHECKING:
+    import casadi as ca
+else:
+    ca = lazy_module("casadi")
 
 
 class DegenerateFormationError(ValueError):

@@ -13,10 +13,16 @@ from __future__ import annotations
 
 import functools
 import math
-from typing import TypeAlias
+from typing import TYPE_CHECKING, TypeAlias
 
-import casadi as ca
 import numpy as np
+
+from planner.lazy import lazy_module
+
+if TYPE_CHECKING:
+    import casadi as ca
+else:
+    ca = lazy_module("casadi")
 
 Expr: TypeAlias = "ca.SX | ca.MX | ca.DM"
 """A CasADi expression: every builder here takes and returns ``SX``, ``MX`` or ``DM``."""

@@ -32,9 +32,9 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.integrate import OdeSolution
 
 from planner.errors import InputError, SolveError
 from planner.physics.constants import DEFAULT_UNITS, EARTH_RADIUS_M, Units
@@ -48,6 +48,9 @@ from planner.physics.orbits_families import (
     value_range,
 )
 from planner.physics.orbits_shooting import CorrectionFailed, propagate
+
+if TYPE_CHECKING:
+    from scipy.integrate import OdeSolution
 
 BRANCHES = ("northern", "southern")
 _MIRROR_Z = np.array([1.0, 1.0, -1.0, 1.0, 1.0, -1.0])
@@ -270,17 +273,40 @@ def find_orbit(
     ``segment`` as in :func:`periodic_orbit`. The range check is made here so that error
     messages quote kilometres.
     """
+    quantity, value_hill = check_selection(family, parameter, value, branch, units, segment)
+    return periodic_orbit(family, quantity, value_hill, branch, segment)
+
+
+def check_selection(
+    family: str, parameter: str, value: float, branch: str | None = "northern", units: Units = DEFAULT_UNITS,
+    segment: int | None = None,
+) -> tuple[str, float]:
+    """Every check :func:`find_orbit` makes before it corrects an orbit; ``(quantity, value)`` in Hill units.
+
+    The family, the parameter, the branch and the value's range (from the tabulated family
+    skeleton of :mod:`planner.physics.orbits_tables`, no integration) are checked with the same
+    messages as :func:`find_orbit`'s. What remains for :func:`find_orbit` is the differential
+    correction of the member, which the continuation that tabulated the family found convergent
+    along all of it.
+
+    Raises
+    ------
+    InputError
+        As :func:`find_orbit` for a bad family, parameter, branch, value or segment.
+    """
     quantity = {"ax_km": "ax", "az_km": "az", "jacobi": "jacobi"}.get(parameter)
     if quantity is None:
         raise InputError(f"unknown orbit parameter {parameter!r}; choose ax_km, az_km or jacobi")
     _check_family(family, quantity)
+    if family == "halo" and branch not in BRANCHES:
+        raise InputError(f"unknown halo branch {branch!r}; choose northern or southern")
     value_f = float(value)
     if quantity == "jacobi":
         _select(family, quantity, value_f, segment)
-        return periodic_orbit(family, quantity, value_f, branch, segment)
+        return quantity, value_f
     scale = units.hill_to_km(1.0)
     _select(family, quantity, value_f / scale, segment, scale, " km")
-    return periodic_orbit(family, quantity, value_f / scale, branch, segment)
+    return quantity, value_f / scale
 
 
 @functools.cache

@@ -32,13 +32,19 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.optimize import brentq, minimize_scalar
 
+from planner.lazy import lazy_module
 from planner.physics.constants import AU_M, DEFAULT_UNITS, EARTH_RADIUS_M
 from planner.physics.hill import jacobi_fn
 from planner.physics.orbits_shooting import CorrectionFailed, HalfOrbit, correct_on_plane, extrema, propagate
+
+if TYPE_CHECKING:
+    from scipy import optimize
+else:
+    optimize = lazy_module("scipy.optimize")
 
 QUANTITIES = ("ax", "az", "jacobi")
 
@@ -182,7 +188,7 @@ def _boundary(defn: FamilyDef, a: Knot, b: Knot, cause: str) -> Knot:
             trials[sigma] = between(defn, a, b, sigma)
         return trials[sigma].value(key) - level
 
-    root = brentq(g, 0.0, 1.0, xtol=1.0e-13, rtol=4.0 * np.finfo(float).eps)
+    root = optimize.brentq(g, 0.0, 1.0, xtol=1.0e-13, rtol=4.0 * np.finfo(float).eps)
     g(root)
     return trials[root]
 
@@ -229,7 +235,7 @@ def refine_extremum(defn: FamilyDef, a: Knot, b: Knot, quantity: str, sign: floa
             trials[sigma] = between(defn, a, b, sigma)
         return -sign * trials[sigma].value(quantity)
 
-    res = minimize_scalar(f, bounds=(0.0, 1.0), method="bounded", options={"xatol": 1.0e-9})
+    res = optimize.minimize_scalar(f, bounds=(0.0, 1.0), method="bounded", options={"xatol": 1.0e-9})
     f(float(res.x))
     return trials[float(res.x)]
 

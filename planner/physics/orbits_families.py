@@ -34,10 +34,11 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.optimize import brentq
 
+from planner.lazy import lazy_module
 from planner.physics.hill import L2_X, jacobi_fn, l2_characteristic_exponents
 from planner.physics.orbits_continuation import (
     FAMILIES,
@@ -52,6 +53,11 @@ from planner.physics.orbits_continuation import (
 )
 from planner.physics.orbits_richardson import richardson_halo
 from planner.physics.orbits_shooting import CorrectionFailed, HalfOrbit, correct
+
+if TYPE_CHECKING:
+    from scipy import optimize
+else:
+    optimize = lazy_module("scipy.optimize")
 
 _LYAPUNOV_FIRST_X0 = L2_X + 0.005
 _VERTICAL_FIRST_VZ0 = 0.02
@@ -127,7 +133,8 @@ def halo_bifurcation_member() -> Knot:
     def c_of(x0: float) -> float:
         return vertical_coupling(_planar_at(x0, guess(x0)))
 
-    x_bif = brentq(c_of, float(a.state0[0]), float(k.state0[0]), xtol=1e-15, rtol=4 * np.finfo(float).eps)
+    x_bif = optimize.brentq(c_of, float(a.state0[0]), float(k.state0[0]), xtol=1e-15,
+                            rtol=4 * np.finfo(float).eps)
     return measure(_planar_at(x_bif, guess(x_bif)))
 
 
@@ -225,6 +232,6 @@ def locate(name: str, quantity: str, target: float, segment: Segment) -> Knot:
             last.append((sigma, trials[sigma]))
         return trials[sigma].value(quantity) - target
 
-    sigma = brentq(f, 0.0, 1.0, xtol=1.0e-14, rtol=4.0 * np.finfo(float).eps, maxiter=80)
+    sigma = optimize.brentq(f, 0.0, 1.0, xtol=1.0e-14, rtol=4.0 * np.finfo(float).eps, maxiter=80)
     f(sigma)
     return trials[sigma]

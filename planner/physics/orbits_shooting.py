@@ -28,14 +28,22 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.integrate import OdeSolution, solve_ivp
-from scipy.optimize import minimize_scalar
 
+from planner.lazy import lazy_module
 from planner.physics.hill import state_rhs_fn, variational_rhs_fn
+
+if TYPE_CHECKING:
+    import casadi as ca
+    from scipy import integrate, optimize
+    from scipy.integrate import OdeSolution
+else:
+    ca = lazy_module("casadi")
+    integrate = lazy_module("scipy.integrate")
+    optimize = lazy_module("scipy.optimize")
 
 RTOL = 1.0e-12
 """Relative tolerance of every corrector integration."""
@@ -104,7 +112,7 @@ def propagate(
     fn = variational_rhs_fn() if stm else state_rhs_fn()
     y0 = np.concatenate([s0, np.eye(6).ravel(order="F")]) if stm else np.asarray(s0, dtype=float)
     rtol, atol = (RTOL_DENSE, ATOL_DENSE) if tight else (RTOL, ATOL)
-    sol = solve_ivp(
+    sol = integrate.solve_ivp(
         _numeric(fn), (0.0, t_end), y0, method="DOP853", rtol=rtol, atol=atol, dense_output=dense,
         events=_near_earth,
     )
@@ -143,7 +151,7 @@ def half_orbit(s0: np.ndarray, axis: int, *, stm: bool = True) -> HalfOrbit:
     crossing.direction = direction  # type: ignore[attr-defined]
     fn = variational_rhs_fn() if stm else state_rhs_fn()
     y0 = np.concatenate([s0, np.eye(6).ravel(order="F")]) if stm else s0
-    sol = solve_ivp(
+    sol = integrate.solve_ivp(
         _numeric(fn), (0.0, T_MAX), y0, method="DOP853", rtol=RTOL, atol=ATOL,
         events=(crossing, _near_earth),
     )
@@ -264,7 +272,7 @@ def extrema(sol: OdeSolution, t_end: float, g: Callable[[np.ndarray], np.ndarray
                 return sign * float(g(sol(t)[:6].reshape(6, 1))[0])
 
             bounds = (ts[i - 1], ts[i + 1])
-            r = minimize_scalar(h, bounds=bounds, method="bounded", options={"xatol": 1.0e-10})
+            r = optimize.minimize_scalar(h, bounds=bounds, method="bounded", options={"xatol": 1.0e-10})
             best = min(best, float(r.fun))
         out.append(sign * best)
     return out[0], out[1]

@@ -22,10 +22,15 @@ formulas.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
-import casadi as ca
-
+from planner.lazy import lazy_module
 from planner.physics.hill import Expr
+
+if TYPE_CHECKING:
+    import casadi as ca
+else:
+    ca = lazy_module("casadi")
 
 KEPLER_NEWTON_STEPS = 4
 """Newton steps on Kepler's equation; from ``E = M + e sin M`` (error below ``e^2``) four steps reach

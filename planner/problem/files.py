@@ -59,6 +59,7 @@ from __future__ import annotations
 import copy
 import functools
 import importlib
+import math
 import os
 import re
 import stat
@@ -310,6 +311,31 @@ def check_orbit_parameters(problem: Problem) -> None:
     if problem.orbit.family == "l2":
         return
     _solve_orbit_checked(problem.source, problem.orbit, problem.units)
+
+
+def check_orbit_range(problem: Problem) -> None:
+    """Report a bad orbit parameter from the tabulated families, without computing the orbit.
+
+    The same checks and messages as :func:`check_orbit_parameters` short of the differential
+    correction of the orbit itself (:func:`planner.physics.orbits.check_selection`), for
+    ``tetherplan check``: NumPy only, no integration. Does nothing for ``family = "l2"``.
+
+    Raises
+    ------
+    ProblemFileError
+        Naming ``orbit.<parameter>`` for a value outside its family.
+    """
+    orbit = problem.orbit
+    if orbit.family == "l2":
+        return
+    from planner.physics.orbits import check_selection  # the family tables: NumPy only
+
+    try:
+        value = orbit.value if orbit.value is not None else math.nan
+        check_selection(orbit.family, orbit.parameter or "", value, orbit.branch, problem.units)
+    except InputError as exc:
+        message = str(exc).splitlines()[0] if str(exc) else "outside the range of the orbit family"
+        raise ProblemFileError(problem.source, f"orbit.{orbit.parameter}", message) from None
 
 
 def _period_s(source: str, orbit: OrbitSpec, units: Units) -> float:

@@ -23,8 +23,11 @@ def presolve_checks(problem: Problem, orbit: bool = True) -> list[Violation]:
     problem
         A parsed problem.
     orbit
-        Also compute the reference orbit and build the initial state on it (for ``family = "l2"``
-        the initial state is built either way: it needs no orbit solve).
+        Compute the reference orbit and build the initial state on it. Without it the initial
+        state is built on L2 instead: the satellites' positions and velocities relative to the
+        CM, all that can fail to build, do not depend on the CM's state
+        (:func:`planner.problem.initial.triangle_state` only copies it), so the same files pass;
+        what is left out is the orbit's own computation (NumPy only, no CasADi or SciPy).
 
     Raises
     ------
@@ -37,14 +40,17 @@ def presolve_checks(problem: Problem, orbit: bool = True) -> list[Violation]:
                                "the planner solves triangle formations: three satellites joined by three "
                                f"tethers (this file has {len(problem.formation.masses_kg)} satellites and "
                                f"{problem.n_tethers} tethers)")
-    if orbit or problem.orbit.family == "l2":
-        from planner.problem.initial import initial_state
-        from planner.problem.reference import reference_orbit
+    from planner.problem.initial import ReferenceTrajectory, StationaryPoint, initial_state
 
-        try:
-            initial_state(problem, reference_orbit(problem.orbit, problem.units))
-        except ProblemFileError:
-            raise
-        except InputError as exc:
-            raise ProblemFileError(problem.source, "formation", str(exc)) from None
+    try:
+        reference: ReferenceTrajectory = StationaryPoint()
+        if orbit:
+            from planner.problem.reference import reference_orbit
+
+            reference = reference_orbit(problem.orbit, problem.units)
+        initial_state(problem, reference)
+    except ProblemFileError:
+        raise
+    except InputError as exc:
+        raise ProblemFileError(problem.source, "formation", str(exc)) from None
     return necessary_conditions(problem)

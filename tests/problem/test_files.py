@@ -22,6 +22,8 @@ from hypothesis import strategies as st
 
 from planner.errors import InputError, ProblemFileError
 from planner.problem.files import (
+    check_orbit_parameters,
+    check_orbit_range,
     list_problems,
     load_problem,
     parse_problem,
@@ -368,6 +370,30 @@ def test_orbit_range_checked_on_request() -> None:
     start = time.perf_counter()
     load_problem("deploy", check_orbit=True)
     assert time.perf_counter() - start < 0.05  # cached: no orbit solve the second time
+
+
+@pytest.mark.parametrize(("family", "parameter", "value", "inside"), [
+    ("halo", "az_km", 5.0e6, False), ("halo", "ax_km", 5.0e6, False), ("halo", "jacobi", 20.0, False),
+    ("lyapunov", "ax_km", 9.0e6, False), ("halo", "az_km", 120000.0, True),
+    ("lyapunov", "ax_km", 300000.0, True),
+    ("vertical", "az_km", 9.0e6, True),  # the vertical family grows without bound (orbits module docstring)
+])
+def test_the_tabulated_range_check_agrees_with_the_orbit_solver(family: str, parameter: str, value: float,
+                                                               inside: bool) -> None:
+    # The range check from the family tables against the check that computes the orbit itself:
+    # the same verdict and the same message, for values outside and inside a family.
+    data = base("deploy")
+    data["orbit"] = {"family": family, parameter: value}
+    problem = parse_problem(toml_dumps(data), "orbit.toml")
+    outcomes = []
+    for check in (check_orbit_range, check_orbit_parameters):
+        try:
+            check(problem)
+            outcomes.append(None)
+        except ProblemFileError as exc:
+            outcomes.append((exc.key, str(exc)))
+    assert outcomes[0] == outcomes[1]
+    assert (outcomes[0] is None) == inside
 
 
 def test_duration_in_periods_uses_the_orbit() -> None:

@@ -4,10 +4,13 @@ Prints ``ok: NAME (summary)`` and exits 0 for a valid file; an invalid one is on
 stderr and exit code 2 (raised as :class:`planner.errors.ProblemFileError` and reported by
 the dispatcher). Every check ``solve`` makes before it builds the NLP runs here too
 (:mod:`planner.problem.presolve`): a request the necessary conditions show infeasible is one
-line and exit code 1, as ``solve`` would report it. For a problem the reference orbit is
-computed too (an amplitude outside its family's range is an error) unless ``--no-orbit`` is
-given. A file with a top-level ``base_problem`` key is a sweep file
-(:mod:`planner.studies.sweep_spec`).
+line and exit code 1, as ``solve`` would report it. For a problem the orbit parameter is
+checked too (an amplitude outside its family's range is an error) unless ``--no-orbit`` is
+given: against the tabulated families, so that ``check`` needs NumPy alone, not CasADi or
+SciPy. The differential correction of the orbit itself is left to ``solve``, and the output
+says so in a second line (``solve_time_checks`` with ``--json``). A duration in periods
+of the orbit still needs the orbit's period, and so the orbit solver. A file with a top-level
+``base_problem`` key is a sweep file (:mod:`planner.studies.sweep_spec`).
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ import tomllib
 from pathlib import Path
 
 from planner.errors import InfeasibleError, InputError
-from planner.problem.files import load_problem, read_bounded
+from planner.problem.files import check_orbit_range, load_problem, read_bounded
 from planner.problem.precheck import summarize
 from planner.problem.presolve import presolve_checks
 from planner.problem.spec import Problem
@@ -57,20 +60,32 @@ def check_sweep(arg: str) -> str:
             f"base problem {spec.problem.name})")
 
 
+def at_solve_time(problem: Problem, orbit: bool) -> list[str]:
+    """The checks ``solve`` makes of ``problem`` that ``check`` leaves to it (with ``orbit``: not skipped)."""
+    if not orbit or problem.orbit.family == "l2":
+        return []
+    return [f"the differential correction of the {problem.orbit.family} orbit (its range is checked here)"]
+
+
 def run(args: argparse.Namespace) -> int:
     """Validate ``args.file`` and print the ``ok:`` line (errors propagate as InputError)."""
     if is_sweep_file(args.file):
         line = check_sweep(args.file)
         print(json.dumps({"ok": True, "kind": "sweep", "summary": line[len("ok: "):]}) if args.json else line)
         return 0
-    problem = load_problem(args.file, check_orbit=not args.no_orbit)
-    violations = presolve_checks(problem, orbit=not args.no_orbit)
+    problem = load_problem(args.file)
+    if not args.no_orbit:
+        check_orbit_range(problem)
+    violations = presolve_checks(problem, orbit=False)
     if violations:
         raise InfeasibleError(f"{problem.name}: infeasible (found before the solve): {summarize(violations)}")
+    later = at_solve_time(problem, not args.no_orbit)
     if args.json:
-        print(json.dumps(record(problem), indent=2))
+        print(json.dumps({**record(problem), "solve_time_checks": later}, indent=2))
     else:
         print(f"ok: {problem.name} ({summary(problem)})")
+        for item in later:
+            print(f"  checked at solve time: {item}")
     return 0
 
 
