@@ -13,12 +13,16 @@
 - ``summary.json`` (:mod:`planner.surfaces.export_json`), ``solution.npz``
   (:meth:`Solution.save`) and ``figures/*.png`` (:mod:`planner.surfaces.plots`).
 
-The set is written as a whole (:func:`planner.surfaces.output_set.write_set`): into a temporary
-folder inside ``out_dir``, then moved into place, ``summary.json`` last (an earlier run's summary
-and plan are removed first, so an interrupted export leaves no summary rather than a mismatched
-one); a failure while writing leaves none of the new files. A
-solve that is not optimal writes ``summary.json`` (status ``infeasible`` or ``failed``),
-``solution.npz`` and the figures but no ``profile.csv``, which cannot then pass for a plan.
+The results are written as a set (:func:`planner.surfaces.output_set.write_set`): into a
+temporary folder inside ``out_dir``, then moved into place, ``summary.json`` last (an earlier run's
+summary and plan are removed first, so an interrupted export leaves no summary rather than a
+mismatched one); a failure while writing leaves none of the new files. The figures are drawn
+after that, into ``out_dir/figures`` (with matplotlib's non-interactive Agg backend), and
+``summary.json`` is then written again with them in its ``files`` and ``timings``: a figure that
+cannot be drawn leaves the results in place, says so and how to redraw them
+(:class:`FiguresError`). A solve that is not optimal writes ``summary.json`` (status
+``infeasible`` or ``failed``), ``solution.npz`` and the figures but no ``profile.csv``, which
+cannot then pass for a plan.
 
 ``docs/outputs.md`` documents every file, column and key with its unit and meaning.
 """
@@ -42,7 +46,7 @@ from planner.solving.verify import Verification, control_ppoly
 from planner.surfaces import plots
 from planner.surfaces.atomic import write_text_atomic
 from planner.surfaces.export_json import summary, to_json
-from planner.surfaces.output_set import write_set
+from planner.surfaces.output_set import OutputError, write_set
 from planner.surfaces.trajectory_csv import write_trajectory_csv
 
 ROWS_PER_INTERVAL = 10
@@ -135,6 +139,7 @@ def write_results(out_dir: str | Path, problem: Problem, solution: Solution,
     """
     began = time.perf_counter()
     out = Path(out_dir)
+    summaries: list[dict[str, Any]] = []
 
     def write(stage: Path) -> None:
         written: list[Path] = []
@@ -144,15 +149,46 @@ def write_results(out_dir: str | Path, problem: Problem, solution: Solution,
         written.append(solution.save(stage / "solution.npz"))
         data = summary(problem, solution, verification, kkt, wall_time_s=wall_time_s, warm_start=warm_start,
                        files=[p.name for p in written] + ["summary.json"])
-        drawn = time.perf_counter()
-        if figures:
-            fig_paths = plots.draw_all(stage / "figures", solution, data)
-            data["files"] += [str(p.relative_to(stage)) for p in fig_paths]
         if timings is not None:
             now = time.perf_counter()
-            data["timings"] = {**timings, "export_s": drawn - began,
-                               "figures_s": now - drawn if figures else 0.0,
+            data["timings"] = {**timings, "export_s": now - began, "figures_s": 0.0,
                                "total_s": now - (began if started is None else started)}
         write_text_atomic(stage / "summary.json", to_json(data))
+        summaries.append(data)
 
-    return write_set(out, write)
+    paths = write_set(out, write)
+    if not figures:
+        return paths
+    return paths + _draw_figures(out, solution, summaries[0], began if started is None else started)
+
+
+def _draw_figures(out: Path, solution: Solution, data: dict[str, Any], started: float) -> list[Path]:
+    """Draw ``out/figures/*.png`` after the results are in place, then list them in ``summary.json``.
+
+    A figure that cannot be drawn leaves the results as written (``summary.json`` without the
+    figures: the earlier run's are removed first) and raises :class:`FiguresError`.
+    """
+    drawn = time.perf_counter()
+
+    def remove_figures() -> None:
+        for name in plots.FIGURES:
+            (out / "figures" / name).unlink(missing_ok=True)
+
+    remove_figures()  # an earlier run's: the summary lists only figures of this one
+    try:
+        fig_paths = plots.draw_all(out / "figures", solution, data)
+    except Exception as exc:  # any failure of the drawing: the results written above stay
+        remove_figures()
+        cause = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc) or type(exc).__name__
+        raise FiguresError(f"the results are written to {out}, but the figures could not be drawn ({cause}); "
+                           f"redraw them with: tetherplan plot {out}") from None
+    data["files"] += [str(p.relative_to(out)) for p in fig_paths]
+    if data.get("timings") is not None:
+        now = time.perf_counter()
+        data["timings"] = {**data["timings"], "figures_s": now - drawn, "total_s": now - started}
+    write_text_atomic(out / "summary.json", to_json(data))
+    return fig_paths
+
+
+class FiguresError(OutputError):
+    """The results are written but their figures could not be drawn (exit code 1)."""

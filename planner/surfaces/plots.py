@@ -183,7 +183,10 @@ def draw_all(folder: str | Path, solution: Solution, data: dict[str, Any]) -> li
     out = Path(folder)
     out.mkdir(parents=True, exist_ok=True)
     curves = _Curves(solution, data)
-    return [reels_figure(curves, data, out / "reels.png"),
-            tensions_figure(curves, data, out / "tensions.png"),
-            attitude_figure(curves, data, out / "attitude.png"),
-            cm_figure(curves, data, out / "cm_path.png")]
+    return [draw(curves, data, out / name) for name, draw in zip(FIGURES, _DRAWERS, strict=True)]
+
+
+FIGURES = ("reels.png", "tensions.png", "attitude.png", "cm_path.png")
+"""The files :func:`draw_all` writes, in its order."""
+
+_DRAWERS = (reels_figure, tensions_figure, attitude_figure, cm_figure)

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -39,3 +42,13 @@ def test_every_figure_states_problem_orbit_phase_and_margin(tmp_path: Path,
     (secondary,) = spin_axes["attitude.png"]
     assert secondary.get_ylabel() == "spin (multiples of n)"
     assert not any(spin_axes[name] for name in titles if name != "attitude.png")
+
+
+def test_figures_use_the_non_interactive_backend_whatever_the_environment_asks() -> None:
+    # MPLBACKEND names an interactive backend; drawing a solve's figures must not open (or need) a display.
+    code = "import matplotlib\nimport planner.surfaces.plots\nprint(matplotlib.get_backend())"
+    env = {**os.environ, "MPLBACKEND": "TkAgg"}
+    env.pop("DISPLAY", None)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120,
+                         check=True)
+    assert out.stdout.strip().lower() == "agg"

@@ -20,12 +20,12 @@ import importlib
 import json
 import tomllib
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from planner.errors import InfeasibleError, InputError
-from planner.problem.files import check_orbit_range, load_problem, read_bounded
-from planner.problem.precheck import summarize
-from planner.problem.presolve import presolve_checks
-from planner.problem.spec import Problem
+
+if TYPE_CHECKING:
+    from planner.problem.spec import Problem
 
 
 def summary(problem: Problem) -> str:
@@ -40,6 +40,8 @@ def summary(problem: Problem) -> str:
 
 def is_sweep_file(arg: str) -> bool:
     """Whether ``arg`` is a readable TOML file with a top-level ``base_problem`` key."""
+    from planner.problem.files import read_bounded
+
     path = Path(arg)
     try:
         if not path.is_file():
@@ -69,6 +71,11 @@ def at_solve_time(problem: Problem, orbit: bool) -> list[str]:
 
 def run(args: argparse.Namespace) -> int:
     """Validate ``args.file`` and print the ``ok:`` line (errors propagate as InputError)."""
+    # Imported here, not with the module: an argument error is reported before any of them loads.
+    from planner.problem.files import check_orbit_range, load_problem
+    from planner.problem.precheck import summarize
+    from planner.problem.presolve import presolve_checks
+
     if is_sweep_file(args.file):
         line = check_sweep(args.file)
         print(json.dumps({"ok": True, "kind": "sweep", "summary": line[len("ok: "):]}) if args.json else line)

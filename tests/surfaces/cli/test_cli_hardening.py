@@ -209,27 +209,60 @@ def test_a_busy_out_is_refused(tmp_path: Path) -> None:
 
 
 def test_a_write_failure_leaves_no_partial_set(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    from planner.surfaces import plots
+    from planner.solving.solution import Solution
 
     def full_disk(*args: object, **kwargs: object) -> None:
-        raise OSError(28, "No space left on device", "figures/reels.png")
+        raise OSError(28, "No space left on device", "solution.npz")
 
     out = tmp_path / "out"
     out.mkdir()
     (out / "summary.json").write_text("{}")  # an earlier run's set stays complete or goes as a whole
-    monkeypatch.setattr(plots, "draw_all", full_disk)
+    monkeypatch.setattr(Solution, "save", full_disk)
     code, _, err = run(solve_argv(out))
     one_line_refusal(code, err, "cannot write the results", "No space left on device", exit_code=1)
     assert sorted(os.listdir(out)) == ["summary.json"] and leftovers(out) == []
 
 
+def test_a_figure_failure_leaves_the_results_written(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from planner.surfaces import plots
+
+    real = plots.draw_all
+
+    def draw_then_fail(folder: Path, *args: object, **kwargs: object) -> list[Path]:
+        real(folder, *args, **kwargs)  # type: ignore[arg-type]
+        raise OSError(28, "No space left on device", "figures/cm_path.png")
+
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "figures").mkdir()
+    (out / "figures" / "reels.png").write_bytes(b"an earlier run's figure")
+    monkeypatch.setattr(plots, "draw_all", draw_then_fail)
+    code, _, err = run(solve_argv(out))
+    one_line_refusal(code, err, f"the results are written to {out}", "figures could not be drawn",
+                     "No space left on device", f"tetherplan plot {out}", exit_code=1)
+    import json
+
+    summary = json.loads((out / "summary.json").read_text("utf-8"))
+    assert summary["problem"] == "minimal" and not any(f.startswith("figures/") for f in summary["files"])
+    assert sorted(summary["files"]) == sorted(p.name for p in out.iterdir() if p.is_file())
+    assert list((out / "figures").iterdir()) == [] and leftovers(out) == []
+    monkeypatch.setattr(plots, "draw_all", real)
+    assert main(["plot", str(out)]) == 0  # the results written are enough to draw the figures
+    assert sorted(p.name for p in (out / "figures").iterdir()) == sorted(plots.FIGURES)
+
+
 @pytest.mark.slow
-def test_a_full_disk_leaves_no_partial_set(tmp_path: Path) -> None:
+def test_a_full_disk_keeps_the_results_without_partial_figures(tmp_path: Path) -> None:
     # 128 KiB hold the probe and solution.npz (29 KB at 4 intervals) but not the four figures (~250 KB).
     with small_filesystem(tmp_path / "small", "128k") as small:
         proc = process(solve_argv(small / "out"), tmp_path, timeout=300.0)
         one_line_refusal(proc.returncode, proc.stderr, "No space left on device", exit_code=1)
-        assert [p for p in (small / "out").rglob("*")] == []
+        # The results fit and are kept; the figures do not, and none is left half written.
+        assert "figures could not be drawn" in proc.stderr
+        written = sorted(p.name for p in (small / "out").rglob("*") if p.is_file())
+        assert "solution.npz" in written and "summary.json" in written
+        assert not any(p.suffix == ".png" for p in (small / "out").rglob("*"))
+        assert leftovers(small / "out") == []
 
 
 @pytest.mark.slow
