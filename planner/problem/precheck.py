@@ -105,32 +105,6 @@ def necessary_conditions(problem: Problem) -> list[Violation]:
     return [v for v in found if v is not None]
 
 
-def shortest_duration_s(problem: Problem) -> float | None:
-    """The shortest horizon the reel limits allow every tether, s (``None`` when they bound nothing).
-
-    The smallest ``T`` for which the reel kinematics of the module docstring hold on every tether
-    (the bisection of :func:`necessary_conditions`'s test, monotone in ``T``, to ``1e-9``
-    relative): a lower bound of any duration a plan can take, and of a minimum time.
-    """
-    b, f = problem.bounds, problem.final
-    if f.lengths_m is None or (b.rate_max_mps is None and b.accel_max_mps2 is None):
-        return None
-
-    def feasible(T: float) -> bool:
-        return all(_reel_violation(problem, k, T) is None for k in range(problem.n_tethers))
-
-    hi = SECONDS_PER_DAY
-    while not feasible(hi):
-        hi *= 2.0
-        if hi > 1e6 * SECONDS_PER_DAY:  # beyond any horizon: no bound worth giving
-            return None
-    lo = 0.0
-    while hi - lo > 1e-9 * hi:
-        mid = 0.5 * (lo + hi)
-        lo, hi = (lo, mid) if feasible(mid) else (mid, hi)
-    return hi
-
-
 def summarize(violations: list[Violation]) -> str:
     """One line for all violations; tethers failing the same way are named together."""
     groups: dict[str, list[int]] = {}

@@ -53,7 +53,6 @@ import numpy as np
 
 from planner.errors import InputError
 from planner.physics import formation as fm
-from planner.problem.precheck import shortest_duration_s
 from planner.problem.spec import Problem
 from planner.transcription import radau as co
 from planner.transcription.bounds import check_limits, node_bounds
@@ -90,28 +89,6 @@ Bound = float | np.ndarray
 
 Push = Callable[[Any, Bound, Bound, list[str], int], None]
 """``push(expr, lo, hi, names, j)``: add the rows ``lo <= expr <= hi`` at node ``j`` of an interval."""
-
-
-def guess_duration_s(problem: Problem) -> float:
-    """The horizon the guess spans, s: the file's duration, or for a minimum time a shorter start.
-
-    With a free final time that the objective weights (``objective.final_time > 0``) the guess
-    starts from the shortest duration the reel limits allow
-    (:func:`planner.problem.precheck.shortest_duration_s`, within the duration bounds) when that
-    is shorter than the file's guess: a lower bound of the optimum, and usually close to it, since
-    a minimum-time plan reels at its limits. Measured on deploy-min-time (guess 60 d, reel-limited
-    33.56 d, optimum 34.43 d): 101 IPOPT iterations from 60 d, 31 from 33.56 d, the same optimum
-    to 3e-10. A fixed horizon, or a free one that is not minimised, keeps the file's duration.
-    """
-    h = problem.horizon
-    if not (h.free_final_time and problem.objective.final_time > 0.0):
-        return h.duration_s
-    shortest = shortest_duration_s(problem)
-    if shortest is None:
-        return h.duration_s
-    lo = h.duration_min_s if h.duration_min_s is not None else 0.0
-    hi = h.duration_max_s if h.duration_max_s is not None else np.inf
-    return float(min(h.duration_s, min(max(shortest, lo), hi)))
 
 
 class Transcription:
@@ -152,8 +129,7 @@ class Transcription:
         self.nxd = self.reduction.nxd
         """Decision coordinates per node state (``layout.nx`` is the full state)."""
         units = problem.units
-        self.tau_nominal = units.time_to_hill(guess_duration_s(problem)) / self.scales.t_ref_hill
-        """The horizon of the guess and the scale of a free final time (:func:`guess_duration_s`)."""
+        self.tau_nominal = units.time_to_hill(problem.horizon.duration_s) / self.scales.t_ref_hill
         self.free_time = bool(problem.horizon.free_final_time)
         self.tau_points = co.radau_points(self.degree)
         self.mx_graph = graph == "map"

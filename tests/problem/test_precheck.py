@@ -7,7 +7,7 @@ import dataclasses
 import pytest
 
 from planner.problem.files import list_problems, load_problem
-from planner.problem.precheck import largest_change_m, necessary_conditions, shortest_duration_s
+from planner.problem.precheck import largest_change_m, necessary_conditions
 
 
 def test_largest_change_without_acceleration_limit() -> None:
@@ -41,23 +41,3 @@ def test_rate_violation_names_tether_and_numbers() -> None:
     assert [v.tether for v in found] == [1, 2, 3]
     # 4.0e-4 m/s x 86400 s = 34.56 m (deploy's rate limit, one day).
     assert "change by 1000 m in 1 d" in found[0].message and "allows 34.56 m" in found[0].message
-
-
-def test_the_shortest_duration_of_a_bang_coast_bang_reel() -> None:
-    # deploy-min-time: 1000 m from rest to rest at |ldot| <= 4e-4 m/s, |lddot| <= 1e-9 m/s^2.
-    # Accelerating to the rate limit takes 4e-4 / 1e-9 = 4e5 s over 80 m, braking the same; the
-    # other 840 m coast at 4e-4 m/s for 2.1e6 s: 2.9e6 s (33.56 days) in all.
-    p = load_problem("deploy-min-time")
-    shortest = shortest_duration_s(p)
-    assert shortest == pytest.approx(2.9e6, rel=1e-8)
-    horizon = dataclasses.replace(p.horizon, duration_max_s=0.999 * 2.9e6)
-    assert necessary_conditions(dataclasses.replace(p, horizon=horizon))  # any shorter is infeasible
-    assert not necessary_conditions(dataclasses.replace(p, horizon=dataclasses.replace(horizon,
-                                                                                       duration_max_s=2.9e6)))
-
-
-def test_no_shortest_duration_without_reel_limits() -> None:
-    p = load_problem("deploy-min-time")
-    bounds = dataclasses.replace(p.bounds, rate_max_mps=None, accel_max_mps2=None)
-    free = dataclasses.replace(p, bounds=bounds)
-    assert shortest_duration_s(free) is None

@@ -15,7 +15,7 @@ from planner.problem.files import load_problem
 from planner.problem.initial import initial_state
 from planner.problem.reference import reference_orbit
 from planner.transcription import radau as co
-from planner.transcription.nlp import Transcription, guess_duration_s
+from planner.transcription.nlp import Transcription
 
 
 def _build(n: int = 4, d: int = 3, **kw: object) -> Transcription:
@@ -297,24 +297,3 @@ def test_spin_deviation_is_measured_from_the_torque_free_spin(side_m: float, spi
                         ca.DM(ref.state(0.0)[0:3]))
     got = float(ca.evalf(tr.model.integrand(q, ca.DM(0.0))))
     assert got == pytest.approx(expected, abs=1e-12)
-
-
-def test_a_minimum_time_guess_starts_at_the_shortest_reel_duration() -> None:
-    """deploy-min-time's file guesses 60 days; its reels need at least 2.9e6 s (33.56 days, the
-    bang-coast-bang reel of tests/problem/test_precheck.py), which is where the guess starts. A
-    fixed horizon, a free one the objective does not weight, or a file guess already shorter keep
-    the file's duration."""
-    p = load_problem("deploy-min-time")
-    assert p.horizon.duration_s == pytest.approx(60 * 86400.0)
-    assert guess_duration_s(p) == pytest.approx(2.9e6, rel=1e-8)
-    ref = reference_orbit(p.orbit, p.units)
-    tr = Transcription(p, initial_state(p, ref), ref, intervals=2, degree=3, hull_checks=False)
-    assert tr.tau_nominal * tr.scales.t_ref_hill == pytest.approx(p.units.time_to_hill(2.9e6), rel=1e-8)
-    not_weighted = dataclasses.replace(p, objective=dataclasses.replace(p.objective, final_time=0.0))
-    assert guess_duration_s(not_weighted) == p.horizon.duration_s
-    short = dataclasses.replace(p, horizon=dataclasses.replace(p.horizon, duration_s=20 * 86400.0))
-    assert guess_duration_s(short) == 20 * 86400.0
-    floor = dataclasses.replace(p, horizon=dataclasses.replace(p.horizon, duration_min_s=40 * 86400.0))
-    assert guess_duration_s(floor) == 40 * 86400.0  # within the duration bounds
-    fixed = load_problem("deploy")
-    assert guess_duration_s(fixed) == fixed.horizon.duration_s
