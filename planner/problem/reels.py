@@ -349,6 +349,12 @@ class PiecewisePolynomialReel:
         return float(self._poly.x[-1])
 
     @property
+    def polynomial(self) -> PPoly:
+        """Length, rate and acceleration as one :class:`~scipy.interpolate.PPoly` with ``c`` of shape
+        ``(k, m, 3, K)``, the values :meth:`profile` takes on ``[0, t_end)``."""
+        return self._poly
+
+    @property
     def breakpoints(self) -> tuple[float, ...]:
         """Breakpoints of the acceleration polynomial after ``t = 0`` (Hill units)."""
         return tuple(float(x) for x in self._poly.x[1:])

@@ -32,7 +32,6 @@ each axis of the delivered acceleration, ``u_applied = (1 + epsilon) u``.
 
 from __future__ import annotations
 
-import bisect
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -41,6 +40,7 @@ from scipy.interpolate import CubicSpline, PPoly
 
 from planner.problem.reels import PiecewisePolynomialReel, ReelProfile
 from planner.problem.reels_ppoly import _taylor_on, merge_ppolys
+from planner.simulation.polyeval import ClampedPoly
 
 Path = Callable[[float], tuple[np.ndarray, np.ndarray]]
 
@@ -167,17 +167,40 @@ class HillTracker:
 
     def feedback(self, t: float, R: np.ndarray, V: np.ndarray) -> np.ndarray:
         """The delivered feedback acceleration (Hill units) at ``(t, R, V)``: ``-K_R dR - K_V dV`` of
-        :func:`hill_gain`, written out (it runs at every right-hand side)."""
+        :func:`hill_gain`, written out on plain floats (it runs at every right-hand side)."""
         Rp, Vp = self.path(t)
-        dR, dV = R - Rp, V - Vp
+        p0, p1, p2 = Rp.tolist()
+        x0, x1, x2 = (R - Rp).tolist()
+        w0, w1, w2 = (V - Vp).tolist()
         k = self.rate
-        r2 = float(Rp @ Rp)
-        G_dR = (3.0 * float(Rp @ dR) * Rp - r2 * dR) / r2**2.5
-        G_dR[0] += 3.0 * dR[0]
-        G_dR[2] -= dR[2]
-        C_dV = np.array([-2.0 * dV[1], 2.0 * dV[0], 0.0])
+        kk, k2 = k * k, 2.0 * k
+        r2 = p0 * p0 + p1 * p1 + p2 * p2
+        inv = r2**-2.5
+        dot3 = 3.0 * (p0 * x0 + p1 * x1 + p2 * x2)
+        # G dR (the Hill Hessian), then u = -(G dR + k^2 dR) - (2 k dV - C dV) with C dV = (-2 w1, 2 w0, 0).
+        g0 = (dot3 * p0 - r2 * x0) * inv + 3.0 * x0
+        g1 = (dot3 * p1 - r2 * x1) * inv
+        g2 = (dot3 * p2 - r2 * x2) * inv - x2
+        e0, e1, e2 = self.execution
+        return np.array([(1.0 + e0) * (-(g0 + kk * x0) - (k2 * w0 + 2.0 * w1)),
+                         (1.0 + e1) * (-(g1 + kk * x1) - (k2 * w1 - 2.0 * w0)),
+                         (1.0 + e2) * (-(g2 + kk * x2) - k2 * w2)])
+
+    def feedback_on(self, t: np.ndarray, R: np.ndarray, V: np.ndarray) -> np.ndarray:
+        """:meth:`feedback` at ``N`` times at once: ``t`` ``(N,)``, ``R, V`` ``(N, 3)``; ``(N, 3)``."""
+        t = np.asarray(t, float)
+        on = getattr(self.path, "on", None)
+        RV = on(t) if on is not None else np.array([np.concatenate(self.path(float(x))) for x in t])
+        Rp = RV[:, 0:3]
+        dR, dV = np.asarray(R, float) - Rp, np.asarray(V, float) - RV[:, 3:6]
+        k = self.rate
+        r2 = np.einsum("ij,ij->i", Rp, Rp)
+        G_dR = (3.0 * np.einsum("ij,ij->i", Rp, dR)[:, None] * Rp - r2[:, None] * dR) / r2[:, None] ** 2.5
+        G_dR[:, 0] += 3.0 * dR[:, 0]
+        G_dR[:, 2] -= dR[:, 2]
+        C_dV = np.column_stack([-2.0 * dV[:, 1], 2.0 * dV[:, 0], np.zeros(t.size)])
         u = -(G_dR + k * k * dR) - (2.0 * k * dV - C_dV)
-        return (1.0 + np.asarray(self.execution)) * u
+        return (1.0 + np.asarray(self.execution))[None, :] * u
 
 
 @dataclass(frozen=True, eq=False)
@@ -185,24 +208,21 @@ class SplinePath:
     """A CM path ``t -> (R, V)`` from samples, by a cubic spline of each component (cheap to evaluate).
 
     Sampled densely from a trajectory's dense output it follows that output to the spline's
-    ``O(h^4)`` error; times outside the samples are clamped to the ends.
+    ``O(h^4)`` error; times outside the samples are clamped to the ends. One time is evaluated by
+    :class:`~planner.simulation.polyeval.ClampedPoly`, many by :meth:`on`.
     """
 
     t: np.ndarray
     RV: np.ndarray
-    _spline: CubicSpline = field(init=False, repr=False)
-
-    _x: list[float] = field(init=False, repr=False)
+    _spline: ClampedPoly = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "_spline", CubicSpline(self.t, self.RV, axis=0))
-        object.__setattr__(self, "_x", [float(x) for x in self._spline.x])
+        object.__setattr__(self, "_spline", ClampedPoly(CubicSpline(self.t, self.RV, axis=0)))
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        sp, x = self._spline, self._x
-        tt = min(max(float(t), x[0]), x[-1])
-        i = min(max(bisect.bisect_right(x, tt) - 1, 0), len(x) - 2)
-        h = tt - x[i]
-        c = sp.c[:, i, :]
-        y = ((c[0] * h + c[1]) * h + c[2]) * h + c[3]  # Horner on the local cubic
+        y = self._spline(t)
         return y[0:3], y[3:6]
+
+    def on(self, t: np.ndarray) -> np.ndarray:
+        """``(R, V)`` side by side, ``(N, 6)``, at the times ``t`` ``(N,)``."""
+        return self._spline.on(t)

@@ -23,7 +23,8 @@ import numpy as np
 from scipy.linalg import lapack
 
 from planner.physics import formation as fm
-from planner.problem.reels import ReelProfile
+from planner.problem.reels import PiecewisePolynomialReel, ReelProfile, ReelValues
+from planner.simulation.polyeval import IndexedPoly
 
 UskFn = Callable[[float], np.ndarray]
 WFn = Callable[[float], np.ndarray]
@@ -79,6 +80,24 @@ class CmHold:
         return k * k * (np.ravel(Rp) - R) + 2.0 * k * (np.ravel(Vp) - V)
 
 
+def scalar_profile(reel: ReelProfile) -> Callable[[float], ReelValues]:
+    """``reel.profile`` at one time, by :class:`~planner.simulation.polyeval.IndexedPoly` for a
+    :class:`~planner.problem.reels.PiecewisePolynomialReel` (the same values, bit for bit)."""
+    if not isinstance(reel, PiecewisePolynomialReel):
+        return reel.profile
+    fast = IndexedPoly(reel.polynomial)
+    t_end = reel.t_end
+    hold = reel.profile(t_end)
+
+    def profile(t: float) -> ReelValues:
+        if t >= t_end:
+            return hold[0].copy(), hold[1].copy(), hold[2].copy()
+        v = fast(max(t, 0.0))
+        return v[0], v[1], v[2]
+
+    return profile
+
+
 class Evaluator:
     """Buffered evaluation of :func:`rhs_function` for one simulation (not thread safe)."""
 
@@ -102,11 +121,12 @@ class Evaluator:
         self._iB = self._ib + K
         self._id = self._iB + 3 * S * K
         self.calls = 0
+        self._profile = scalar_profile(reel)
 
     def evaluate(self, t: float, y: np.ndarray, t_reel: float) -> None:
         """Fill ``self.out`` for state ``y`` at time ``t`` with the reel and thrust sampled at ``t_reel``."""
         n, K = self.n_state, self.K
-        length, ldot, lddot = self.reel.profile(t_reel)
+        length, ldot, lddot = self._profile(t_reel)
         inp = self.inp
         inp[0:n] = y
         inp[n:n + K] = length

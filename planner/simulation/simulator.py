@@ -47,6 +47,7 @@ from planner.physics.derived import DerivedQuantities, derived_quantities
 from planner.problem.initial import InitialState
 from planner.problem.reels import ReelProfile
 from planner.simulation.dense import DenseState, StateSample, pack_state, unpack_states
+from planner.simulation.polyeval import ClampedPoly
 from planner.simulation.rhs import CmFeedback, Evaluator, UskFn, WFn, mapped_tensions
 
 if TYPE_CHECKING:
@@ -146,11 +147,19 @@ def _segments(reel: ReelProfile, duration: float, extra: Sequence[float]) -> lis
 
 
 def _slack_events(run: _Run, b: float) -> list[EventFn]:
+    """One event per tether, its tension; the tensions are solved once per ``(t, y)`` for all."""
     left = np.nextafter(b, -np.inf)
+    cache: dict[str, Any] = {}
+
+    def tensions(t: float, y: np.ndarray) -> np.ndarray:
+        key = (t, y.tobytes())
+        if cache.get("key") != key:
+            cache["key"], cache["T"] = key, run.ev.tensions(t, y, t if t < b else left)
+        return np.asarray(cache["T"])
 
     def make(k: int) -> EventFn:
         def event(t: float, y: np.ndarray) -> float:
-            return float(run.ev.tensions(t, y, t if t < b else left)[k])
+            return float(tensions(t, y)[k])
 
         event.direction = -1.0  # type: ignore[attr-defined]
         return event
@@ -174,10 +183,13 @@ def _integrate(run: _Run, seg: tuple[float, float], y0: np.ndarray, opts: dict[s
                events: Sequence[EventFn]) -> Any:
     a, b = seg
     left = np.nextafter(b, -np.inf)
-    if np.any(run.ev.tensions(a, y0, a) < 0.0):
+    slack_events = _slack_events(run, b)
+    # The tensions at the start, as the events will see them (solved once, and reused by them).
+    y0 = np.asarray(y0, float)
+    if any(e(a, y0) < 0.0 for e in slack_events):
         run.slack.append(a)
     sol = solve_ivp(lambda t, y: run.ev.rhs(t, y, t if t < b else left), (a, b), y0,
-                    events=[*_slack_events(run, b), *events], dense_output=True, **opts)
+                    events=[*slack_events, *events], dense_output=True, **opts)
     if sol.status < 0:
         raise SolveError(f"simulation failed at t = {sol.t[-1]:.6g} (Hill time): {sol.message}")
     K = run.ev.K
@@ -219,6 +231,8 @@ def _output(run: _Run, dense: DenseState, sols: list[Any], jumps: list[bool],
 def _inputs_on(fn: Callable[[float], np.ndarray] | None, t: np.ndarray, width: int) -> np.ndarray:
     if fn is None:
         return np.zeros((t.size, width))
+    if isinstance(fn, ClampedPoly):
+        return fn.on(t).reshape(t.size, width)
     rows = [np.asarray(fn(float(x)), float).reshape(-1, order="F") for x in t]
     return np.array(rows).reshape(t.size, width)
 

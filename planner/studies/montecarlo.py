@@ -41,6 +41,7 @@ from planner.physics.formation import Formation
 from planner.problem.model_files import model_of_plan
 from planner.problem.uncertainty import UncertaintySpec
 from planner.simulation.closed_loop import HillTracker, ReelLoop, SplinePath, closed_loop_reel
+from planner.simulation.polyeval import ClampedPoly
 from planner.simulation.simulator import Trajectory, simulate, tension_on_grid
 from planner.solving.fidelity import MAX_SWITCHES, fine_tensions, first_slack_per_tether, solution_formation
 from planner.solving.solution import Solution
@@ -159,13 +160,8 @@ def fly(study: MonteCarloStudy, index: int) -> tuple[dict[str, float], Trajector
     run = closed_loop_reel(plan_reel, _reel_loop(study, prep), prep.duration,
                            draws.tether_length_m,
                            draws.reel_length_noise_m, draws.reel_rate_noise_mps / n)
-    usk_fn = None
-    if usk is not None:
-        lo, hi = float(usk.x[0]), float(usk.x[-1])
-
-        def usk_fn(t: float) -> np.ndarray:
-            return np.asarray(usk(min(max(float(t), lo), hi)), float).reshape(3)
-
+    # The command held at its ends, as in the replay (the same values, evaluated by index).
+    usk_fn = None if usk is None else ClampedPoly(usk)
     tracker = None
     if unc.station_keeping.mode == "continuous":
         ex = draws.sk_execution
@@ -213,7 +209,7 @@ def _outcomes(study: MonteCarloStudy, prep: _Prepared, traj: Trajectory, tracker
     ps, rs = prep.planned.sample(t), traj.sample(t)
     dv = 0.0
     if tracker is not None:
-        u = np.array([tracker.feedback(ti, rs.R[j], rs.V[j]) for j, ti in enumerate(t)])
+        u = tracker.feedback_on(t, rs.R, rs.V)
         dv = float(np.trapezoid(np.linalg.norm(u, axis=1), t)) * units.velocity_mps
     end = float(traj.t[-1])
     final = state0_lengths(traj.formation, traj.sample(end))

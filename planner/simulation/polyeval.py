@@ -1,0 +1,79 @@
+"""Piecewise polynomials evaluated at one time by index: the right-hand side's cheap inputs.
+
+:class:`scipy.interpolate.PPoly` evaluates any number of points through a general path (argument
+checks, reshapes, a compiled loop) that costs tens of microseconds per call; the simulator samples
+its reel, station-keeping command and CM path at every right-hand side, one time at a time.
+:class:`IndexedPoly` finds the interval by bisection on a Python list of the breakpoints and sums
+the local polynomial in the order :class:`~scipy.interpolate.PPoly` does,
+``sum_m c[k - 1 - m, i] s^m`` with ``s = t - x_i`` and the powers built by repeated products, so its
+values are those of the ``PPoly`` bit for bit (``tests/simulation/test_polyeval.py``).
+:class:`ClampedPoly` is a vector input held at its end values outside its span.
+"""
+
+from __future__ import annotations
+
+import bisect
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.interpolate import PPoly
+
+
+@dataclass(frozen=True, eq=False)
+class IndexedPoly:
+    """A :class:`~scipy.interpolate.PPoly` evaluated at scalar times (extrapolating its end pieces).
+
+    ``poly.c`` has shape ``(k, m, ...)``; a call returns an array of shape ``c.shape[2:]``. The
+    interval of ``t`` is the one :class:`~scipy.interpolate.PPoly` uses: ``x_i <= t < x_{i+1}``, the
+    first below ``x_0`` and the last from ``x_m`` on.
+    """
+
+    poly: PPoly
+    _x: list[float] = field(init=False, repr=False)
+    _c: list[list[list[float]]] = field(init=False, repr=False)
+    _shape: tuple[int, ...] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        c = np.asarray(self.poly.c, float)
+        object.__setattr__(self, "_x", [float(x) for x in self.poly.x])
+        # Plain floats, lowest power first: _c[i][m] holds the coefficients of s^m on interval i
+        # (Python arithmetic on a few floats is cheaper than NumPy's per-call overhead).
+        flat = c[::-1].reshape(c.shape[0], c.shape[1], -1).transpose(1, 0, 2)
+        object.__setattr__(self, "_c", flat.tolist())
+        object.__setattr__(self, "_shape", tuple(c.shape[2:]))
+
+    def __call__(self, t: float) -> np.ndarray:
+        x = self._x
+        i = min(max(bisect.bisect_right(x, t) - 1, 0), len(x) - 2)
+        s = t - x[i]
+        c = self._c[i]
+        res = c[0]
+        z = 1.0
+        for cm in c[1:]:
+            z *= s
+            res = [r + a * z for r, a in zip(res, cm, strict=True)]
+        return np.array(res).reshape(self._shape)
+
+
+@dataclass(frozen=True, eq=False)
+class ClampedPoly:
+    """A vector input ``t -> (n,)`` given by a :class:`~scipy.interpolate.PPoly` with ``c`` of shape
+    ``(k, m, n)``, held at its end values outside ``[x_0, x_m]``; :meth:`on` samples many times."""
+
+    poly: PPoly
+    _fast: IndexedPoly = field(init=False, repr=False)
+    _lo: float = field(init=False, repr=False)
+    _hi: float = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_fast", IndexedPoly(self.poly))
+        object.__setattr__(self, "_lo", float(self.poly.x[0]))
+        object.__setattr__(self, "_hi", float(self.poly.x[-1]))
+
+    def __call__(self, t: float) -> np.ndarray:
+        return self._fast(min(max(float(t), self._lo), self._hi))
+
+    def on(self, t: np.ndarray) -> np.ndarray:
+        """Values ``(N, n)`` at the times ``t`` ``(N,)``."""
+        return np.asarray(self.poly(np.clip(np.asarray(t, float), self._lo, self._hi)), float).reshape(
+            np.size(t), -1)

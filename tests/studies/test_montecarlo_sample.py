@@ -1,0 +1,63 @@
+"""One closed-loop sample of deploy against numbers recorded before its simulation was made cheaper.
+
+The reference outcomes below were recorded from revision 4ec62a0 (before the right-hand side's
+inputs were evaluated by index, the slack events shared one tension solve and the outcomes were
+vectorized): sample 0 of ``problems/uncertainty/default.toml`` (reel loop at a 12-hour tick,
+continuous station keeping, ``rtol = 1e-8``) in the truth model ``full`` with its tethers made rigid,
+so the sample runs the whole 116 days (with unilateral tethers this plan chatters and fails halfway).
+The physics and the tolerances are unchanged, so the outcomes may differ only by the integration
+error. Tolerance: ``100 rtol`` times the scale of each outcome. The same sample at ``rtol = 1e-10``
+differs from the reference by at most 5e-8 of the least tension and 1.2e-5 m in the final length
+error (a difference of 2 km lengths: 6e-9 of them), i.e. a few ``rtol``; 100 ``rtol`` leaves a margin
+for another step sequence and still catches any change of the physics (a feedback term, a reel
+tick, a force) far above the integration error.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from planner.problem.uncertainty import load_uncertainty
+from planner.studies.montecarlo import MonteCarloStudy, run_sample
+
+ROOT = Path(__file__).resolve().parents[2]
+DEPLOY = ROOT / "results" / "deploy"
+
+# Recorded from revision 4ec62a0 (see the module docstring): outcome -> (value, scale).
+REFERENCE = {
+    "min_tension_over_floor": (-477.44305478896257, 477.0),
+    "tether1_min_over_floor": (-360.9715694292054, 477.0),
+    "tether2_min_over_floor": (-470.76485502687825, 477.0),
+    "tether3_min_over_floor": (-477.44305478896257, 477.0),
+    "max_libration_deg": (93.5266365388431, 180.0),
+    "final_length_error_m": (0.006949684399387479, 2000.0),  # the final tether length, 2 km
+    "final_spin_error_fraction": (-1.8013874437014197, 1.0),
+    "max_cm_deviation_km": (6265.783605117504, 6265.0),
+    "sk_delta_v_mps": (56.57958537884426, 56.6),
+}
+# Tensions (N) of tethers 1-3 at the middle and the end of the 101 band times, same revision.
+BAND_MIDDLE = [1.7005710762938025e-07, -4.531415451524257e-08, -2.939401662545341e-07]
+BAND_END = [9.073945620873955e-07, -5.576205675028925e-07, 1.4468910549309286e-06]
+
+
+def test_a_deploy_sample_is_unchanged_to_the_integration_tolerance() -> None:
+    summary = (DEPLOY / "summary.json").read_text()
+    unc = load_uncertainty(ROOT / "problems" / "uncertainty" / "default.toml", 3)
+    unc = dataclasses.replace(unc, model=dataclasses.replace(unc.model, tethers="rigid"))
+    assert unc.rtol == 1e-8
+    study = MonteCarloStudy(unc, (DEPLOY / "solution.npz").read_bytes(), summary, "deploy")
+    record = run_sample(study, 0)
+    assert record["status"] == "ok"
+    out = record["outcomes"]
+    tol = 100.0 * unc.rtol
+    for name, (value, scale) in REFERENCE.items():
+        assert out[name] == pytest.approx(value, rel=0.0, abs=tol * scale), name
+    assert out["slack"] and out["first_slack_days"] == 0.0 and out["reel_saturated_ticks"] == 0
+    band = np.array(record["_tension_band_N"])
+    scale = float(np.max(np.abs(band)))
+    np.testing.assert_allclose(band[:, 50], BAND_MIDDLE, rtol=0.0, atol=tol * scale)
+    np.testing.assert_allclose(band[:, 100], BAND_END, rtol=0.0, atol=tol * scale)
