@@ -123,6 +123,10 @@ class Evaluator:
         self.calls = 0
         self._profile = scalar_profile(reel)
 
+    def profile(self, t_reel: float) -> ReelValues:
+        """The reel's ``(l, ldot, lddot)`` at one time (:func:`scalar_profile`)."""
+        return self._profile(t_reel)
+
     def evaluate(self, t: float, y: np.ndarray, t_reel: float) -> None:
         """Fill ``self.out`` for state ``y`` at time ``t`` with the reel and thrust sampled at ``t_reel``."""
         n, K = self.n_state, self.K
@@ -209,6 +213,30 @@ class Evaluator:
         return J, y_new
 
 
+MAP_CHUNK = 512
+"""Samples per call of the mapped right-hand side in :func:`mapped_systems`."""
+
+
+def _mapped(fn: ca.Function, p: np.ndarray) -> np.ndarray:
+    """``fn`` at every row of ``p`` ``(N, n)``: ``(N, n_out)``, by a map of :data:`MAP_CHUNK` samples
+    evaluated in place on NumPy buffers (no conversion of large matrices to and from CasADi's)."""
+    N = p.shape[0]
+    M = min(MAP_CHUNK, max(N, 1))
+    buf, evaluate = fn.map(M).buffer()
+    inp = np.zeros((M, fn.size1_in(0)))  # C order (M, n) is CasADi's column-major (n, M)
+    res = np.zeros((M, fn.size1_out(0)))
+    buf.set_arg(0, memoryview(inp))
+    buf.set_res(0, memoryview(res))
+    out = np.empty((N, res.shape[1]))
+    for start in range(0, N, M):
+        stop = min(start + M, N)
+        inp[:stop - start] = p[start:stop]
+        inp[stop - start:] = p[stop - 1]  # the last chunk's padding repeats its last sample
+        evaluate()
+        out[start:stop] = res[:stop - start]
+    return out
+
+
 def mapped_tensions(formation: fm.Formation, y: np.ndarray, length: np.ndarray, ldot: np.ndarray,
                     lddot: np.ndarray, usk: np.ndarray, w: np.ndarray,
                     t: np.ndarray | None = None) -> np.ndarray:
@@ -217,6 +245,15 @@ def mapped_tensions(formation: fm.Formation, y: np.ndarray, length: np.ndarray, 
     ``y`` is ``(N, 6 + 6 S)``, reel values ``(N, K)``, ``usk`` ``(N, 3)``, ``w`` ``(N, 3 S)``
     (satellite-major), ``t`` ``(N,)`` Hill times (needed only by a time-dependent force model).
     """
+    A, b = mapped_systems(formation, y, length, ldot, lddot, usk, w, t)
+    return np.linalg.solve(A, b[:, :, None])[:, :, 0]
+
+
+def mapped_systems(formation: fm.Formation, y: np.ndarray, length: np.ndarray, ldot: np.ndarray,
+                   lddot: np.ndarray, usk: np.ndarray, w: np.ndarray,
+                   t: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The tension systems ``A`` ``(N, K, K)`` and ``b`` ``(N, K)`` at ``N`` samples (one mapped call);
+    the arguments as in :func:`mapped_tensions`."""
     N = y.shape[0]
     K = formation.n_tethers
     if t is None:
@@ -224,8 +261,7 @@ def mapped_tensions(formation: fm.Formation, y: np.ndarray, length: np.ndarray, 
             raise ValueError("a time-dependent force model needs the sample times")
         t = np.zeros(N)
     p = np.hstack([y, length, ldot, lddot, usk, w, np.reshape(t, (N, 1))])
-    out = np.asarray(rhs_function(formation).map(N)(p.T)).T
+    out = _mapped(rhs_function(formation), p)
     i0 = y.shape[1]
     A = out[:, i0:i0 + K * K].reshape(N, K, K).transpose(0, 2, 1)
-    b = out[:, i0 + K * K:i0 + K * K + K]
-    return np.linalg.solve(A, b[:, :, None])[:, :, 0]
+    return A, out[:, i0 + K * K:i0 + K * K + K]

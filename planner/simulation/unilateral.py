@@ -39,7 +39,7 @@ from planner.problem.initial import InitialState
 from planner.problem.reels import ReelProfile
 from planner.simulation import contact
 from planner.simulation.dense import DenseState, pack_state, unpack_states
-from planner.simulation.rhs import CmFeedback, Evaluator, UskFn, WFn
+from planner.simulation.rhs import CmFeedback, Evaluator, UskFn, WFn, mapped_systems
 from planner.simulation.simulator import (
     FINE_PER_STEP,
     EventFn,
@@ -49,6 +49,7 @@ from planner.simulation.simulator import (
     _inputs_on,
     _reel_jumps,
     _segments,
+    _w_fn_flat,
 )
 from planner.simulation.stepping import integrate_to_event
 from planner.simulation.unilateral_record import TetherImpulse, UnilateralRecord
@@ -103,6 +104,8 @@ class _Run:
         ev = self.ev
         ev.evaluate(t, y, t_reel)
         A, b, _ = ev.matrices()
+        if taut.all():
+            return ev.solve(A, b, t)
         T = np.zeros(ev.K)
         if taut.any():
             T[taut] = ev.solve(A[np.ix_(taut, taut)], b[taut], t)
@@ -124,7 +127,7 @@ class _Run:
             if cache.get("key") != key:
                 tr = t if t < reel_end else left
                 T = self.tensions(t, y, tr, taut)
-                length = self.ev.reel.profile(tr)[0]
+                length = self.ev.profile(tr)[0]
                 gap = self.ev.lengths_and_rates()[0] - (1.0 + self.band) * length
                 cache["key"], cache["g"] = key, np.where(taut, T + self.tol_T, gap)
             return np.asarray(cache["g"])
@@ -343,23 +346,59 @@ def _rows(run: _Run, pieces: list[_Piece], dense: DenseState, t_eval: np.ndarray
 
 def _tensions_at(run: _Run, t: np.ndarray, ys: np.ndarray, t_reel: np.ndarray,
                  taut: np.ndarray) -> np.ndarray:
-    """Tensions (N) ``(N, K)`` of the taut subsystems at the given rows."""
-    rows = zip(t, ys, t_reel, taut, strict=True)
-    T = np.array([run.tensions(float(a), y, float(tr), m) for a, y, tr, m in rows])
-    return np.asarray(run.ev.formation.units.force_rel_to_n(T.reshape(t.size, run.ev.K)))
+    """Tensions (N) ``(N, K)`` of the taut subsystems at the given rows, zero for a slack tether.
+
+    The systems of all rows come from one mapped call and each taut set's subsystems are solved
+    together (the tensions do not depend on the thrust inputs, so none are passed). A subsystem
+    whose 1-norm condition number exceeds ``max_condition`` is refused as by :meth:`Evaluator.solve`.
+    """
+    ev = run.ev
+    t, taut = np.asarray(t, float), np.asarray(taut, bool).reshape(t.size, ev.K)
+    T = np.zeros((t.size, ev.K))
+    if t.size:
+        length, ldot, lddot = ev.reel.profile(np.asarray(t_reel, float))
+        w = _inputs_on(_w_fn_flat(ev.w, ev.S), np.asarray(t_reel, float), 3 * ev.S)
+        A, b = mapped_systems(ev.formation, ys, np.reshape(length, (t.size, ev.K)),
+                              np.reshape(ldot, (t.size, ev.K)), np.reshape(lddot, (t.size, ev.K)),
+                              np.zeros((t.size, 3)), w, t)
+        for mask in np.unique(taut, axis=0):
+            idx = np.flatnonzero(mask)
+            rows = np.flatnonzero(np.all(taut == mask, axis=1))
+            if idx.size:
+                sub_A, sub_b = A[np.ix_(rows, idx, idx)], b[np.ix_(rows, idx)]
+                T[np.ix_(rows, idx)] = _solve_rows(ev, sub_A, sub_b, t[rows])
+    return np.asarray(ev.formation.units.force_rel_to_n(T))
+
+
+def _solve_rows(ev: Evaluator, A: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """``A x = b`` row by row (``(N, k, k)``, ``(N, k)``), refusing a nearly singular ``A``."""
+    with np.errstate(all="ignore"):
+        cond = np.linalg.cond(A, 1)
+    # The exact condition number bounds LAPACK's estimate in Evaluator.solve from above: only the rows
+    # it flags can be refused there, and they are put to that same test.
+    for i in np.flatnonzero(~(cond < ev.max_condition)):
+        ev.solve(A[i], b[i], float(t[i]))
+    return np.linalg.solve(A, b[:, :, None])[:, :, 0]
 
 
 def _least(run: _Run, pieces: list[_Piece], t: np.ndarray, T_N: np.ndarray) -> tuple[float, int, float]:
     i, k = np.unravel_index(int(np.argmin(T_N)), T_N.shape)
     best = (float(t[i]), int(k), float(T_N[i, k]))
+    # The fine points of every piece's steps, their tensions solved together.
+    tfs, ys, trs, tauts = [], [], [], []
     for p in pieces:
         ts = p.sol.sol.ts
         tf = np.concatenate([np.linspace(a, b, FINE_PER_STEP + 1)[1:-1]
                              for a, b in zip(ts[:-1], ts[1:], strict=True)])
         if tf.size == 0:
             continue
-        tr = np.where(tf >= p.reel_end, _left(p.reel_end), tf)
-        Tf = _tensions_at(run, tf, p.sol.sol(tf).T, tr, np.tile(p.taut, (tf.size, 1)))
+        tfs.append(tf)
+        ys.append(p.sol.sol(tf).T)
+        trs.append(np.where(tf >= p.reel_end, _left(p.reel_end), tf))
+        tauts.append(np.tile(p.taut, (tf.size, 1)))
+    if tfs:
+        tf = np.concatenate(tfs)
+        Tf = _tensions_at(run, tf, np.vstack(ys), np.concatenate(trs), np.vstack(tauts))
         j, kf = np.unravel_index(int(np.argmin(Tf)), Tf.shape)
         if Tf[j, kf] < best[2]:
             best = (float(tf[j]), int(kf), float(Tf[j, kf]))
