@@ -2,6 +2,7 @@
 
     python benchmarks/montecarlo_scaling.py [--plan results/deploy] [--uncertainty FILE]
                                             [--samples N] [--write results/montecarlo-scaling.md]
+    python benchmarks/montecarlo_scaling.py --sample-timing [--rigid] [--plan ...] [--uncertainty FILE]
 
 Runs the same ``N`` samples of a plan (default ``results/deploy``) under an uncertainty file
 (default ``problems/uncertainty/default.toml``, truth model ``full``) three ways, each into a fresh
@@ -16,23 +17,35 @@ It prints samples per second and the parallel efficiency ``rate / (2 rate_serial
 that the three ``samples.csv`` are identical, and with ``--write`` writes the table as markdown.
 Every time includes each worker's one-off preparation (loading the plan and replaying it in its
 own model for the planned CM path).
+
+``--sample-timing`` instead times samples 0-4 one by one in this process (after the one-off
+preparation): the median CPU time (``time.process_time``, what a sample costs on a shared machine)
+and wall time of :func:`~planner.studies.montecarlo.run_sample`, split into the flight (the
+closed-loop simulation, :func:`~planner.studies.montecarlo.fly`, timed on its own) and the outcomes
+(the rest: fine-grid tensions, CM deviation, delta-v, tension bands), with each sample's status,
+right-hand-side calls and integration segments. ``--rigid`` makes the truth model's tethers rigid,
+so a sample whose unilateral tethers would chatter and fail still runs its whole span.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
+import os
 import socket
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
+import numpy as np
 from machine_info import machine_summary
 
 from planner.problem.uncertainty import load_uncertainty
-from planner.studies.montecarlo import MonteCarloStudy
+from planner.studies.montecarlo import MonteCarloStudy, _prepared, fly, run_sample
 from planner.surfaces.montecarlo import run_montecarlo
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -68,18 +81,72 @@ def _stop(procs: list[subprocess.Popen[bytes]]) -> None:
         proc.wait(timeout=30)
 
 
+TIMED_SAMPLES = 5
+"""Samples timed one by one by ``--sample-timing``."""
+
+
+def _cpu_wall(fn: Any) -> tuple[float, float, Any]:
+    c0, w0 = time.process_time(), time.perf_counter()
+    value = fn()
+    return time.process_time() - c0, time.perf_counter() - w0, value
+
+
+def sample_timing(study: MonteCarloStudy, label: str) -> str:
+    """Median CPU and wall time of :data:`TIMED_SAMPLES` single samples with their breakdown (markdown)."""
+    prep_cpu, _, _ = _cpu_wall(lambda: _prepared(study))
+    rows = []
+    for i in range(TIMED_SAMPLES):
+        cpu, wall, record = _cpu_wall(lambda i=i: run_sample(study, i))
+        try:
+            fly_cpu, _, (_, traj, _, _) = _cpu_wall(lambda i=i: fly(study, i))
+            calls, segments = traj.rhs_calls, len(traj.dense.solutions)
+        except Exception:  # the sample's own failure, recorded by run_sample
+            fly_cpu, calls, segments = cpu, 0, 0
+        status = record["status"] if record["status"] == "ok" else f"failed ({record['error'][:60]})"
+        rows.append((i, cpu, wall, fly_cpu, calls, segments, status))
+        print(f"sample {i}: cpu {cpu:.3f} s, wall {wall:.3f} s, flight cpu {fly_cpu:.3f} s, {status}",
+              flush=True)
+    cpu_med = float(np.median([r[1] for r in rows]))
+    wall_med = float(np.median([r[2] for r in rows]))
+    fly_med = float(np.median([r[3] for r in rows]))
+    load = os.getloadavg()
+    lines = [f"{label}: median of {TIMED_SAMPLES} single samples, CPU {cpu_med:.2f} s, wall {wall_med:.2f} s "
+             f"(flight {fly_med:.2f} s CPU, outcomes {cpu_med - fly_med:.2f} s CPU; one-off preparation "
+             f"{prep_cpu:.2f} s CPU); load average {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} on "
+             f"{os.cpu_count()} cores; {machine_summary()}.", "",
+             "| sample | CPU (s) | wall (s) | flight CPU (s) | outcomes CPU (s) | rhs calls | segments "
+             "| status |",
+             "|---|---|---|---|---|---|---|---|"]
+    for i, cpu, wall, fly_cpu, calls, segments, status in rows:
+        outcomes = f"{cpu - fly_cpu:.2f}" if calls else "-"
+        lines.append(f"| {i} | {cpu:.2f} | {wall:.2f} | {fly_cpu:.2f} | {outcomes} | {calls} | {segments} "
+                     f"| {status} |")
+    return "\n".join(lines)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--plan", default=str(ROOT / "results" / "deploy"))
     parser.add_argument("--uncertainty", default=str(ROOT / "problems" / "uncertainty" / "default.toml"))
     parser.add_argument("--samples", type=int, default=1000)
     parser.add_argument("--write", metavar="FILE")
+    parser.add_argument("--sample-timing", action="store_true",
+                        help=f"time {TIMED_SAMPLES} single samples instead (median CPU and wall)")
+    parser.add_argument("--rigid", action="store_true", help="with --sample-timing: the model's tethers rigid")
     args = parser.parse_args()
     plan = Path(args.plan)
     summary = json.loads((plan / "summary.json").read_text())
     unc = load_uncertainty(args.uncertainty, len(summary["masses_kg"]))
+    if args.rigid:
+        unc = dataclasses.replace(unc, model=dataclasses.replace(unc.model, tethers="rigid"))
     study = MonteCarloStudy(unc, (plan / "solution.npz").read_bytes(), json.dumps(summary, sort_keys=True),
                             str(summary["problem"]))
+    if args.sample_timing:
+        tethers = "rigid" if args.rigid else unc.model.tethers
+        label = (f"`{summary['problem']}` under `{Path(args.uncertainty).name}` (truth model "
+                 f"`{unc.model.name}`, {tethers} tethers)")
+        print(sample_timing(study, label))
+        return
     rows, tables = [], {}
     with tempfile.TemporaryDirectory() as tmp:
         for name, workers in (("serial", 1), ("process", 2), ("dask", 2)):
