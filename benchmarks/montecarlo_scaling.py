@@ -132,7 +132,7 @@ def main() -> None:
     parser.add_argument("--write", metavar="FILE")
     parser.add_argument("--sample-timing", action="store_true",
                         help=f"time {TIMED_SAMPLES} single samples instead (median CPU and wall)")
-    parser.add_argument("--rigid", action="store_true", help="with --sample-timing: the model's tethers rigid")
+    parser.add_argument("--rigid", action="store_true", help="with --sample-timing: rigid tethers")
     args = parser.parse_args()
     plan = Path(args.plan)
     summary = json.loads((plan / "summary.json").read_text())
