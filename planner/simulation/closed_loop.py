@@ -217,7 +217,7 @@ class SplinePath:
     _spline: ClampedPoly = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "_spline", ClampedPoly(CubicSpline(self.t, self.RV, axis=0)))
+        object.__setattr__(self, "_spline", ClampedPoly(CubicSpline(self.t, self.RV, axis=0), exact=False))
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         y = self._spline(t)

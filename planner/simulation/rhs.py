@@ -82,10 +82,10 @@ class CmHold:
 
 def scalar_profile(reel: ReelProfile) -> Callable[[float], ReelValues]:
     """``reel.profile`` at one time, by :class:`~planner.simulation.polyeval.IndexedPoly` for a
-    :class:`~planner.problem.reels.PiecewisePolynomialReel` (the same values, bit for bit)."""
+    :class:`~planner.problem.reels.PiecewisePolynomialReel` (the same values to rounding)."""
     if not isinstance(reel, PiecewisePolynomialReel):
         return reel.profile
-    fast = IndexedPoly(reel.polynomial)
+    fast = IndexedPoly(reel.polynomial, exact=False)
     t_end = reel.t_end
     hold = reel.profile(t_end)
 
