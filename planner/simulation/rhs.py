@@ -225,8 +225,8 @@ def _mapped(fn: ca.Function, p: np.ndarray) -> np.ndarray:
     buf, evaluate = fn.map(M).buffer()
     inp = np.zeros((M, fn.size1_in(0)))  # C order (M, n) is CasADi's column-major (n, M)
     res = np.zeros((M, fn.size1_out(0)))
-    buf.set_arg(0, memoryview(inp))
-    buf.set_res(0, memoryview(res))
+    buf.set_arg(0, inp.data)
+    buf.set_res(0, res.data)
     out = np.empty((N, res.shape[1]))
     for start in range(0, N, M):
         stop = min(start + M, N)
