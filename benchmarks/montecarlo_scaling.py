@@ -18,9 +18,9 @@ that the three ``samples.csv`` are identical, and with ``--write`` writes the ta
 Every time includes each worker's one-off preparation (loading the plan and replaying it in its
 own model for the planned CM path).
 
-``--sample-timing`` instead times samples 0-4 one by one in this process (after the one-off
-preparation): the median CPU time (``time.process_time``, what a sample costs on a shared machine)
-and wall time of :func:`~planner.studies.montecarlo.run_sample`, split into the flight (the
+``--sample-timing`` instead times samples 0-4 (or five from ``--first-sample``) one by one in this
+process (after the one-off preparation): the median CPU time (``time.process_time``, what a sample
+costs on a shared machine) and wall time of :func:`~planner.studies.montecarlo.run_sample`, split into the flight (the
 closed-loop simulation, :func:`~planner.studies.montecarlo.fly`, timed on its own) and the outcomes
 (the rest: fine-grid tensions, CM deviation, delta-v, tension bands), with each sample's status,
 right-hand-side calls and integration segments. ``--rigid`` makes the truth model's tethers rigid,
@@ -91,18 +91,18 @@ def _cpu_wall(fn: Any) -> tuple[float, float, Any]:
     return time.process_time() - c0, time.perf_counter() - w0, value
 
 
-def sample_timing(study: MonteCarloStudy, label: str) -> str:
+def sample_timing(study: MonteCarloStudy, label: str, first: int = 0) -> str:
     """Median CPU and wall time of :data:`TIMED_SAMPLES` single samples with their breakdown (markdown)."""
     prep_cpu, _, _ = _cpu_wall(lambda: _prepared(study))
     rows = []
-    for i in range(TIMED_SAMPLES):
+    for i in range(first, first + TIMED_SAMPLES):
         cpu, wall, record = _cpu_wall(lambda i=i: run_sample(study, i))
         try:
             fly_cpu, _, (_, traj, _, _) = _cpu_wall(lambda i=i: fly(study, i))
             calls, segments = traj.rhs_calls, len(traj.dense.solutions)
         except Exception:  # the sample's own failure, recorded by run_sample
             fly_cpu, calls, segments = cpu, 0, 0
-        status = record["status"] if record["status"] == "ok" else f"failed ({record['error'][:60]})"
+        status = "ok" if record["status"] == "ok" else "failed: " + record["error"].split(" (Hill")[0]
         rows.append((i, cpu, wall, fly_cpu, calls, segments, status))
         print(f"sample {i}: cpu {cpu:.3f} s, wall {wall:.3f} s, flight cpu {fly_cpu:.3f} s, {status}",
               flush=True)
@@ -110,7 +110,8 @@ def sample_timing(study: MonteCarloStudy, label: str) -> str:
     wall_med = float(np.median([r[2] for r in rows]))
     fly_med = float(np.median([r[3] for r in rows]))
     load = os.getloadavg()
-    lines = [f"{label}: median of {TIMED_SAMPLES} single samples, CPU {cpu_med:.2f} s, wall {wall_med:.2f} s "
+    lines = [f"{label}: samples {first}-{first + TIMED_SAMPLES - 1}, median CPU {cpu_med:.2f} s, "
+             f"wall {wall_med:.2f} s "
              f"(flight {fly_med:.2f} s CPU, outcomes {cpu_med - fly_med:.2f} s CPU; one-off preparation "
              f"{prep_cpu:.2f} s CPU); load average {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} on "
              f"{os.cpu_count()} cores; {machine_summary()}.", "",
@@ -133,6 +134,7 @@ def main() -> None:
     parser.add_argument("--sample-timing", action="store_true",
                         help=f"time {TIMED_SAMPLES} single samples instead (median CPU and wall)")
     parser.add_argument("--rigid", action="store_true", help="with --sample-timing: rigid tethers")
+    parser.add_argument("--first-sample", type=int, default=0, help="with --sample-timing: the first index")
     args = parser.parse_args()
     plan = Path(args.plan)
     summary = json.loads((plan / "summary.json").read_text())
@@ -145,7 +147,7 @@ def main() -> None:
         tethers = "rigid" if args.rigid else unc.model.tethers
         label = (f"`{summary['problem']}` under `{Path(args.uncertainty).name}` (truth model "
                  f"`{unc.model.name}`, {tethers} tethers)")
-        print(sample_timing(study, label))
+        print(sample_timing(study, label, args.first_sample))
         return
     rows, tables = [], {}
     with tempfile.TemporaryDirectory() as tmp:
