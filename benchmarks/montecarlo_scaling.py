@@ -20,10 +20,10 @@ own model for the planned CM path).
 
 ``--sample-timing`` instead times samples 0-4 (or five from ``--first-sample``) one by one in this
 process (after the one-off preparation): the median CPU time (``time.process_time``, what a sample
-costs on a shared machine) and wall time of :func:`~planner.studies.montecarlo.run_sample`, split into the flight (the
-closed-loop simulation, :func:`~planner.studies.montecarlo.fly`, timed on its own) and the outcomes
-(the rest: fine-grid tensions, CM deviation, delta-v, tension bands), with each sample's status,
-right-hand-side calls and integration segments. ``--rigid`` makes the truth model's tethers rigid,
+costs on a shared machine) and wall time of :func:`~planner.studies.montecarlo.run_sample`, split
+into the flight (the closed-loop simulation, :func:`~planner.studies.montecarlo.fly`, timed on its
+own) and the outcomes (the rest: fine-grid tensions, CM deviation, delta-v, tension bands), with
+each sample's status, right-hand-side calls and integration segments. ``--rigid`` makes the truth model's tethers rigid,
 so a sample whose unilateral tethers would chatter and fail still runs its whole span.
 """
 
