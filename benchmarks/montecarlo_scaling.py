@@ -23,8 +23,9 @@ process (after the one-off preparation): the median CPU time (``time.process_tim
 costs on a shared machine) and wall time of :func:`~planner.studies.montecarlo.run_sample`, split
 into the flight (the closed-loop simulation, :func:`~planner.studies.montecarlo.fly`, timed on its
 own) and the outcomes (the rest: fine-grid tensions, CM deviation, delta-v, tension bands), with
-each sample's status, right-hand-side calls and integration segments. ``--rigid`` makes the truth model's tethers rigid,
-so a sample whose unilateral tethers would chatter and fail still runs its whole span.
+each sample's status, right-hand-side calls and integration segments. ``--rigid`` makes the truth
+model's tethers rigid, so a sample whose unilateral tethers would chatter and fail still runs its
+whole span.
 """
 
 from __future__ import annotations
