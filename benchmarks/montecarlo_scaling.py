@@ -111,10 +111,16 @@ def sample_timing(study: MonteCarloStudy, label: str, first: int = 0) -> str:
     wall_med = float(np.median([r[2] for r in rows]))
     fly_med = float(np.median([r[3] for r in rows]))
     load = os.getloadavg()
+    by_status = []
+    for name, keep in (("completed", lambda r: r[6] == "ok"), ("failed", lambda r: r[6] != "ok")):
+        cpus = [r[1] for r in rows if keep(r)]
+        if cpus:
+            by_status.append(f"{len(cpus)} {name}: median CPU {float(np.median(cpus)):.2f} s")
     lines = [f"{label}: samples {first}-{first + TIMED_SAMPLES - 1}, median CPU {cpu_med:.2f} s, "
              f"wall {wall_med:.2f} s "
              f"(flight {fly_med:.2f} s CPU, outcomes {cpu_med - fly_med:.2f} s CPU; one-off preparation "
-             f"{prep_cpu:.2f} s CPU); load average {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} on "
+             f"{prep_cpu:.2f} s CPU; {', '.join(by_status)}); "
+             f"load average {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} on "
              f"{os.cpu_count()} cores; {machine_summary()}.", "",
              "| sample | CPU (s) | wall (s) | flight CPU (s) | outcomes CPU (s) | rhs calls | segments "
              "| status |",
