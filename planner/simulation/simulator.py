@@ -34,7 +34,7 @@ have to push, which counts as going slack.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -58,6 +58,7 @@ from planner.simulation.trajectory import (
     inputs_on,
     reel_jumps,
     segments,
+    w_fn_flat,
 )
 
 
@@ -73,11 +74,19 @@ class _Run:
 
 
 def _slack_events(run: _Run, b: float) -> list[EventFn]:
+    """One event per tether, its tension; the tensions are solved once per ``(t, y)`` for all."""
     left = np.nextafter(b, -np.inf)
+    cache: dict[str, Any] = {}
+
+    def tensions(t: float, y: np.ndarray) -> np.ndarray:
+        key = (t, y.tobytes())
+        if cache.get("key") != key:
+            cache["key"], cache["T"] = key, run.ev.tensions(t, y, t if t < b else left)
+        return np.asarray(cache["T"])
 
     def make(k: int) -> EventFn:
         def event(t: float, y: np.ndarray) -> float:
-            return float(run.ev.tensions(t, y, t if t < b else left)[k])
+            return float(tensions(t, y)[k])
 
         event.direction = -1.0  # type: ignore[attr-defined]
         return event
@@ -101,10 +110,13 @@ def _integrate(run: _Run, seg: tuple[float, float], y0: np.ndarray, opts: dict[s
                events: Sequence[EventFn]) -> Any:
     a, b = seg
     left = np.nextafter(b, -np.inf)
-    if np.any(run.ev.tensions(a, y0, a) < 0.0):
+    slack_events = _slack_events(run, b)
+    # The tensions at the start, as the events will see them (solved once, and reused by them).
+    y0 = np.asarray(y0, float)
+    if any(e(a, y0) < 0.0 for e in slack_events):
         run.slack.append(a)
     sol = solve_ivp(lambda t, y: run.ev.rhs(t, y, t if t < b else left), (a, b), y0,
-                    events=[*_slack_events(run, b), *events], dense_output=True, **opts)
+                    events=[*slack_events, *events], dense_output=True, **opts)
     if sol.status < 0:
         raise SolveError(f"simulation failed at t = {sol.t[-1]:.6g} (Hill time): {sol.message}")
     K = run.ev.K
@@ -135,12 +147,6 @@ def _output(run: _Run, dense: DenseState, sols: list[Any], jumps: list[bool],
         ys.append(y_i[skip:])
         trs.append(tr[skip:])
     return np.concatenate(ts), np.vstack(ys), np.concatenate(trs)
-
-
-def _w_fn_flat(w: WFn | None, S: int) -> Callable[[float], np.ndarray] | None:
-    if w is None:
-        return None
-    return lambda t: np.asarray(w(t), float).reshape(3, S).ravel(order="F")
 
 
 def simulate(formation: fm.Formation, state0: InitialState, reel: ReelProfile, duration_hill: float, *,
@@ -270,7 +276,7 @@ def _least_tension(run: _Run, dense: DenseState, t: np.ndarray, T_N: np.ndarray)
         y = dense.y(tf)
         length, ldot, lddot = ev.reel.profile(tf)
         usk = inputs_on(ev.usk, tf, 3)
-        w = inputs_on(_w_fn_flat(ev.w, ev.S), tf, 3 * ev.S)
+        w = inputs_on(w_fn_flat(ev.w, ev.S), tf, 3 * ev.S)
         Tf = ev.formation.units.force_rel_to_n(
             mapped_tensions(ev.formation, y, length, ldot, lddot, usk, w, tf))
         j, kf = np.unravel_index(int(np.argmin(Tf)), Tf.shape)
@@ -285,7 +291,7 @@ def _assemble(run: _Run, dense: DenseState, t: np.ndarray, ys: np.ndarray, t_ree
     formation, S = ev.formation, ev.S
     length, ldot, lddot = ev.reel.profile(t_reel)
     usk = inputs_on(ev.usk, t_reel, 3)
-    w = inputs_on(_w_fn_flat(ev.w, S), t_reel, 3 * S)
+    w = inputs_on(w_fn_flat(ev.w, S), t_reel, 3 * S)
     T_N = formation.units.force_rel_to_n(mapped_tensions(formation, ys, length, ldot, lddot, usk, w, t))
     R, V, r, v = unpack_states(ys, S)
     t_min, k_min, T_min = _least_tension(run, dense, t, T_N)
@@ -317,6 +323,6 @@ def tension_on_grid(trajectory: Trajectory, t_grid: np.ndarray) -> np.ndarray:
     length, ldot, lddot = trajectory.reel.profile(t_reel)
     S = trajectory.formation.n_satellites
     usk = inputs_on(trajectory.usk_fn, t_reel, 3)
-    w = inputs_on(_w_fn_flat(trajectory.w_fn, S), t_reel, 3 * S)
+    w = inputs_on(w_fn_flat(trajectory.w_fn, S), t_reel, 3 * S)
     T = mapped_tensions(trajectory.formation, ys, length, ldot, lddot, usk, w, t)
     return trajectory.formation.units.force_rel_to_n(T)

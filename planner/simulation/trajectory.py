@@ -21,6 +21,7 @@ from planner.physics.derived import DerivedQuantities
 from planner.problem.initial import InitialState
 from planner.problem.reels import ReelProfile
 from planner.simulation.dense import DenseState, StateSample
+from planner.simulation.polyeval import ClampedPoly
 from planner.simulation.rhs import UskFn, WFn
 from planner.simulation.unilateral_record import UnilateralRecord
 
@@ -115,5 +116,13 @@ def reel_jumps(reel: ReelProfile, t: float) -> bool:
 def inputs_on(fn: Callable[[float], np.ndarray] | None, t: np.ndarray, width: int) -> np.ndarray:
     if fn is None:
         return np.zeros((t.size, width))
+    if isinstance(fn, ClampedPoly):
+        return fn.on(t).reshape(t.size, width)
     rows = [np.asarray(fn(float(x)), float).reshape(-1, order="F") for x in t]
     return np.array(rows).reshape(t.size, width)
+
+
+def w_fn_flat(w: WFn | None, S: int) -> Callable[[float], np.ndarray] | None:
+    if w is None:
+        return None
+    return lambda t: np.asarray(w(t), float).reshape(3, S).ravel(order="F")
