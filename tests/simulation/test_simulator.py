@@ -74,7 +74,7 @@ def test_slack_threshold_sqrt10(factor: float) -> None:
 
 
 def test_deployment_drift_and_cm() -> None:
-    # Issue 2 item 8: constraint drift below 1e-8 of the tether length over a 1 km -> 2 km cosine deployment
+    # Constraint drift below 1e-8 of the tether length over a 1 km -> 2 km cosine deployment
     # (seed regime: 16 n, 2 Hill units). The CM of the relative positions stays at the origin (the
     # equations conserve sum m_i r_i exactly; 1e-9 of the length bounds the integration error).
     W = 16.0

@@ -106,7 +106,7 @@ def test_refinement_reaches_the_tolerance_and_the_floor(name: str) -> None:
         # The best known optimum (0.0457275 on 160 uniform intervals), not the other one (0.05287).
         assert sol.objective == pytest.approx(0.0457275, rel=1e-3), hist
     check = verify(p, sol)
-    # Issue 5: the refined solution replays at or above the floor within 0.1 % (measured on the
+    # The refined solution replays at or above the floor within 0.1 % (measured on the
     # benchmark: 0.9999986 of the floor at 165 intervals).
     assert check.tension_min.tension_N >= 0.999 * p.bounds.tension_min_N, check.tension_min
     assert check.checks["state_agreement"]

@@ -219,7 +219,7 @@ def test_mesh_refinement_converges(bench: Problem) -> None:
 
 def test_check_points_keep_the_replayed_tension_above_the_floor(bench: Problem,
                                                                 bench_solution: Solution) -> None:
-    """Issue 5 item 2: without check points the replay dips 3.7 % below the floor at 40 intervals.
+    """Without check points the replay dips 3.7 % below the floor at 40 intervals.
 
     With the default check points the replay's fine-grid minimum is 0.9955 of the floor (measured);
     what remains is the collocation's state error at this mesh (the polynomials themselves stay
