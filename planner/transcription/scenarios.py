@@ -113,10 +113,12 @@ class ScenarioTranscription:
             if not same:
                 raise InputError(f"scenario {k} ({tr.problem.name}) does not share the nominal's mesh, "
                                  "controls and horizon: scenarios may differ only in their physical parameters")
-            if not np.allclose(tr.layout.u_scale, tr0.layout.u_scale, rtol=1e-14, atol=0.0) or (
-                    tr.free_time and tr.tau_nominal != tr0.tau_nominal):
-                raise InputError(f"scenario {k} ({tr.problem.name}) scales its controls or final time "
-                                 "differently from the nominal: give every scenario the nominal's [scales]")
+            if tr.tau_nominal != tr0.tau_nominal:
+                raise InputError(f"scenario {k} ({tr.problem.name}) has another horizon or time scale than "
+                                 "the nominal: give every scenario the nominal's [horizon] and [scales]")
+            if not np.allclose(tr.layout.u_scale, tr0.layout.u_scale, rtol=1e-14, atol=0.0):
+                raise InputError(f"scenario {k} ({tr.problem.name}) scales its controls differently from "
+                                 "the nominal: give every scenario the nominal's [scales]")
 
     def _layout(self) -> None:
         """Where each scenario's decision vector sits in ``x`` (:attr:`maps`) and the tie rows."""
@@ -148,7 +150,10 @@ class ScenarioTranscription:
         rows = np.repeat(np.arange(n), 2)
         cols = np.array(ties, dtype=int).ravel()
         vals = np.tile([1.0, -1.0], n)
-        self.tie_matrix = ca.DM(ca.Sparsity.triplet(n, self.nw, rows.tolist(), cols.tolist()), vals.tolist())
+        sparsity, order = ca.Sparsity.triplet(n, self.nw, rows.tolist(), cols.tolist(), True)
+        nonzeros = np.empty(vals.size)
+        nonzeros[np.asarray(order, dtype=int)] = vals  # triplet i is nonzero order[i] (column-major)
+        self.tie_matrix = ca.DM(sparsity, nonzeros.tolist())
         """``(n_ties, nw)``: the rows ``w_k[shared] - w_0[shared] = 0``."""
         lbx, ubx = np.full(self.nw, -np.inf), np.full(self.nw, np.inf)
         for k, tr in enumerate(self.transcriptions):  # shared variables: the tightest of all bounds

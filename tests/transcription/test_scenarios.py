@@ -1,0 +1,122 @@
+"""The scenario NLP (:mod:`planner.transcription.scenarios`): layout, sharing and derivatives."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from planner.errors import InputError
+from planner.problem.files import load_problem
+from planner.problem.initial import initial_state
+from planner.problem.reference import reference_orbit
+from planner.problem.scenarios import scenario_problems
+from planner.problem.spec import Problem
+from planner.problem.uncertainty import parse_uncertainty
+from planner.transcription.guess import simulated_guess
+from planner.transcription.nlp import Transcription
+from planner.transcription.scenarios import ScenarioTranscription
+
+INTERVALS = 4
+
+UNCERTAINTY = parse_uncertainty("seed = 3\n[initial]\nspin_rate_fraction = 0.01\n[satellites]\nmass_fraction = 0.05\n",
+                                "<test>", 3)
+
+
+def _build(problems: list[Problem], sharing: str = "variables") -> tuple[ScenarioTranscription, list]:
+    refs = [reference_orbit(p.orbit, p.units) for p in problems]
+    inits = [initial_state(p, r) for p, r in zip(problems, refs, strict=True)]
+    return ScenarioTranscription(problems, inits, refs, intervals=INTERVALS, sharing=sharing), inits
+
+
+@pytest.fixture(scope="module")
+def bench() -> Problem:
+    return load_problem("bench-planar-deploy")
+
+
+@pytest.fixture(scope="module")
+def three(bench: Problem) -> tuple[ScenarioTranscription, list]:
+    return _build(scenario_problems(bench, UNCERTAINTY, 3))
+
+
+def _guesses(st: ScenarioTranscription, inits: list) -> list[np.ndarray]:
+    return [simulated_guess(tr, ini).x for tr, ini in zip(st.transcriptions, inits, strict=True)]
+
+
+def test_layout_shares_the_controls(three: tuple[ScenarioTranscription, list]) -> None:
+    st, _ = three
+    tr0 = st.nominal
+    n_shared = tr0.iu.size
+    assert st.nw == sum(tr.nw for tr in st.transcriptions) - 2 * n_shared
+    for k in range(1, 3):
+        np.testing.assert_array_equal(st.maps[k][st.shared_indices(k)], st.maps[0][st.shared_indices(0)])
+        own = np.setdiff1d(np.arange(st.transcriptions[k].nw), st.shared_indices(k))
+        assert np.intersect1d(st.maps[k][own], st.maps[0]).size == 0
+    assert st.ng == sum(tr.ng for tr in st.transcriptions) and st.n_ties == 0
+    # the floor of each scenario is its own bound (its own tension scale)
+    for k, tr in enumerate(st.transcriptions):
+        np.testing.assert_array_equal(st.lbx[st.maps[k][tr.iz.ravel()]], tr.lbx[tr.iz.ravel()])
+
+
+def test_objective_and_rows_are_the_scenarios(three: tuple[ScenarioTranscription, list]) -> None:
+    """At the scenarios' own guesses (which share the heuristic reel law) the NLP's objective is the
+    mean of each scenario's own objective and its rows are each scenario's rows."""
+    st, inits = three
+    parts = _guesses(st, inits)
+    x = st.pack(parts)
+    for k, part in enumerate(parts):
+        np.testing.assert_array_equal(st.split(x)[k], part)
+    own = [float(ca.Function("f", [tr.nlp["x"]], [tr.nlp["f"]])(w)) for tr, w in zip(st.transcriptions, parts,
+                                                                                        strict=True)]
+    f = float(ca.Function("f", [st.nlp["x"]], [st.nlp["f"]])(x))
+    assert f == pytest.approx(np.mean(own), rel=1e-14)
+    np.testing.assert_allclose(st.scenario_objectives(x), own, rtol=1e-14)
+    g = np.asarray(ca.Function("g", [st.nlp["x"]], [st.nlp["g"]])(x)).ravel()
+    for rows, tr, w in zip(st.split_rows(g), st.transcriptions, parts, strict=True):
+        np.testing.assert_allclose(rows, tr.constraint_values(w), rtol=1e-14, atol=1e-14)
+
+
+@pytest.mark.parametrize("sharing", ["variables", "rows"])
+def test_assembled_derivatives_equal_casadi(bench: Problem, sharing: str) -> None:
+    """The Jacobian and Hessian assembled from each scenario's blocks against CasADi's derivatives
+    of the whole scenario NLP, at a perturbed point with random multipliers (round-off: 1e-9 of
+    the largest entry)."""
+    st, inits = _build(scenario_problems(bench, UNCERTAINTY, 2), sharing)
+    rng = np.random.default_rng(1)
+    x = st.pack(_guesses(st, inits)) * (1.0 + 1e-3 * rng.normal(size=st.nw))
+    lam_g, lam_f = rng.normal(size=st.ng), 0.7
+    w = st.nlp["x"]
+    jac = ca.Function("j", [w], [ca.jacobian(st.nlp["g"], w)])
+    sigma, lam = ca.MX.sym("s"), ca.MX.sym("l", st.ng)
+    hess = ca.Function("h", [w, sigma, lam], [ca.triu(ca.hessian(sigma * st.nlp["f"] + ca.dot(lam, st.nlp["g"]),
+                                                                   w)[0])])
+    ref_j = np.asarray(ca.densify(jac(x)))
+    ref_h = np.asarray(ca.densify(hess(x, lam_f, lam_g)))
+    got_j = np.asarray(ca.densify(st.options["jac_g"](x, ca.DM(0, 1))[1]))
+    got_h = np.asarray(ca.densify(st.options["hess_lag"](x, ca.DM(0, 1), lam_f, lam_g)))
+    np.testing.assert_allclose(got_j, ref_j, rtol=0, atol=1e-9 * np.abs(ref_j).max())
+    np.testing.assert_allclose(got_h, ref_h, rtol=0, atol=1e-9 * np.abs(ref_h).max())
+    if sharing == "rows":
+        assert st.n_ties == st.nominal.iu.size
+        x_tied = st.pack(_guesses(st, inits))  # the guesses share their controls: ties met exactly
+        np.testing.assert_array_equal(np.asarray(st.tie_matrix @ x_tied).ravel(), 0.0)
+
+
+def test_one_scenario_is_the_single_nlp(bench: Problem) -> None:
+    st, inits = _build([bench])
+    tr = Transcription(bench, inits[0], reference_orbit(bench.orbit, bench.units), intervals=INTERVALS)
+    assert (st.nw, st.ng) == (tr.nw, tr.ng)
+    np.testing.assert_array_equal(st.lbx, tr.lbx)
+    np.testing.assert_array_equal(st.lbg, tr.lbg)
+
+
+def test_incompatible_scenarios_refused(bench: Problem) -> None:
+    longer = dataclasses.replace(bench, horizon=dataclasses.replace(bench.horizon,
+                                                                   duration_s=1.5 * bench.horizon.duration_s))
+    with pytest.raises(InputError, match="another horizon") as info:
+        _build([bench, longer])
+    assert "\n" not in str(info.value)
+    with pytest.raises(InputError, match="unknown control sharing"):
+        _build([bench], sharing="tied")
