@@ -36,7 +36,8 @@ from planner.surfaces.export import write_results
 UNCERTAINTY = {"deploy": "planning", "deploy-robust-spin": "fast-spin", "bench-planar-deploy": "planning"}
 """The shipped uncertainty file of each benchmarked problem."""
 
-COLUMNS = ("problem", "K", "build s", "solve s", "iterations", "solve / (K x single)", "mean objective / nominal",
+COLUMNS = ("problem", "K", "build s", "solve s", "iterations", "solve / (K x single)",
+           "mean objective / nominal",
            "verified")
 
 
@@ -50,8 +51,8 @@ def _single(name: str, intervals: int) -> tuple[float, float]:
 def _scenario(name: str, count: int, intervals: int, repeats: int) -> tuple[ScenarioResult, float, float]:
     """The scenario solve of ``count`` drawn scenarios: its result, median build and solve time."""
     problem = load_problem(name)
-    scenarios = scenario_problems(problem, load_uncertainty(UNCERTAINTY[name], len(problem.formation.masses_kg)),
-                                  count)
+    uncertainty = load_uncertainty(UNCERTAINTY[name], len(problem.formation.masses_kg))
+    scenarios = scenario_problems(problem, uncertainty, count)
     results = [solve_scenarios(problem, scenarios, intervals=intervals) for _ in range(repeats)]
     return (results[0], statistics.median(float(r.timings["build_s"]) for r in results),  # type: ignore[arg-type]
             statistics.median(float(r.timings["solve_s"]) for r in results))  # type: ignore[arg-type]
@@ -69,13 +70,15 @@ def main() -> None:
     rows = []
     for name in args.problems:
         single_s, nominal = _single(name, args.intervals)
-        print(f"{name}: single-scenario solve {single_s:.2f} s (median of 3), objective {nominal:.10g}", flush=True)
+        print(f"{name}: single-scenario solve {single_s:.2f} s (median of 3), objective {nominal:.10g}",
+              flush=True)
         for count in args.counts:
             began = time.perf_counter()
             res, build_s, solve_s = _scenario(name, count, args.intervals, args.repeats)
             row = (name, str(count), f"{build_s:.2f}", f"{solve_s:.2f}", str(res.iterations),
                    f"{solve_s / (count * single_s):.2f}", f"{res.objective / nominal:.6f}",
-                   "yes" if res.verified else f"no ({res.message})" if res.status == "optimal" else res.status)
+                   "yes" if res.verified else f"no ({res.message})" if res.status == "optimal"
+                   else res.status)
             rows.append(row)
             print(" | ".join(row), f"({time.perf_counter() - began:.1f} s wall)", flush=True)
             if args.export is not None and count == max(args.counts):

@@ -93,11 +93,13 @@ def solve_scenarios(problem: Problem, scenarios: Sequence[Problem], *, intervals
     for k, p in enumerate(scenarios):
         violations = necessary_conditions(p)
         if violations:
-            raise InfeasibleError(f"scenario {k} ({p.name}): {summarize(violations)} (found before the solve)")
+            raise InfeasibleError(f"scenario {k} ({p.name}): {summarize(violations)} "
+                                  "(found before the solve)")
     references = [reference_orbit(p.orbit, p.units) for p in scenarios]
     initials = [initial_state(p, r) for p, r in zip(scenarios, references, strict=True)]
     n = int(intervals or problem.mesh.intervals)
-    st = ScenarioTranscription(scenarios, initials, references, intervals=n, degree=degree or problem.mesh.degree,
+    st = ScenarioTranscription(scenarios, initials, references, intervals=n,
+                               degree=degree or problem.mesh.degree,
                                check_points=problem.mesh.check_points, sharing=sharing,
                                codegen=problem.solver.codegen)
     if problem.solver.backend != "ipopt":
@@ -125,9 +127,9 @@ def solve_scenarios(problem: Problem, scenarios: Sequence[Problem], *, intervals
     solver_status = str(stats["return_status"])
     status = _classify(solver_status, st, x, report.passes(ACCEPTABLE_KKT_TOL))
     objectives = st.scenario_objectives(x)
-    timings = {"build_s": build_s, "guess_s": guess_s, "solve_s": solve_s, "kkt_s": kkt_s}
+    timings: dict[str, object] = {"build_s": build_s, "guess_s": guess_s, "solve_s": solve_s, "kkt_s": kkt_s}
     checked = []
-    verification_s = []
+    verification_s: list[float] = []
     for k, (p, tr, xk, lk) in enumerate(zip(scenarios, st.transcriptions, st.split(x), st.split_rows(lam_g),
                                            strict=True)):
         msg = "" if status == "optimal" else _status_message(status, solver_status)

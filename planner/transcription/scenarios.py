@@ -48,11 +48,11 @@ SHARING = ("rows", "variables")
 
 DEFAULT_SHARING = "variables"
 """The sharing :class:`ScenarioTranscription` uses unless told. Measured on bench-planar-deploy at
-40 intervals, K = 4 drawn from problems/uncertainty/planning.toml (one run each, on the shared
-2-core machine): shared variables 17 iterations, 7.2-7.9 s; tie rows stopped at
-Infeasible_Problem_Detected after 164 iterations and 69 s from the same guess (the ``K - 1``
-blocks of ``+-1`` rows make the KKT system larger and, with the solver's small pivot tolerance,
-harder to factorize). The variables form is also the smaller NLP."""
+40 intervals, K = 4 drawn from problems/uncertainty/planning.toml, the two forms alternated twice
+on the shared 2-core machine (load average 6-7): both 17 iterations to the same optimum (objectives
+equal to 1e-11), solve 32.9 and 25.3 s with shared variables, 24.0 and 31.6 s with tie rows (no
+difference beyond the machine's noise), build 47.3 and 23.5 s against 64.2 and 57.1 s. Shared
+variables are kept: the smaller NLP (no ``(K - 1) N d nu`` tie rows and variables), built faster."""
 
 
 class ScenarioTranscription:
@@ -78,7 +78,8 @@ class ScenarioTranscription:
                  sharing: str = DEFAULT_SHARING, codegen: bool = False) -> None:
         start = time.perf_counter()
         if not problems or len(problems) != len(initials) or len(problems) != len(references):
-            raise InputError("give one initial state and one reference orbit for each of at least one scenario")
+            raise InputError("give at least one scenario, and one initial state and one reference orbit "
+                             "for each")
         if sharing not in SHARING:
             raise InputError(f"unknown control sharing {sharing!r}: expected one of {', '.join(SHARING)}")
         self.sharing = sharing
@@ -109,10 +110,12 @@ class ScenarioTranscription:
             same = (tr.N == tr0.N and tr.degree == tr0.degree and np.array_equal(tr.breaks, tr0.breaks)
                     and tr.iu.shape == tr0.iu.shape and tr.free_time == tr0.free_time
                     and np.array_equal(tr.check_counts, tr0.check_counts)
-                    and all(np.array_equal(a, b) for a, b in zip(tr.extra_checks, tr0.extra_checks, strict=True)))
+                    and all(np.array_equal(a, b)
+                            for a, b in zip(tr.extra_checks, tr0.extra_checks, strict=True)))
             if not same:
                 raise InputError(f"scenario {k} ({tr.problem.name}) does not share the nominal's mesh, "
-                                 "controls and horizon: scenarios may differ only in their physical parameters")
+                                 "controls and horizon: scenarios may differ only in their physical "
+                                 "parameters")
             if tr.tau_nominal != tr0.tau_nominal:
                 raise InputError(f"scenario {k} ({tr.problem.name}) has another horizon or time scale than "
                                  "the nominal: give every scenario the nominal's [horizon] and [scales]")
@@ -168,8 +171,8 @@ class ScenarioTranscription:
         x = ca.MX.sym("x", self.nw)
         fs = [ca.Function(f"f_{k}", [tr.nlp["x"]], [tr.nlp["f"]]) for k, tr in enumerate(self.transcriptions)]
         gs = [ca.Function(f"g_{k}", [tr.nlp["x"]], [tr.nlp["g"]]) for k, tr in enumerate(self.transcriptions)]
-        self.objectives = ca.Function("objectives", [x], [ca.vertcat(*[f(x[m.tolist()])
-                                                                       for f, m in zip(fs, self.maps, strict=True)])])
+        each = [f(x[m.tolist()]) for f, m in zip(fs, self.maps, strict=True)]
+        self.objectives = ca.Function("objectives", [x], [ca.vertcat(*each)])
         """``x -> (K,)``: each scenario's own objective ``J_k`` at its slice of ``x``."""
         f = sum(self.objectives(x)[k] for k in range(self.K)) / self.K
         g = ca.vertcat(*[gk(x[m.tolist()]) for gk, m in zip(gs, self.maps, strict=True)],

@@ -30,7 +30,8 @@ def _uncertainty(text: str = SPREADS, distribution: str = "normal"):
 
 def _srp(problem: Problem) -> Problem:
     """``problem`` planned with solar pressure on 1 m^2 plates of Cr 1.5."""
-    model = dataclasses.replace(problem.model, srp=True, area_m2=(1.0, 1.0, 1.0), reflectivity=(1.5, 1.5, 1.5))
+    model = dataclasses.replace(problem.model, srp=True, area_m2=(1.0, 1.0, 1.0),
+                                reflectivity=(1.5, 1.5, 1.5))
     return dataclasses.replace(problem, model=model)
 
 
@@ -78,7 +79,8 @@ def test_drawn_reproducible(bench: Problem) -> None:
 def test_drawn_follow_the_spreads(bench: Problem, distribution: str) -> None:
     """Sample moments of 4000 draws against the law: a normal's standard deviation is the size, a
     uniform on [-s, s] has standard deviation s / sqrt(3); the tolerance is 5 standard errors
-    (the standard error of a sample standard deviation is about sigma / sqrt(2 n), of a mean sigma / sqrt(n))."""
+    (the standard error of a sample standard deviation is about sigma / sqrt(2 n), of a mean
+    sigma / sqrt(n))."""
     n = 4000
     problem = _srp(bench)
     f = _fractions(problem, scenario_problems(problem, _uncertainty(distribution=distribution), n + 1)[1:])
@@ -104,13 +106,14 @@ def test_worst_corners(bench: Problem) -> None:
     out = scenario_problems(problem, _uncertainty(), 8, selection="worst")
     f = _fractions(problem, out[1:])
     np.testing.assert_allclose(f["spin"], -0.04, rtol=1e-12)
-    expected = np.array([[-1, -1, -1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1], [-1, 1, 1], [1, -1, 1], [1, 1, -1]])
+    expected = np.array([[-1, -1, -1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1],
+                         [-1, 1, 1], [1, -1, 1], [1, 1, -1]])
     np.testing.assert_allclose(f["mass"], 0.1 * expected, rtol=1e-12)
     np.testing.assert_allclose(f["area"], -0.2 * expected, rtol=1e-12)  # a light satellite: the large area
     np.testing.assert_allclose(f["refl"], -0.4 * expected, rtol=1e-12)
     full = scenario_problems(problem, _uncertainty(), 17, selection="worst")
-    assert [p.formation.spin_rate_radps < problem.formation.spin_rate_radps for p in full[1:]] == [True] * 8 + [
-        False] * 8
+    slow = [p.formation.spin_rate_radps < problem.formation.spin_rate_radps for p in full[1:]]
+    assert slow == [True] * 8 + [False] * 8
     assert len(worst_corners(3)) == 16
     uniform = _fractions(problem, scenario_problems(problem, _uncertainty(distribution="uniform"), 2,
                                                     selection="worst")[1:])

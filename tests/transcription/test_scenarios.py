@@ -21,8 +21,8 @@ from planner.transcription.scenarios import ScenarioTranscription
 
 INTERVALS = 4
 
-UNCERTAINTY = parse_uncertainty("seed = 3\n[initial]\nspin_rate_fraction = 0.01\n[satellites]\nmass_fraction = 0.05\n",
-                                "<test>", 3)
+UNCERTAINTY = parse_uncertainty("seed = 3\n[initial]\nspin_rate_fraction = 0.01\n"
+                                "[satellites]\nmass_fraction = 0.05\n", "<test>", 3)
 
 
 def _build(problems: list[Problem], sharing: str = "variables") -> tuple[ScenarioTranscription, list]:
@@ -90,8 +90,8 @@ def test_assembled_derivatives_equal_casadi(bench: Problem, sharing: str) -> Non
     w = st.nlp["x"]
     jac = ca.Function("j", [w], [ca.jacobian(st.nlp["g"], w)])
     sigma, lam = ca.MX.sym("s"), ca.MX.sym("l", st.ng)
-    hess = ca.Function("h", [w, sigma, lam], [ca.triu(ca.hessian(sigma * st.nlp["f"] + ca.dot(lam, st.nlp["g"]),
-                                                                   w)[0])])
+    lagrangian = sigma * st.nlp["f"] + ca.dot(lam, st.nlp["g"])
+    hess = ca.Function("h", [w, sigma, lam], [ca.triu(ca.hessian(lagrangian, w)[0])])
     ref_j = np.asarray(ca.densify(jac(x)))
     ref_h = np.asarray(ca.densify(hess(x, lam_f, lam_g)))
     got_j = np.asarray(ca.densify(st.options["jac_g"](x, ca.DM(0, 1))[1]))
