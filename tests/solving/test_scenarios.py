@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -94,3 +96,19 @@ def test_bad_arguments(bench: Problem) -> None:
         solve_scenarios(bench, [bench], intervals=4, deadline_s=-1.0)
     with pytest.raises(SolveError, match="deadline of 1e-06 s passed"):
         solve_scenarios(bench, [bench], intervals=4, deadline_s=1e-6)
+
+
+@pytest.mark.slow
+def test_a_free_final_time_is_shared(bench: Problem) -> None:
+    """With a free final time (weighted in the objective) every scenario ends at the one final time."""
+    duration = bench.horizon.duration_s
+    horizon = dataclasses.replace(bench.horizon, free_final_time=True, duration_min_s=0.5 * duration,
+                                  duration_max_s=2.0 * duration)
+    free = dataclasses.replace(bench, horizon=horizon,
+                               objective=dataclasses.replace(bench.objective, final_time=0.01))
+    res = solve_scenarios(free, scenario_problems(free, SPREAD, 2, selection="worst"), intervals=INTERVALS)
+    assert res.status == "optimal"
+    a, b = (c.solution for c in res.scenarios)
+    assert a.breaks_hill[-1] == b.breaks_hill[-1]
+    assert a.breaks_hill[-1] != pytest.approx(bench.units.time_to_hill(duration), rel=1e-6)
+    np.testing.assert_array_equal(a.U, b.U)
