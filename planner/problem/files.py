@@ -44,6 +44,8 @@ Schema (every quantity carries its unit in its key; ``*`` = required)::
     [solver]      backend = "ipopt" | "fatrop", codegen = true | false
     [solver.options]   NAME = string | integer | float    (passed to the solver as data)
     [units]       mu_E_m3ps2* (> 0; e.g. 4.0350e14 for Earth + Moon)
+    [model]       the forces (planner.problem.model_files)
+    [robust]      a robust plan: method, uncertainty, ... (planner.problem.robust)
 
 Consistency checks: initial and final lengths inside the length bounds, initial and final
 rates within ``rate_max_mps``, final accelerations within ``accel_max_mps2``, triangle
@@ -67,7 +69,7 @@ from typing import Any
 
 from planner.errors import InputError, ProblemFileError
 from planner.physics.constants import Units
-from planner.problem import model_files, sections
+from planner.problem import model_files, robust, sections
 from planner.problem.catalog import NAME_PATTERN, problem_folders, problem_path
 from planner.problem.catalog import list_problems as list_problems  # re-exported: the named problems
 from planner.problem.catalog import packaged_file as _packaged
@@ -162,15 +164,18 @@ def _build(top: Table, source: str) -> Problem:
     solver = sections.solver_section(top.table("solver"))
     model = model_files.model_section(top.table("model"), len(formation.masses_kg), "problem")
     model_files.check_plannable(model, source)
+    robust_spec = robust.robust_section(top.table("robust"), source)
     top.finish()
     sections.check_consistency(source, formation, bounds, final)
     if objective.station_keeping > 0.0 and not bounds.station_keeping:
         raise ProblemFileError(source, "objective.station_keeping", "needs bounds.station_keeping = true")
     if objective.final_time > 0.0 and not horizon.free_final_time:
         raise ProblemFileError(source, "objective.final_time", "needs horizon.free_final_time = true")
+    robust.check_robust(robust_spec, bounds.tension_min_N, source)
     return Problem(name=name, description=description, formation=formation, horizon=horizon, bounds=bounds,
                    scales=scales, orbit=orbit, final=final, objective=objective, mesh=mesh, guess=guess,
-                   solver=solver, units=units, source=source, model=model)
+                   solver=solver, units=units, source=source, model=model,
+                   robust=robust_spec)
 
 
 def read_bounded(path: str | os.PathLike[str], shown: str, kind: str = "problem file") -> str:

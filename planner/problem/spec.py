@@ -10,13 +10,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
 from planner.physics.constants import DEFAULT_UNITS, Units
 from planner.physics.forces import ForceModel, SolarPressure
 from planner.physics.formation import Formation, TetherGraph
+
+if TYPE_CHECKING:
+    from planner.problem.robust import RobustSpec
 
 OrbitFamily = Literal["l2", "lyapunov", "halo", "vertical"]
 OrbitParameter = Literal["ax_km", "az_km", "jacobi"]
@@ -263,6 +266,8 @@ class Problem:
     units: Units = DEFAULT_UNITS
     source: str = "<memory>"
     model: ModelSpec = field(default_factory=ModelSpec)
+    robust: RobustSpec | None = None
+    """The ``[robust]`` section (:mod:`planner.problem.robust`), ``None`` when the file has none."""
 
     @property
     def n_tethers(self) -> int:

@@ -110,7 +110,7 @@ def write_results(out_dir: str | Path, problem: Problem, solution: Solution,
                   verification: Verification | None, kkt: KKTReport | None, *, wall_time_s: float,
                   warm_start: str | None = None,
                   figures: bool = True, timings: dict[str, Any] | None = None,
-                  started: float | None = None) -> list[Path]:
+                  started: float | None = None, robust: dict[str, Any] | None = None) -> list[Path]:
     """Write every export of one solve into ``out_dir``; returns the written paths.
 
     Parameters
@@ -132,6 +132,8 @@ def write_results(out_dir: str | Path, problem: Problem, solution: Solution,
         with ``export_s``, ``figures_s`` and ``total_s`` added, or ``null`` when ``None``.
     started
         ``time.perf_counter()`` at the start of what ``total_s`` measures.
+    robust
+        ``summary.json``'s ``robust`` object (:func:`planner.surfaces.robust.robust_record`), else ``null``.
     """
     began = time.perf_counter()
     out = Path(out_dir)
@@ -144,6 +146,7 @@ def write_results(out_dir: str | Path, problem: Problem, solution: Solution,
         written.append(solution.save(stage / "solution.npz"))
         data = summary(problem, solution, verification, kkt, wall_time_s=wall_time_s, warm_start=warm_start,
                        files=[p.name for p in written] + ["summary.json"])
+        data["robust"] = robust
         drawn = time.perf_counter()
         if figures:
             fig_paths = plots.draw_all(stage / "figures", solution, data)

@@ -140,5 +140,6 @@ def summary(problem: Problem, solution: Solution, verification: Verification | N
         "mesh_history": getattr(solution, "mesh_history", None),
         "parameters": parameters(problem),
         "versions": package_versions(),
+        "robust": None,
         "files": list(files or []),
     }

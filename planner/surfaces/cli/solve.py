@@ -31,6 +31,7 @@ from planner.physics.constants import SECONDS_PER_DAY
 from planner.problem import sections
 from planner.problem.files import load_problem, safe_name
 from planner.problem.presolve import presolve_checks
+from planner.problem.robust import check_robust, load_robust
 from planner.problem.spec import Problem
 from planner.solving.kkt import KKTReport
 from planner.solving.refine import MAX_DEGREE as REFINE_MAX_DEGREE
@@ -40,6 +41,7 @@ from planner.solving.verified_solve import KKT_TOL, MAX_REFINEMENTS, is_verified
 from planner.solving.verify import TENSION_MARGIN, Verification
 from planner.solving.warm_start import read_warm_start
 from planner.surfaces import output_set, signals
+from planner.surfaces.cli import solve_robust
 from planner.surfaces.export import write_results
 from planner.surfaces.export_json import unverified_message
 from planner.surfaces.progress import IterationProgress, StageLines
@@ -176,6 +178,11 @@ def run(args: argparse.Namespace) -> int:
     age = startup_s()
     _check_mesh(args)
     problem = load_problem(args.problem, check_orbit=True)
+    if args.robust:
+        spec = load_robust(args.robust)
+        check_robust(spec, problem.bounds.tension_min_N, args.robust)
+        problem = dataclasses.replace(problem, robust=spec)
+    robust = solve_robust.prepare(args, problem) if problem.robust is not None else None
     presolve_checks(problem)  # bad input is refused before --out is touched (infeasibility is reported)
     loaded = time.perf_counter()
     if args.codegen:
@@ -192,6 +199,9 @@ def run(args: argparse.Namespace) -> int:
     output_set.probe(out)
     try:
         with output_set.locked(out):
+            if robust is not None:
+                timings = {"startup_s": age, "problem_load_s": loaded - start}
+                return solve_robust.run_robust(args, problem, out, start, timings, robust)
             return _solve_and_write(args, problem, warm, out, start, age, loaded)
     except InputError:
         if created:  # bad input found only by the solver: leave no empty folder behind
@@ -294,4 +304,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--timings", action="store_true",
                    help="print the seconds of every stage (start-up, load, reference orbit, guess, build, "
                         "solve, checks, replay, repairs, export, figures); summary.json has them anyway")
+    p.add_argument("--robust", metavar="FILE",
+                   help="a robust plan: a TOML file with a [robust] table (replacing the problem's): "
+                        "raise the tension floor until the Monte Carlo probability of slack under its "
+                        "uncertainty file is small enough (docs/robust-plans.md); exit 1 when none passes")
+    p.add_argument("--executor", choices=("serial", "process", "dask"), default="process",
+                   help="where a robust search's Monte Carlo samples execute (default: a local process pool)")
+    p.add_argument("--workers", type=int, metavar="N",
+                   help="worker processes of the Monte Carlo (default: CPU count)")
+    p.add_argument("--scheduler", metavar="ADDR",
+                   help="address of a running Dask scheduler (--executor dask)")
     p.set_defaults(handler=run)
