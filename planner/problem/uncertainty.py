@@ -52,7 +52,7 @@ from planner.problem.spec import ModelSpec
 DISTRIBUTIONS = ("normal", "uniform")
 SK_MODES = ("continuous", "off")
 MAX_SAMPLES = 1_000_000
-SHIPPED_UNCERTAINTY = ("default", "fast-spin", "planning")
+SHIPPED_UNCERTAINTY = ("default", "fast-spin", "planning", "srp")
 """Uncertainty files shipped in ``problems/uncertainty/`` (usable by name)."""
 
 
