@@ -1,0 +1,222 @@
+"""Robust plans by floor backoff on the shipped problems: the nominal plan against the backoff plan.
+
+Usage::
+
+    python benchmarks/robustness_under_uncertainty.py --work DIR [--cases NAME ...] [--workers N]
+    python benchmarks/robustness_under_uncertainty.py --work DIR --write [--goal MCDIR]
+
+The first form runs ``tetherplan solve PROBLEM --robust FILE --out DIR/CASE`` for each case of
+:data:`CASES` (a case already in ``DIR`` with a ``robust`` summary is kept). Step 0 of every search is
+the nominal plan at the problem's own floor, so its Monte Carlo is the nominal plan's; the chosen step
+is the backoff plan's. ``--write`` turns the folders into ``results/robustness-under-uncertainty.md``
+and the ``.json`` beside it; ``--goal MCDIR`` adds a ``tetherplan montecarlo`` folder of the
+deploy-robust-spin plan flown with more samples (the 1 % goal).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "results" / "robustness-under-uncertainty"
+
+CASES: dict[str, dict[str, Any]] = {
+    "deploy-planning": {"problem": "deploy", "uncertainty": "planning", "criterion": "slack", "samples": 200,
+                        "max_slack_probability": 0.02, "max_steps": 6},
+    "deploy-srp": {"problem": "deploy", "uncertainty": "srp", "criterion": "slack", "samples": 20,
+                   "max_slack_probability": 0.2, "max_steps": 8, "floor_factor": 4.0},
+    "deploy-robust-spin-fast-spin": {"problem": "deploy-robust-spin", "uncertainty": "fast-spin",
+                                     "criterion": "slack", "samples": 40, "max_slack_probability": 0.1,
+                                     "max_steps": 4},
+    "bench-planar-deploy-planning": {"problem": "bench-planar-deploy", "uncertainty": "planning",
+                                     "criterion": "floor", "samples": 40, "max_slack_probability": 0.1,
+                                     "max_steps": 4},
+}
+"""Each case: the problem and its ``[robust]`` settings. The sample counts are what the machine affords
+(a deploy sample takes about 1.3 s in the planning model, deploy-robust-spin about 6 s in ``full``,
+bench-planar-deploy about 2 s); each bound is above the zero-failure Wilson end ``z^2 / (n + z^2)``
+of its count, so a plan with no failing sample passes."""
+
+
+def robust_toml(case: dict[str, Any]) -> str:
+    """The robust file of a case."""
+    lines = ["[robust]", 'method = "backoff"']
+    for key in ("uncertainty", "criterion", "samples", "max_slack_probability", "max_steps", "floor_factor"):
+        if key in case:
+            value = case[key]
+            lines.append(f'{key} = "{value}"' if isinstance(value, str) else f"{key} = {value!r}")
+    return "\n".join(lines) + "\n"
+
+
+def run_case(name: str, work: Path, workers: int | None) -> None:
+    """Solve one case into ``work/name`` (kept when already there)."""
+    from planner.surfaces.cli.main import main
+
+    out = work / name
+    summary = out / "summary.json"
+    if summary.is_file() and json.loads(summary.read_text()).get("robust"):
+        print(f"{name}: kept {out}")
+        return
+    case = CASES[name]
+    work.mkdir(parents=True, exist_ok=True)
+    robust = work / f"{name}.toml"
+    robust.write_text(robust_toml(case))
+    argv = ["solve", case["problem"], "--robust", str(robust), "--out", str(out), "--quiet"]
+    if workers is not None:
+        argv += ["--workers", str(workers)]
+    began = time.perf_counter()
+    code = main(argv)
+    print(f"{name}: exit {code} in {time.perf_counter() - began:.0f} s")
+
+
+def _interval(mc: dict[str, Any] | None, which: str) -> str:
+    if mc is None:
+        return "not judged"
+    count = mc[f"{which}_samples"]
+    lo, hi = mc[f"{which}_wilson95"]
+    return f"{count}/{mc['samples']} [{lo:.3f}, {hi:.3f}]"
+
+
+def _row(label: str, case: dict[str, Any], rob: dict[str, Any], step: dict[str, Any] | None) -> str:
+    if step is None:
+        return f"| {label} | {case['problem']} | {case['uncertainty']} | none | | | | | | |"
+    mc = step["montecarlo"]
+    floor0 = rob["problem_floor_N"]
+    least = "" if mc is None or mc["least_tension_N"] is None else f"{mc['least_tension_N'] / floor0:.3g}"
+    ratio = step["objective"] / rob["nominal_objective"] - 1.0
+    price = "0" if step["step"] == 0 else f"{100.0 * ratio:.3g} %"
+    return (f"| {label} | {case['problem']} | {case['uncertainty']} ({rob['criterion']}) | "
+            f"{step['objective']:.6g} | {step['floor_N']:.4g} ({step['floor_N'] / floor0:.3g}x) | "
+            f"{step['least_tension_N'] / floor0:.3g} | {least} | {_interval(mc, 'slack')} | "
+            f"{_interval(mc, 'below_floor')} | {price} |")
+
+
+def _number(value: float | None) -> str:
+    return "" if value is None else f"{value:.6g}"
+
+
+def _steps_table(rob: dict[str, Any]) -> list[str]:
+    floor0 = rob["problem_floor_N"]
+    lines = ["| step | phase | floor (x own) | status | objective | least MC tension (x own floor) | "
+             "failing | 95 % interval | pass | wall s |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for s in rob["steps"]:
+        mc = s["montecarlo"]
+        if mc is None:
+            lines.append(f"| {s['step']} | {s['phase']} | {s['floor_N'] / floor0:.4g} | {s['status']} | "
+                         f"{_number(s['objective'])} | | | | no | "
+                         f"{s['wall_time_s']:.0f} |")
+            continue
+        lo, hi = mc["wilson95"]
+        least = "failed" if mc["least_tension_N"] is None else f"{mc['least_tension_N'] / floor0:.3g}"
+        lines.append(f"| {s['step']} | {s['phase']} | {s['floor_N'] / floor0:.4g} | {s['status']} | "
+                     f"{s['objective']:.6g} | {least} | {mc['criterion_samples']}/{mc['samples']} | "
+                     f"[{lo:.3f}, {hi:.3f}] | {'yes' if s['passed'] else 'no'} | {s['wall_time_s']:.0f} |")
+    return lines
+
+
+def collect(work: Path, goal: Path | None) -> dict[str, Any]:
+    """The record of every case (its ``robust`` object) and of the goal run."""
+    out: dict[str, Any] = {"cases": {}}
+    for name, case in CASES.items():
+        path = work / name / "summary.json"
+        if not path.is_file():
+            continue
+        data = json.loads(path.read_text())
+        out["cases"][name] = {"case": case, "robust": data["robust"], "objective": data["objective"],
+                              "tension_min_N": data["tension_min_N"]}
+    if goal is not None:
+        mc = json.loads((goal / "montecarlo.json").read_text())
+        committed = json.loads((ROOT / "results" / "deploy-robust-spin" / "summary.json").read_text())
+        out["goal"] = {key: mc[key] for key in ("plan", "uncertainty", "seed", "samples", "slack_samples",
+                                                "failed_samples", "slack_probability",
+                                                "slack_probability_wilson95", "tension_floor_N")}
+        out["goal"]["uncertainty"] = "fast-spin"
+        out["goal"]["min_tension_over_floor"] = mc["quantiles"]["min_tension_over_floor"]
+        out["goal"]["plan_objective"] = committed["objective"]
+    return out
+
+
+def markdown(record: dict[str, Any]) -> str:
+    """``results/robustness-under-uncertainty.md``."""
+    lines = ["# Robust plans under uncertainty", "",
+             "Made by `python benchmarks/robustness_under_uncertainty.py --work DIR` and `--write`. "
+              "Each case is "
+             "`tetherplan solve PROBLEM --robust FILE` with `method = \"backoff\"` (`docs/robust-plans.md`): "
+             "step 0 is the nominal plan at the problem's own floor, judged by its Monte Carlo under the "
+             "uncertainty file; the floor is raised (bracketing by `floor_factor`, then "
+              "bisection in log floor) "
+             "until a plan passes. Tensions are given in multiples of the problem's own floor. "
+             "`slack` counts samples with a tension <= 0, `below floor` samples whose least tension fell "
+             "below the problem's floor (a failed simulation counts in both); "
+              "each count with its 95 % Wilson "
+             "interval.", "",
+             "| plan | problem | uncertainty (criterion) | objective | floor N (x own) "
+             "| least replay tension "
+             "| least MC tension | slack | below floor | price |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for name, item in record["cases"].items():
+        rob, case = item["robust"], item["case"]
+        steps = rob["steps"]
+        lines.append(_row("nominal", case, rob, steps[0]))
+        chosen = rob["chosen_step"]
+        label = "backoff" if rob["robust"] else "backoff (not robust: highest feasible)"
+        lines.append(_row(label, case, rob, steps[chosen] if chosen is not None else None))
+        del name
+    for name, item in record["cases"].items():
+        rob, case = item["robust"], item["case"]
+        total = sum(s["wall_time_s"] for s in rob["steps"])
+        lines += ["", f"## {name}", "",
+                  f"`{case['problem']}` under `{case['uncertainty']}` "
+                  f"(truth model `{rob['uncertainty_model']}`), "
+                  f"criterion `{rob['criterion']}`, {rob['samples']} samples per step (seed {rob['seed']}), "
+                  f"pass at an upper end <= {rob['max_probability']:g}, "
+                  f"floor factor {rob['floor_factor']:g}, "
+                  f"at most {rob['max_steps']} raised floors. Stop: `{rob['stop']}`; "
+                  f"{len(rob['steps'])} steps in {total:.0f} s of wall time.", "", *_steps_table(rob)]
+    goal = record.get("goal")
+    if goal is not None:
+        lo, hi = goal["slack_probability_wilson95"]
+        q = goal["min_tension_over_floor"]
+        lines += ["", "## The 1 % goal: deploy-robust-spin under fast-spin", "",
+                  f"The backoff plan of deploy-robust-spin is its nominal plan (step 0 passed; objective "
+                  f"{goal['plan_objective']:.9g}, the committed `results/deploy-robust-spin/`). Flown "
+                  f"`tetherplan montecarlo results/deploy-robust-spin --uncertainty fast-spin --samples "
+                  f"{goal['samples']} --workers 2`: "
+                  f"**{goal['slack_samples']} of {goal['samples']} samples slack, "
+                  f"95 % Wilson interval [{lo:.4f}, {hi:.4f}]** ({goal['failed_samples']} failed), "
+                  f"least tension "
+                  f"{q['q01']:.3f} / {q['q50']:.3f} / {q['q99']:.3f} times the floor (1 / 50 / 99 %). "
+                  f"Its price "
+                  f"against the nominal plan is 0."]
+    lines += ["", "## Scenarios", "",
+              "The scenario rows (`method = \"scenarios\"`) are added from `benchmarks/scenarios.py`.", ""]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--work", required=True, type=Path, help="folder of the cases' results folders")
+    parser.add_argument("--cases", nargs="*", choices=sorted(CASES), help="cases to run (default: all)")
+    parser.add_argument("--workers", type=int, help="Monte Carlo worker processes")
+    parser.add_argument("--write", action="store_true", help="write the results files from --work")
+    parser.add_argument("--goal", type=Path, help="a tetherplan montecarlo folder of deploy-robust-spin")
+    args = parser.parse_args(argv)
+    if args.write:
+        record = collect(args.work, args.goal)
+        RESULTS.with_suffix(".json").write_text(json.dumps(record, indent=1, allow_nan=False) + "\n")
+        RESULTS.with_suffix(".md").write_text(markdown(record))
+        print(f"wrote {RESULTS.with_suffix('.md')} and .json ({len(record['cases'])} cases)")
+        return 0
+    for name in args.cases or list(CASES):
+        run_case(name, args.work, args.workers)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
