@@ -11,6 +11,7 @@ object. Exit 0 when a plan passed, 1 when none did (the folder still written, ``
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
@@ -24,6 +25,7 @@ from planner.solving.verified_solve import solve_verified
 from planner.studies.robust import Step, backoff, least_samples
 from planner.surfaces import signals
 from planner.surfaces.export import write_results
+from planner.surfaces.results_folder import load_summary
 from planner.surfaces.robust import montecarlo_judge, robust_record, step_line
 from planner.surfaces.sweep_executors import check_options
 
@@ -50,12 +52,13 @@ def run_robust(args: argparse.Namespace, problem: Problem, out: Path, start: flo
     """Search, report and write; see the module docstring for the exit codes."""
     spec, uncertainty, samples = prepared
     floor0 = problem.bounds.tension_min_N
+    report = sys.stderr if args.json else sys.stdout  # stdout is the summary with --json
     print(f"{problem.name}: robust plan by floor backoff under {spec.uncertainty} ({uncertainty.model.name} "
           f"model), criterion {spec.criterion}, {samples} samples per step, probability <= "
-          f"{spec.max_slack_probability:g} (upper end of the 95 % interval)")
+          f"{spec.max_slack_probability:g} (upper end of the 95 % interval)", file=report)
     if samples < least_samples(spec.max_slack_probability):
         print(f"  warning: {samples} samples cannot show <= {spec.max_slack_probability:g} even with "
-              f"no failing sample (needs at least {least_samples(spec.max_slack_probability)})")
+              f"no failing sample (needs at least {least_samples(spec.max_slack_probability)})", file=report)
     judge = montecarlo_judge(out, uncertainty, samples, spec.criterion, floor0, executor=args.executor,
                              workers=args.workers, scheduler=args.scheduler,
                              progress=False if args.quiet else None)
@@ -63,7 +66,7 @@ def run_robust(args: argparse.Namespace, problem: Problem, out: Path, start: flo
 
     def on_step(step: Step) -> None:
         current["step"] = step.index + 1
-        print(step_line(step, spec.max_slack_probability), flush=True)
+        print(step_line(step, spec.max_slack_probability), file=report, flush=True)
 
     def checkpoint() -> None:
         signals.raise_if_interrupted()
@@ -88,6 +91,9 @@ def run_robust(args: argparse.Namespace, problem: Problem, out: Path, start: flo
         write_results(out, plan_problem, checked.solution, checked.verification, checked.kkt,
                       wall_time_s=time.perf_counter() - start, timings={**timings, **(checked.timings or {})},
                       robust=record)
+    if args.json:  # the summary.json just written, on stdout
+        print(json.dumps(load_summary(out), indent=2, allow_nan=False))
+        return 0 if search.robust else 1
     if search.robust:
         step = search.steps[index]
         price = record["price"]
@@ -97,8 +103,7 @@ def run_robust(args: argparse.Namespace, problem: Problem, out: Path, start: flo
         return 0
     why = STOPS.get(search.stop, search.stop)
     if search.plan is None:
-        print(f"{problem.name}: no verified plan at the problem's floor; not robust ({why}) -> {out}",
-              file=sys.stdout)
+        print(f"{problem.name}: no verified plan at the problem's floor; not robust ({why}) -> {out}")
     else:
         step = search.steps[index]
         print(f"{problem.name}: could not be made robust ({why}); the highest feasible plan (floor "
