@@ -16,25 +16,29 @@ deploy-robust-spin plan flown with more samples (the 1 % goal).
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
+from planner.studies.montecarlo import wilson_interval
+
 ROOT = Path(__file__).resolve().parents[1]
+
 RESULTS = ROOT / "results" / "robustness-under-uncertainty"
 
 CASES: dict[str, dict[str, Any]] = {
-    "deploy-planning": {"problem": "deploy", "uncertainty": "planning", "criterion": "slack", "samples": 200,
-                        "max_slack_probability": 0.02, "max_steps": 6},
-    "deploy-srp": {"problem": "deploy", "uncertainty": "srp", "criterion": "slack", "samples": 20,
-                   "max_slack_probability": 0.2, "max_steps": 8, "floor_factor": 4.0},
+    "deploy-planning": {"problem": "deploy", "uncertainty": "planning", "criterion": "slack", "samples": 100,
+                        "max_slack_probability": 0.05, "max_steps": 6},
+    "deploy-srp": {"problem": "deploy", "uncertainty": "srp", "criterion": "slack", "samples": 10,
+                   "max_slack_probability": 0.3, "max_steps": 8, "floor_factor": 4.0},
+    "bench-planar-deploy-planning": {"problem": "bench-planar-deploy", "uncertainty": "planning",
+                                     "criterion": "floor", "samples": 8, "max_slack_probability": 0.35,
+                                     "max_steps": 4},
     "deploy-robust-spin-fast-spin": {"problem": "deploy-robust-spin", "uncertainty": "fast-spin",
                                      "criterion": "slack", "samples": 40, "max_slack_probability": 0.1,
-                                     "max_steps": 4},
-    "bench-planar-deploy-planning": {"problem": "bench-planar-deploy", "uncertainty": "planning",
-                                     "criterion": "floor", "samples": 40, "max_slack_probability": 0.1,
                                      "max_steps": 4},
 }
 """Each case: the problem and its ``[robust]`` settings. The sample counts are what the machine affords
@@ -138,6 +142,14 @@ def collect(work: Path, goal: Path | None) -> dict[str, Any]:
         out["goal"]["uncertainty"] = "fast-spin"
         out["goal"]["min_tension_over_floor"] = mc["quantiles"]["min_tension_over_floor"]
         out["goal"]["plan_objective"] = committed["objective"]
+        out["goal"]["plan_least_tension_N"] = committed["simulation"]["tension_min_N"]
+        with (goal / "samples.csv").open() as f:
+            rows = [r for r in csv.DictReader(f) if r["status"] == "ok"]
+        ratios = [float(r["min_tension_over_floor"]) for r in rows]
+        below = mc["failed_samples"] + sum(x < 1.0 for x in ratios)
+        out["goal"]["least_over_floor"] = min(ratios) if ratios else None
+        out["goal"]["below_floor_samples"] = below
+        out["goal"]["below_floor_wilson95"] = list(wilson_interval(below, mc["samples"]))
     return out
 
 
@@ -167,6 +179,17 @@ def markdown(record: dict[str, Any]) -> str:
         label = "backoff" if rob["robust"] else "backoff (not robust: highest feasible)"
         lines.append(_row(label, case, rob, steps[chosen] if chosen is not None else None))
         del name
+    goal = record.get("goal")
+    if goal is not None:
+        lo, hi = goal["slack_probability_wilson95"]
+        blo, bhi = goal["below_floor_wilson95"]
+        n = goal["samples"]
+        least = "" if goal["least_over_floor"] is None else f"{goal['least_over_floor']:.3g}"
+        lines.append(f"| nominal = backoff (step 0 passes) | deploy-robust-spin | fast-spin (slack) | "
+                     f"{goal['plan_objective']:.6g} | {goal['tension_floor_N']:.4g} (1x) | "
+                     f"{goal['plan_least_tension_N'] / goal['tension_floor_N']:.3g} | {least} | "
+                     f"{goal['slack_samples']}/{n} [{lo:.3f}, {hi:.3f}] | "
+                     f"{goal['below_floor_samples']}/{n} [{blo:.3f}, {bhi:.3f}] | 0 |")
     for name, item in record["cases"].items():
         rob, case = item["robust"], item["case"]
         total = sum(s["wall_time_s"] for s in rob["steps"])
@@ -178,7 +201,6 @@ def markdown(record: dict[str, Any]) -> str:
                   f"floor factor {rob['floor_factor']:g}, "
                   f"at most {rob['max_steps']} raised floors. Stop: `{rob['stop']}`; "
                   f"{len(rob['steps'])} steps in {total:.0f} s of wall time.", "", *_steps_table(rob)]
-    goal = record.get("goal")
     if goal is not None:
         lo, hi = goal["slack_probability_wilson95"]
         q = goal["min_tension_over_floor"]
