@@ -166,7 +166,8 @@ def markdown(record: dict[str, Any]) -> str:
              "`slack` counts samples with a tension <= 0, `below floor` samples whose least tension fell "
              "below the problem's floor (a failed simulation counts in both); "
               "each count with its 95 % Wilson "
-             "interval.", "",
+             "interval. Wall times are on a 2-core machine shared with other jobs (load averages of 10 "
+             "to 16 during these runs): they say what the runs cost here, not what the samples cost.", "",
              "| plan | problem | uncertainty (criterion) | objective | floor N (x own) "
              "| least replay tension "
              "| least MC tension | slack | below floor | price |",
@@ -185,7 +186,8 @@ def markdown(record: dict[str, Any]) -> str:
         blo, bhi = goal["below_floor_wilson95"]
         n = goal["samples"]
         least = "" if goal["least_over_floor"] is None else f"{goal['least_over_floor']:.3g}"
-        lines.append(f"| nominal = backoff (step 0 passes) | deploy-robust-spin | fast-spin (slack) | "
+        label = "nominal = backoff (step 0 passes)" if hi <= 0.01 else "nominal (step 0)"
+        lines.append(f"| {label} | deploy-robust-spin | fast-spin (slack) | "
                      f"{goal['plan_objective']:.6g} | {goal['tension_floor_N']:.4g} (1x) | "
                      f"{goal['plan_least_tension_N'] / goal['tension_floor_N']:.3g} | {least} | "
                      f"{goal['slack_samples']}/{n} [{lo:.3f}, {hi:.3f}] | "
@@ -204,17 +206,22 @@ def markdown(record: dict[str, Any]) -> str:
     if goal is not None:
         lo, hi = goal["slack_probability_wilson95"]
         q = goal["min_tension_over_floor"]
+        n = goal["samples"]
+        verdict = ("passes the 1 % bound: the backoff plan is the nominal plan, price 0" if hi <= 0.01 else
+                   "does not show the 1 % bound at this sample count")
+        wall = "" if goal.get("wall_min") is None else f" ({goal['wall_min']:.0f} minutes of wall time)"
         lines += ["", "## The 1 % goal: deploy-robust-spin under fast-spin", "",
-                  f"The backoff plan of deploy-robust-spin is its nominal plan (step 0 passed; objective "
-                  f"{goal['plan_objective']:.9g}, the committed `results/deploy-robust-spin/`). Flown "
-                  f"`tetherplan montecarlo results/deploy-robust-spin --uncertainty fast-spin --samples "
-                  f"{goal['samples']} --workers 2`: "
-                  f"**{goal['slack_samples']} of {goal['samples']} samples slack, "
-                  f"95 % Wilson interval [{lo:.4f}, {hi:.4f}]** ({goal['failed_samples']} failed), "
-                  f"least tension "
-                  f"{q['q01']:.3f} / {q['q50']:.3f} / {q['q99']:.3f} times the floor (1 / 50 / 99 %). "
-                  f"Its price "
-                  f"against the nominal plan is 0."]
+                  "The backoff search's step 0 is the problem solved at its own floor: the committed plan "
+                  f"`results/deploy-robust-spin/` (objective {goal['plan_objective']:.9g}). Its Monte Carlo, "
+                  f"`tetherplan montecarlo results/deploy-robust-spin --uncertainty fast-spin --samples {n} "
+                  f"--workers 2`{wall}: **{goal['slack_samples']} of {n} samples slack, 95 % Wilson "
+                  f"interval [{lo:.4f}, {hi:.4f}]** ({goal['failed_samples']} failed; below the floor: "
+                  f"{goal['below_floor_samples']}), least tension {q['q01']:.3f} / {q['q50']:.3f} / "
+                  f"{q['q99']:.3f} times the floor (1 / 50 / 99 %), {goal['least_over_floor']:.3f} at the "
+                  f"least. Step 0 therefore {verdict}. This row was flown with `tetherplan montecarlo` "
+                  "rather than inside `tetherplan solve --robust` (whose step 0 flies the same samples of "
+                  "the same plan): at about 6 s of one core per sample the search could not be afforded "
+                  "twice on this shared machine."]
     lines += ["", "## Scenarios", "",
               "The scenario rows (`method = \"scenarios\"`) are added from `benchmarks/scenarios.py`.", ""]
     return "\n".join(lines)
@@ -228,9 +235,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, help="Monte Carlo worker processes")
     parser.add_argument("--write", action="store_true", help="write the results files from --work")
     parser.add_argument("--goal", type=Path, help="a tetherplan montecarlo folder of deploy-robust-spin")
+    parser.add_argument("--goal-wall-min", type=float, help="measured wall time of the --goal run, minutes")
     args = parser.parse_args(argv)
     if args.write:
         record = collect(args.work, args.goal)
+        if "goal" in record:
+            record["goal"]["wall_min"] = args.goal_wall_min
         RESULTS.with_suffix(".json").write_text(json.dumps(record, indent=1, allow_nan=False) + "\n")
         RESULTS.with_suffix(".md").write_text(markdown(record))
         print(f"wrote {RESULTS.with_suffix('.md')} and .json ({len(record['cases'])} cases)")
