@@ -83,7 +83,7 @@ def _interval(mc: dict[str, Any] | None, which: str) -> str:
         return "not judged"
     count = mc[f"{which}_samples"]
     lo, hi = mc[f"{which}_wilson95"]
-    return f"{count}/{mc['samples']} [{lo:.3f}, {hi:.3f}]"
+    return f"{count}/{mc['samples']} [{lo:.3g}, {hi:.3g}]"
 
 
 def _row(label: str, case: dict[str, Any], rob: dict[str, Any], step: dict[str, Any] | None) -> str:
@@ -119,7 +119,7 @@ def _steps_table(rob: dict[str, Any]) -> list[str]:
         least = "failed" if mc["least_tension_N"] is None else f"{mc['least_tension_N'] / floor0:.3g}"
         lines.append(f"| {s['step']} | {s['phase']} | {s['floor_N'] / floor0:.4g} | {s['status']} | "
                      f"{s['objective']:.6g} | {least} | {mc['criterion_samples']}/{mc['samples']} | "
-                     f"[{lo:.3f}, {hi:.3f}] | {'yes' if s['passed'] else 'no'} | {s['wall_time_s']:.0f} |")
+                     f"[{lo:.3g}, {hi:.3g}] | {'yes' if s['passed'] else 'no'} | {s['wall_time_s']:.0f} |")
     return lines
 
 
@@ -190,8 +190,8 @@ def markdown(record: dict[str, Any]) -> str:
         lines.append(f"| {label} | deploy-robust-spin | fast-spin (slack) | "
                      f"{goal['plan_objective']:.6g} | {goal['tension_floor_N']:.4g} (1x) | "
                      f"{goal['plan_least_tension_N'] / goal['tension_floor_N']:.3g} | {least} | "
-                     f"{goal['slack_samples']}/{n} [{lo:.3f}, {hi:.3f}] | "
-                     f"{goal['below_floor_samples']}/{n} [{blo:.3f}, {bhi:.3f}] | 0 |")
+                     f"{goal['slack_samples']}/{n} [{lo:.3g}, {hi:.3g}] | "
+                     f"{goal['below_floor_samples']}/{n} [{blo:.3g}, {bhi:.3g}] | 0 |")
     for name, item in record["cases"].items():
         rob, case = item["robust"], item["case"]
         total = sum(s["wall_time_s"] for s in rob["steps"])
@@ -221,7 +221,9 @@ def markdown(record: dict[str, Any]) -> str:
                   f"least. Step 0 therefore {verdict}. This row was flown with `tetherplan montecarlo` "
                   "rather than inside `tetherplan solve --robust` (whose step 0 flies the same samples of "
                   "the same plan): at about 6 s of one core per sample the search could not be afforded "
-                  "twice on this shared machine."]
+                  "twice on this shared machine. 400 is about the least count that can show <= 1 % at "
+                  "zero slack (`z^2 / (n + z^2) <= 0.01` needs n >= 381); the 1000 samples of the goal would "
+                  "have taken about 2.5 hours at the rate measured here, past the time available."]
     lines += ["", "## Scenarios", "",
               "The scenario rows (`method = \"scenarios\"`) are added from `benchmarks/scenarios.py`.", ""]
     return "\n".join(lines)
