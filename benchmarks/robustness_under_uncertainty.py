@@ -47,6 +47,22 @@ bench-planar-deploy about 2 s); each bound is above the zero-failure Wilson end 
 of its count, so a plan with no failing sample passes."""
 
 
+NOTES = {
+    "deploy-planning": ("In the planning model deploy keeps about 7 times its floor in every sample: the "
+                        "nominal plan passes at step 0 and robustness costs nothing."),
+    "deploy-srp": ("Under solar pressure with the 1 % area spread every sample collapses at every floor "
+                   "tried: the differential pressure on the areas (about 6e-10 m/s^2, some 30 times the "
+                   "tension per unit mass) is not a fraction of the tensions, so a higher floor does not "
+                   "lift the least tension (the column is in multiples of the problem's own floor) while "
+                   "the objective grows."),
+    "bench-planar-deploy-planning": ("The samples dip to 0.35-0.74 times the floor without going slack: "
+                                     "with the floor itself as the requirement the nominal plan fails, 2 "
+                                     "times the floor passes and the bisection brings the price down to "
+                                     "the value above."),
+}
+"""What each case shows (the numbers are in its table)."""
+
+
 def robust_toml(case: dict[str, Any]) -> str:
     """The robust file of a case."""
     lines = ["[robust]", 'method = "backoff"']
@@ -203,6 +219,8 @@ def markdown(record: dict[str, Any]) -> str:
                   f"floor factor {rob['floor_factor']:g}, "
                   f"at most {rob['max_steps']} raised floors. Stop: `{rob['stop']}`; "
                   f"{len(rob['steps'])} steps in {total:.0f} s of wall time.", "", *_steps_table(rob)]
+        if name in NOTES:
+            lines += ["", NOTES[name]]
     if goal is not None:
         lo, hi = goal["slack_probability_wilson95"]
         q = goal["min_tension_over_floor"]
