@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import re
 import sys
 import time
 from pathlib import Path
@@ -139,12 +140,58 @@ def _steps_table(rob: dict[str, Any]) -> list[str]:
     return lines
 
 
+STEP_LINE = re.compile(r"^  step (\d+) \((\w+)\): floor (\S+) N, (\w+), objective (\S+), "
+                       r"least tension (\S+) N; "
+                       r".*\[(pass|FAIL)[^\]]*\], (\S+) s$")
+"""A step line of ``tetherplan solve --robust``'s report."""
+
+
+def unfinished(work: Path, name: str) -> dict[str, Any] | None:
+    """A search stopped before it wrote its summary: its finished steps, from the step lines of its report
+    (``work/name.log``) and the Monte Carlo records of each step folder (counted by ``judge_records``)."""
+    from planner.studies.robust import judge_records
+
+    log = work / f"{name}.log"
+    if not log.is_file():
+        return None
+    case = CASES[name]
+    steps: list[dict[str, Any]] = []
+    floor0 = None
+    for line in log.read_text().splitlines():
+        m = STEP_LINE.match(line)
+        if m is None:
+            continue
+        k, phase, floor, status, objective, least, verdict, wall = m.groups()
+        folder = work / name / "robust" / f"step-{int(k):02d}"
+        records = [json.loads(p.read_text()) for p in sorted((folder / "samples").glob("sample-*.json"))]
+        floor0 = float(floor) if floor0 is None else floor0
+        judged = judge_records(records, float(floor), floor0, case["criterion"])
+        steps.append({"step": int(k), "phase": phase, "floor_N": float(floor), "status": status,
+                      "verified": True, "objective": float(objective), "least_tension_N": float(least),
+                      "passed": verdict == "pass", "wall_time_s": float(wall), "montecarlo": judged.as_dict(),
+                      "folder": f"robust/step-{int(k):02d}"})
+    if not steps:
+        return None
+    uncertainty = json.loads((work / name / "robust" / "step-00" / "montecarlo.json").read_text())
+    return {"method": "backoff", "criterion": case["criterion"], "uncertainty": case["uncertainty"],
+            "uncertainty_model": uncertainty["model"]["name"], "seed": uncertainty["seed"],
+            "samples": case["samples"], "max_probability": case["max_slack_probability"],
+            "floor_factor": case.get("floor_factor", 2.0), "max_steps": case["max_steps"],
+            "problem_floor_N": floor0, "robust": False, "stop": "unfinished (stopped by the time available)",
+            "chosen_step": None, "chosen_floor_N": None, "nominal_objective": steps[0]["objective"],
+            "chosen_objective": None, "price": None, "steps": steps}
+
+
 def collect(work: Path, goal: Path | None) -> dict[str, Any]:
     """The record of every case (its ``robust`` object) and of the goal run."""
     out: dict[str, Any] = {"cases": {}}
     for name, case in CASES.items():
         path = work / name / "summary.json"
         if not path.is_file():
+            partial = unfinished(work, name)
+            if partial is not None:
+                out["cases"][name] = {"case": case, "robust": partial, "objective": None,
+                                      "tension_min_N": None}
             continue
         data = json.loads(path.read_text())
         out["cases"][name] = {"case": case, "robust": data["robust"], "objective": data["objective"],
@@ -193,7 +240,10 @@ def markdown(record: dict[str, Any]) -> str:
         steps = rob["steps"]
         lines.append(_row("nominal", case, rob, steps[0]))
         chosen = rob["chosen_step"]
-        label = "backoff" if rob["robust"] else "backoff (not robust: highest feasible)"
+        if chosen is None:  # an unfinished search: its highest verified floor
+            verified = [s for s in steps if s["verified"]]
+            chosen = max(verified, key=lambda s: s["floor_N"])["step"] if verified else None
+        label = "backoff" if rob["robust"] else "backoff, not robust: highest floor tried"
         lines.append(_row(label, case, rob, steps[chosen] if chosen is not None else None))
         del name
     goal = record.get("goal")
