@@ -55,7 +55,8 @@ NOTES = {
                    "tried: the differential pressure on the areas (about 6e-10 m/s^2, some 30 times the "
                    "tension per unit mass) is not a fraction of the tensions, so a higher floor does not "
                    "lift the least tension (the column is in multiples of the problem's own floor) while "
-                   "the objective grows."),
+                   "the objective grows, until the NLP at 64 times the floor fails and the search stops: "
+                   "the plan cannot be made robust by its floor."),
     "bench-planar-deploy-planning": ("The samples dip to 0.35-0.74 times the floor without going slack: "
                                      "with the floor itself as the requirement the nominal plan fails, 2 "
                                      "times the floor passes and the bisection brings the price down to "
@@ -243,7 +244,7 @@ def markdown(record: dict[str, Any]) -> str:
         if chosen is None:  # an unfinished search: its highest verified floor
             verified = [s for s in steps if s["verified"]]
             chosen = max(verified, key=lambda s: s["floor_N"])["step"] if verified else None
-        label = "backoff" if rob["robust"] else "backoff, not robust: highest floor tried"
+        label = "backoff" if rob["robust"] else "backoff, not robust: highest feasible floor"
         lines.append(_row(label, case, rob, steps[chosen] if chosen is not None else None))
         del name
     goal = record.get("goal")
