@@ -276,20 +276,21 @@ def markdown(record: dict[str, Any]) -> str:
         lo, hi = goal["slack_probability_wilson95"]
         q = goal["min_tension_over_floor"]
         n = goal["samples"]
-        verdict = ("passes the 1 % bound: the backoff plan is the nominal plan, price 0" if hi <= 0.01 else
-                   "does not show the 1 % bound at this sample count")
+        verdict = ("would pass the 1 % bound: the backoff plan is the nominal plan, price 0" if hi <= 0.01
+                   else "would not show the 1 % bound at this sample count")
         wall = "" if goal.get("wall_min") is None else f" ({goal['wall_min']:.0f} minutes of wall time)"
         lines += ["", "## The 1 % goal: deploy-robust-spin under fast-spin", "",
                   "The backoff search's step 0 is the problem solved at its own floor: the committed plan "
-                  f"`results/deploy-robust-spin/` (objective {goal['plan_objective']:.9g}). Its Monte Carlo, "
+                  f"`results/deploy-robust-spin/` (objective {goal['plan_objective']:.9g}). Its Monte Carlo (on a copy "
+                  f"of the folder), "
                   f"`tetherplan montecarlo results/deploy-robust-spin --uncertainty fast-spin --samples {n} "
                   f"--workers 2`{wall}: **{goal['slack_samples']} of {n} samples slack, 95 % Wilson "
                   f"interval [{lo:.4f}, {hi:.4f}]** ({goal['failed_samples']} failed; below the floor: "
                   f"{goal['below_floor_samples']}), least tension {q['q01']:.3f} / {q['q50']:.3f} / "
                   f"{q['q99']:.3f} times the floor (1 / 50 / 99 %), {goal['least_over_floor']:.3f} at the "
                   f"least. Step 0 therefore {verdict}. This row was flown with `tetherplan montecarlo` "
-                  "rather than inside `tetherplan solve --robust` (whose step 0 flies the same samples of "
-                  "the same plan): at about 6 s of one core per sample the search could not be afforded "
+                  "rather than inside `tetherplan solve --robust` (whose step 0 would fly the same samples "
+                  "of its own solve at that floor): at about 6 s of one core per sample the search could not be afforded "
                   "twice on this shared machine. 400 is about the least count that can show <= 1 % at "
                   "zero slack (`z^2 / (n + z^2) <= 0.01` needs n >= 381); the 1000 samples of the goal would "
                   "have taken about 2.5 hours at the rate measured here, past the time available."]
