@@ -281,7 +281,8 @@ def markdown(record: dict[str, Any]) -> str:
         wall = "" if goal.get("wall_min") is None else f" ({goal['wall_min']:.0f} minutes of wall time)"
         lines += ["", "## The 1 % goal: deploy-robust-spin under fast-spin", "",
                   "The backoff search's step 0 is the problem solved at its own floor: the committed plan "
-                  f"`results/deploy-robust-spin/` (objective {goal['plan_objective']:.9g}). Its Monte Carlo (on a copy "
+                  f"`results/deploy-robust-spin/` (objective {goal['plan_objective']:.9g}). "
+                  f"Its Monte Carlo (on a copy "
                   f"of the folder), "
                   f"`tetherplan montecarlo results/deploy-robust-spin --uncertainty fast-spin --samples {n} "
                   f"--workers 2`{wall}: **{goal['slack_samples']} of {n} samples slack, 95 % Wilson "
@@ -290,7 +291,8 @@ def markdown(record: dict[str, Any]) -> str:
                   f"{q['q99']:.3f} times the floor (1 / 50 / 99 %), {goal['least_over_floor']:.3f} at the "
                   f"least. Step 0 therefore {verdict}. This row was flown with `tetherplan montecarlo` "
                   "rather than inside `tetherplan solve --robust` (whose step 0 would fly the same samples "
-                  "of its own solve at that floor): at about 6 s of one core per sample the search could not be afforded "
+                  "of its own solve at that floor): at about 6 s of one core per sample the search could "
+                  "not be afforded "
                   "twice on this shared machine. 400 is about the least count that can show <= 1 % at "
                   "zero slack (`z^2 / (n + z^2) <= 0.01` needs n >= 381); the 1000 samples of the goal would "
                   "have taken about 2.5 hours at the rate measured here, past the time available."]
