@@ -64,7 +64,6 @@ import importlib
 import math
 import os
 import re
-import stat
 from pathlib import Path
 from typing import Any
 
@@ -74,11 +73,9 @@ from planner.problem import model_files, robust, sections
 from planner.problem.catalog import NAME_PATTERN, problem_folders, problem_path
 from planner.problem.catalog import list_problems as list_problems  # re-exported: the named problems
 from planner.problem.catalog import packaged_file as _packaged
-from planner.problem.reader import Table, parse_toml
+from planner.problem.reader import Table, parse_toml, read_bounded
 from planner.problem.spec import ModelSpec, OrbitSpec, Problem
 
-MAX_FILE_BYTES = 1_000_000
-"""Problem and sweep files larger than this (bytes) are refused; at most this much is read."""
 
 def safe_name(text: str) -> str:
     """A name safe to use as one path component under an output directory.
@@ -177,45 +174,6 @@ def _build(top: Table, source: str) -> Problem:
                    scales=scales, orbit=orbit, final=final, objective=objective, mesh=mesh, guess=guess,
                    solver=solver, units=units, source=source, model=model,
                    robust=robust_spec)
-
-
-def read_bounded(path: str | os.PathLike[str], shown: str, kind: str = "problem file") -> str:
-    """The UTF-8 text of a regular file of at most :data:`MAX_FILE_BYTES` bytes.
-
-    The file is opened without blocking (a FIFO does not wait for a writer) and refused unless
-    it is a regular file (a directory, FIFO, socket or device such as ``/dev/zero`` is never
-    read); at most ``MAX_FILE_BYTES + 1`` bytes are read, so a file that grows while it is
-    read is refused too.
-
-    Raises
-    ------
-    ProblemFileError
-        Naming ``file``: unreadable, not a regular file, too large or not UTF-8.
-    """
-    try:
-        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
-    except OSError as exc:
-        raise ProblemFileError(shown, "file", f"cannot be read ({exc.strerror or exc})") from None
-    try:
-        if not stat.S_ISREG(os.fstat(fd).st_mode):
-            raise ProblemFileError(shown, "file", f"not a regular file; a {kind} is a text file")
-        chunks, size = [], 0
-        while size <= MAX_FILE_BYTES:
-            chunk = os.read(fd, MAX_FILE_BYTES + 1 - size)
-            if not chunk:
-                break
-            chunks.append(chunk)
-            size += len(chunk)
-    except OSError as exc:
-        raise ProblemFileError(shown, "file", f"cannot be read ({exc.strerror or exc})") from None
-    finally:
-        os.close(fd)
-    if size > MAX_FILE_BYTES:
-        raise ProblemFileError(shown, "file", f"larger than {MAX_FILE_BYTES} bytes; not a {kind}")
-    try:
-        return b"".join(chunks).decode("utf-8")
-    except UnicodeDecodeError:
-        raise ProblemFileError(shown, "file", "expected UTF-8 text") from None
 
 
 def _read(path: Path | Any, shown: str) -> str:

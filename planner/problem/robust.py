@@ -31,7 +31,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from planner.errors import ProblemFileError
-from planner.problem.reader import Table, parse_toml
+from planner.problem.reader import Table, parse_toml, read_bounded
 from planner.problem.uncertainty import MAX_SAMPLES, SHIPPED_UNCERTAINTY
 
 METHODS = ("backoff", "scenarios")
@@ -156,6 +156,4 @@ def parse_robust(text: str, source: str) -> RobustSpec:
 
 def load_robust(path: str) -> RobustSpec:
     """Read and validate a robust file (a one-line :class:`~planner.errors.ProblemFileError` otherwise)."""
-    from planner.problem.files import read_bounded
-
     return parse_robust(read_bounded(path, path, "robust file"), path)

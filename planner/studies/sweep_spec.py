@@ -53,8 +53,8 @@ from typing import Any, Literal
 import numpy as np
 
 from planner.errors import InputError, ProblemFileError
-from planner.problem.files import NAME_PATTERN, load_problem, read_bounded
-from planner.problem.reader import Table, parse_toml, show
+from planner.problem.files import NAME_PATTERN, load_problem
+from planner.problem.reader import Table, parse_toml, read_bounded, show
 from planner.problem.spec import Problem
 
 Mode = Literal["simulate", "optimize"]

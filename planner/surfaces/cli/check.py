@@ -40,7 +40,7 @@ def summary(problem: Problem) -> str:
 
 def is_sweep_file(arg: str) -> bool:
     """Whether ``arg`` is a readable TOML file with a top-level ``base_problem`` key."""
-    from planner.problem.files import read_bounded
+    from planner.problem.reader import read_bounded
 
     path = Path(arg)
     try:

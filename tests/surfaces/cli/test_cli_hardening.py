@@ -78,7 +78,7 @@ def test_dev_zero_is_refused_at_once() -> None:
 
 
 def test_a_file_over_the_size_limit_is_refused(tmp_path: Path) -> None:
-    from planner.problem.files import MAX_FILE_BYTES
+    from planner.problem.reader import MAX_FILE_BYTES
 
     path = tmp_path / "big.toml"
     path.write_text(MINIMAL.read_text("utf-8") + "#" * MAX_FILE_BYTES, "utf-8")

@@ -247,7 +247,7 @@ def test_every_corpus_file_has_an_expected_key() -> None:
 
 @pytest.mark.parametrize("command", ["check", "solve"])
 def test_missing_and_oversized_files(command: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    from planner.problem.files import MAX_FILE_BYTES
+    from planner.problem.reader import MAX_FILE_BYTES
 
     work = tmp_path / "work"
     work.mkdir()
