@@ -18,6 +18,8 @@ from planner.problem.files import shown_source
 from planner.problem.robust import RobustSpec
 from planner.problem.spec import Problem
 from planner.problem.uncertainty import SHIPPED_UNCERTAINTY, UncertaintySpec
+from planner.solving.scenarios import ScenarioResult
+from planner.solving.solution import Solution
 from planner.solving.verified_solve import Checked
 from planner.studies.montecarlo import MonteCarloStudy
 from planner.studies.robust import Backoff, Judge, Judgement, judge_records
@@ -94,3 +96,40 @@ def step_line(step: Any, max_probability: float) -> str:
     verdict = "pass" if step.passed else "FAIL"
     return (f"{text}; {j.count} of {j.samples} {what} (95 % [{lo:.3g}, {hi:.3g}]) "
             f"[{verdict}: <= {max_probability:g}], {step.wall_time_s:.1f} s")
+
+
+def scenarios_record(spec: RobustSpec, uncertainty: UncertaintySpec, samples: int, problem: Problem,
+                     scenarios: list[Problem], result: ScenarioResult, nominal: Solution,
+                     judgement: Judgement | None, folder: str | None) -> dict[str, Any]:
+    """``summary.json``'s ``robust`` for a scenario plan: the settings, every scenario, the Monte Carlo and
+    the price against the nominal problem solved alone on the same mesh (``docs/outputs.md``)."""
+    floor = problem.bounds.tension_min_N
+    passed = judgement is not None and judgement.interval[1] <= spec.max_slack_probability
+    alone = nominal.objective if nominal.status == "optimal" else None
+    chosen = result.objectives[0]
+    rows = []
+    for k, (p, c) in enumerate(zip(scenarios, result.scenarios, strict=True)):
+        ver = c.verification
+        rows.append({"scenario": k, "source": p.source, "masses_kg": list(p.formation.masses_kg),
+                     "spin_rate_radps": p.formation.spin_rate_radps,
+                     "area_m2": list(p.model.area_m2) if p.model.srp else None,
+                     "reflectivity": list(p.model.reflectivity) if p.model.srp else None,
+                     "objective": result.objectives[k], "verified": c.verified,
+                     "failed_checks": [] if ver is None else [n for n, ok in ver.checks.items() if not ok],
+                     "least_tension_N": None if ver is None else ver.tension_min.tension_N})
+    timings = result.timings
+    return {"method": spec.method, "criterion": spec.criterion,
+            "uncertainty": spec.uncertainty if spec.uncertainty in SHIPPED_UNCERTAINTY
+            else shown_source(spec.uncertainty), "uncertainty_model": uncertainty.model.name,
+            "seed": uncertainty.seed, "samples": samples, "max_probability": spec.max_slack_probability,
+            "problem_floor_N": floor, "robust": bool(result.verified and passed),
+            "scenarios": len(scenarios), "selection": spec.selection,
+            "scenario_seed": None if spec.selection == "worst" else
+            (uncertainty.seed if spec.seed is None else spec.seed),
+            "status": result.status, "iterations": result.iterations, "verified": result.verified,
+            "message": result.message, "mean_objective": result.objective,
+            "nominal_objective": alone, "chosen_objective": chosen,
+            "price": None if alone is None or alone == 0.0 else chosen / alone - 1.0,
+            "build_s": timings["build_s"], "solve_s": timings["solve_s"],
+            "single_solve_s": nominal.solve_time_s, "scenario_list": rows,
+            "folder": folder, "montecarlo": None if judgement is None else judgement.as_dict()}

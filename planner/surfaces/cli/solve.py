@@ -41,7 +41,7 @@ from planner.solving.verified_solve import KKT_TOL, MAX_REFINEMENTS, is_verified
 from planner.solving.verify import TENSION_MARGIN, Verification
 from planner.solving.warm_start import read_warm_start
 from planner.surfaces import output_set, signals
-from planner.surfaces.cli import solve_robust
+from planner.surfaces.cli import solve_robust, solve_scenarios
 from planner.surfaces.export import write_results
 from planner.surfaces.export_json import unverified_message
 from planner.surfaces.progress import IterationProgress, StageLines
@@ -201,6 +201,8 @@ def run(args: argparse.Namespace) -> int:
         with output_set.locked(out):
             if robust is not None:
                 timings = {"startup_s": age, "problem_load_s": loaded - start}
+                if robust[0].method == "scenarios":
+                    return solve_scenarios.run_scenarios(args, problem, out, start, timings, robust)
                 return solve_robust.run_robust(args, problem, out, start, timings, robust)
             return _solve_and_write(args, problem, warm, out, start, age, loaded)
     except InputError:
@@ -306,10 +308,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         "solve, checks, replay, repairs, export, figures); summary.json has them anyway")
     p.add_argument("--robust", metavar="FILE",
                    help="a robust plan: a TOML file with a [robust] table (replacing the problem's): "
-                        "raise the tension floor until the Monte Carlo probability of slack under its "
-                        "uncertainty file is small enough (docs/robust-plans.md); exit 1 when none passes")
+                        "method backoff raises the tension floor until the Monte Carlo probability of slack "
+                        "under its uncertainty file is small enough, method scenarios shares one reel plan "
+                        "between K drawn or worst-case scenarios (docs/robust-plans.md); exit 1 when the "
+                        "plan does not pass")
     p.add_argument("--executor", choices=("serial", "process", "dask"), default="process",
-                   help="where a robust search's Monte Carlo samples execute (default: a local process pool)")
+                   help="where a robust plan's Monte Carlo samples execute (default: a local process pool)")
     p.add_argument("--workers", type=int, metavar="N",
                    help="worker processes of the Monte Carlo (default: CPU count)")
     p.add_argument("--scheduler", metavar="ADDR",

@@ -1,5 +1,7 @@
 """``tetherplan solve NAME --robust FILE`` (or a problem with ``[robust]``): a robust plan by floor backoff.
 
+(``method = "scenarios"`` is :mod:`planner.surfaces.cli.solve_scenarios`; :func:`prepare` checks both.)
+
 Runs :func:`planner.studies.robust.backoff` with a verified solve per floor and each plan's Monte
 Carlo (:func:`planner.surfaces.robust.montecarlo_judge`, on ``--executor``/``--workers``/``--scheduler``
 as ``tetherplan montecarlo``), prints one line per step and writes the usual results folder for the
@@ -19,6 +21,7 @@ from typing import Any
 
 from planner.errors import InputError
 from planner.problem.robust import RobustSpec
+from planner.problem.scenarios import scenario_problems
 from planner.problem.spec import Problem
 from planner.problem.uncertainty import UncertaintySpec, load_uncertainty
 from planner.solving.verified_solve import solve_verified
@@ -37,13 +40,14 @@ def prepare(args: argparse.Namespace, problem: Problem) -> tuple[RobustSpec, Unc
     """The robust settings, their uncertainty file and the samples per step; bad input raises first."""
     spec = problem.robust
     assert spec is not None
-    if spec.method != "backoff":
-        raise InputError(f'{spec.source}: robust.method: tetherplan solve runs method = "backoff"; '
-                         f'"{spec.method}" is run through the Python API')
+    if spec.method == "scenarios" and (args.backend or problem.solver.backend) != "ipopt":
+        raise InputError('a scenario plan is solved with IPOPT: drop --backend fatrop (or [solver] backend)')
     if args.warm_start:
-        raise InputError("--warm-start does not apply to a robust search (every floor is solved afresh)")
+        raise InputError("--warm-start does not apply to a robust plan (every plan is solved afresh)")
     check_options(args.executor, args.workers, args.scheduler)
     uncertainty = load_uncertainty(spec.uncertainty, len(problem.formation.masses_kg))
+    if spec.method == "scenarios":  # refused here, before the output folder is touched
+        scenario_problems(problem, uncertainty, spec.scenarios, spec.selection, spec.seed)
     return spec, uncertainty, spec.samples or uncertainty.samples
 
 

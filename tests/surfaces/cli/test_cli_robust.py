@@ -1,4 +1,5 @@
-"""``tetherplan solve --robust``: bad input is one line and exit 2; a floor backoff end to end."""
+"""``tetherplan solve --robust``: bad input is one line and exit 2; a floor backoff and a scenario plan end to
+end."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ from pathlib import Path
 
 import pytest
 
+from planner.problem.files import load_problem
 from planner.surfaces.cli.main import main
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -26,8 +28,10 @@ def _file(tmp_path: Path, name: str, text: str) -> str:
      "r.toml: robust.method: expected a string"),
     ({"r.toml": '[robust]\nmethod = "backoff"\nfloor_max_N = 1e-9\n'},
      ["solve", "deploy", "--robust", "{tmp}/r.toml"], "robust.floor_max_N: expected a floor above"),
-    ({"r.toml": '[robust]\nmethod = "scenarios"\n'}, ["solve", "deploy", "--robust", "{tmp}/r.toml"],
-     'tetherplan solve runs method = "backoff"'),
+    ({"r.toml": '[robust]\nmethod = "scenarios"\nselection = "worst"\nscenarios = 18\n'},
+     ["solve", "deploy", "--robust", "{tmp}/r.toml"], "ask for at most 17 scenarios, not 18"),
+    ({"r.toml": '[robust]\nmethod = "scenarios"\n'},
+     ["solve", "deploy", "--robust", "{tmp}/r.toml", "--backend", "fatrop"], "solved with IPOPT"),
     ({"r.toml": '[robust]\nmethod = "backoff"\nuncertainty = "u.toml"\n', "u.toml": "samples = -1\n"},
      ["solve", "deploy", "--robust", "{tmp}/r.toml"], "u.toml: samples: expected an integer"),
     ({"r.toml": '[robust]\nmethod = "backoff"\n'},
@@ -92,3 +96,47 @@ def test_backoff_raises_the_floor_of_bench_planar_deploy(tmp_path: Path,
     assert len(least) == 6
     assert sum(t < floor0 for t in least) == chosen["montecarlo"]["below_floor_samples"] == 0
     assert min(least) == pytest.approx(chosen["montecarlo"]["least_tension_N"], rel=1e-9)
+
+
+@pytest.mark.slow
+def test_a_scenario_plan_of_deploy_robust_spin_end_to_end(tmp_path: Path,
+                                                          capsys: pytest.CaptureFixture) -> None:
+    # Two scenarios (the nominal and one drawn from fast-spin.toml's spreads) at 30 intervals, where the
+    # single-scenario plan of deploy-robust-spin verifies; 3 samples can pass at <= 0.6 with no slack
+    # (z^2 / (3 + z^2) = 0.56).
+    robust = _file(tmp_path, "r.toml", '[robust]\nmethod = "scenarios"\nuncertainty = "fast-spin"\n'
+                                       'scenarios = 2\nsamples = 3\nmax_slack_probability = 0.6\n')
+    out = tmp_path / "out"
+    code = main(["solve", "deploy-robust-spin", "--robust", robust, "--intervals", "30", "--out", str(out),
+                 "--quiet", "--executor", "serial"])
+    text = capsys.readouterr().out
+    assert code == 0, text
+    data = json.loads((out / "summary.json").read_text())
+    rob = data["robust"]
+    assert rob["method"] == "scenarios" and rob["scenarios"] == 2 and rob["robust"] and rob["verified"]
+    rows = rob["scenario_list"]
+    assert [r["scenario"] for r in rows] == [0, 1] and all(r["verified"] for r in rows)
+    nominal = load_problem("deploy-robust-spin")
+    assert rows[0]["masses_kg"] == list(nominal.formation.masses_kg)
+    assert rows[1]["masses_kg"] != rows[0]["masses_kg"]  # a drawn scenario: other masses, another spin
+    assert rows[1]["spin_rate_radps"] != rows[0]["spin_rate_radps"]
+    # The folder holds the nominal scenario's plan; the NLP's objective is the mean of the scenarios'.
+    assert data["objective"] == pytest.approx(rows[0]["objective"], rel=1e-12)
+    mean = (rows[0]["objective"] + rows[1]["objective"]) / 2
+    assert rob["mean_objective"] == pytest.approx(mean, rel=1e-12)
+    # The price against the nominal problem solved alone on the same mesh: a shared plan costs at least that.
+    alone = rob["nominal_objective"]
+    assert alone is not None and rob["chosen_objective"] >= alone * (1 - 1e-6)
+    assert rob["price"] == pytest.approx(rob["chosen_objective"] / rob["nominal_objective"] - 1.0)
+    for r in rows:  # each scenario's replay keeps the floor
+        assert r["least_tension_N"] >= 0.999 * rob["problem_floor_N"]
+    # The Monte Carlo of the written plan, run again from the folder: the same samples and verdict.
+    mc = rob["montecarlo"]
+    assert mc["samples"] == 3 and mc["slack_samples"] == 0
+    again = tmp_path / "mc"
+    assert main(["montecarlo", str(out), "--uncertainty", "fast-spin", "--samples", "3", "--out", str(again),
+                 "--executor", "serial", "--no-progress"]) == 0
+    with (again / "samples.csv").open() as f:
+        least = [float(r["min_tension_over_floor"]) * rob["problem_floor_N"] for r in csv.DictReader(f)]
+    assert min(least) == pytest.approx(mc["least_tension_N"], rel=1e-9)
+    assert (out / rob["folder"] / "samples.csv").is_file()
