@@ -1,4 +1,4 @@
-"""Robust plans by floor backoff on the shipped problems: the nominal plan against the backoff plan.
+"""Robust plans on the shipped problems: the nominal plan against the backoff plan and the scenario plan.
 
 Usage::
 
@@ -10,7 +10,8 @@ The first form runs ``tetherplan solve PROBLEM --robust FILE --out DIR/CASE`` fo
 the nominal plan at the problem's own floor, so its Monte Carlo is the nominal plan's; the chosen step
 is the backoff plan's. ``--write`` turns the folders into ``results/robustness-under-uncertainty.md``
 and the ``.json`` beside it; ``--goal MCDIR`` adds a ``tetherplan montecarlo`` folder of the
-deploy-robust-spin plan flown with more samples (the 1 % goal).
+deploy-robust-spin plan flown with more samples (the 1 % goal). The cases of :data:`SCENARIO_CASES` are
+``tetherplan solve PROBLEM --robust FILE --intervals N`` with ``method = "scenarios"``.
 """
 
 from __future__ import annotations
@@ -64,11 +65,26 @@ NOTES = {
 }
 """What each case shows (the numbers are in its table)."""
 
+SCENARIO_CASES: dict[str, dict[str, Any]] = {
+    "deploy-scenarios": {"problem": "deploy", "uncertainty": "planning", "criterion": "slack", "samples": 100,
+                         "max_slack_probability": 0.05, "scenarios": 8, "intervals": 60},
+    "bench-planar-deploy-scenarios": {"problem": "bench-planar-deploy", "uncertainty": "planning",
+                                      "criterion": "floor", "samples": 40, "max_slack_probability": 0.1,
+                                      "scenarios": 8, "intervals": 80},
+    "deploy-robust-spin-scenarios": {"problem": "deploy-robust-spin", "uncertainty": "fast-spin",
+                                     "criterion": "slack", "samples": 100, "max_slack_probability": 0.05,
+                                     "scenarios": 8, "intervals": 30},
+}
+"""Scenario plans: K = 8 drawn scenarios on the mesh where the problem's own plan verifies (deploy 60,
+bench-planar-deploy 80, deploy-robust-spin 30 intervals; the scenario solve does not repair)."""
+
 
 def robust_toml(case: dict[str, Any]) -> str:
     """The robust file of a case."""
-    lines = ["[robust]", 'method = "backoff"']
-    for key in ("uncertainty", "criterion", "samples", "max_slack_probability", "max_steps", "floor_factor"):
+    method = "scenarios" if "scenarios" in case else "backoff"
+    lines = ["[robust]", f'method = "{method}"']
+    for key in ("uncertainty", "criterion", "samples", "max_slack_probability", "max_steps", "floor_factor",
+                "scenarios"):
         if key in case:
             value = case[key]
             lines.append(f'{key} = "{value}"' if isinstance(value, str) else f"{key} = {value!r}")
@@ -84,11 +100,13 @@ def run_case(name: str, work: Path, workers: int | None) -> None:
     if summary.is_file() and json.loads(summary.read_text()).get("robust"):
         print(f"{name}: kept {out}")
         return
-    case = CASES[name]
+    case = {**CASES, **SCENARIO_CASES}[name]
     work.mkdir(parents=True, exist_ok=True)
     robust = work / f"{name}.toml"
     robust.write_text(robust_toml(case))
     argv = ["solve", case["problem"], "--robust", str(robust), "--out", str(out), "--quiet"]
+    if "intervals" in case:
+        argv += ["--intervals", str(case["intervals"])]
     if workers is not None:
         argv += ["--workers", str(workers)]
     began = time.perf_counter()
@@ -197,6 +215,12 @@ def collect(work: Path, goal: Path | None) -> dict[str, Any]:
         data = json.loads(path.read_text())
         out["cases"][name] = {"case": case, "robust": data["robust"], "objective": data["objective"],
                               "tension_min_N": data["tension_min_N"]}
+    out["scenarios"] = {}
+    for name, case in SCENARIO_CASES.items():
+        path = work / name / "summary.json"
+        if path.is_file():
+            data = json.loads(path.read_text())
+            out["scenarios"][name] = {"case": case, "robust": data["robust"], "objective": data["objective"]}
     if goal is not None:
         mc = json.loads((goal / "montecarlo.json").read_text())
         committed = json.loads((ROOT / "results" / "deploy-robust-spin" / "summary.json").read_text())
@@ -296,16 +320,54 @@ def markdown(record: dict[str, Any]) -> str:
                   "twice on this shared machine. 400 is about the least count that can show <= 1 % at "
                   "zero slack (`z^2 / (n + z^2) <= 0.01` needs n >= 381); the 1000 samples of the goal would "
                   "have taken about 2.5 hours at the rate measured here, past the time available."]
-    lines += ["", "## Scenarios", "",
-              "The scenario rows (`method = \"scenarios\"`) are added from `benchmarks/scenarios.py`.", ""]
+    lines += ["", *scenario_lines(record.get("scenarios", {})), ""]
     return "\n".join(lines)
+
+
+def scenario_lines(cases: dict[str, Any]) -> list[str]:
+    """The ``## Scenarios`` section: one row per scenario plan."""
+    lines = ["## Scenarios", "",
+             "`method = \"scenarios\"`: one reel plan shared by the nominal problem and K - 1 scenarios "
+             "drawn from the uncertainty file's spreads of masses and initial spin (`docs/robust-plans.md`), "
+             "every scenario replayed, then the plan's Monte Carlo under the same file (on draws the "
+             "scenarios were not made from). The price is the nominal scenario's objective on the shared "
+             "plan against the nominal problem solved alone on the same mesh; `least replay` is the least "
+             "tension of any scenario's replay, in multiples of the floor; solve times on this 2-core "
+             "machine (see the load noted with each run).", "",
+             "| problem | uncertainty (criterion) | K | intervals | verified | mean objective "
+             "| nominal alone | price | least replay | slack | below floor | least MC tension | build s "
+             "| solve s "
+             "| single solve s |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    notes = []
+    for item in cases.values():
+        rob, case = item["robust"], item["case"]
+        floor = rob["problem_floor_N"]
+        rows = rob["scenario_list"]
+        least = [r["least_tension_N"] for r in rows if r["least_tension_N"] is not None]
+        mc = rob["montecarlo"]
+        least_mc = ("" if mc is None or mc["least_tension_N"] is None
+                    else f"{mc['least_tension_N'] / floor:.3g}")
+        verified = f"{sum(r['verified'] for r in rows)} of {len(rows)}"
+        price = "" if rob["price"] is None else f"{100.0 * rob['price']:.3g} %"
+        lines.append(f"| {case['problem']} | {rob['uncertainty']} ({rob['criterion']}) | "
+                     f"{rob['scenarios']} | {case['intervals']} | {verified} | {rob['mean_objective']:.6g} | "
+                     f"{_number(rob['nominal_objective'])} | {price} | "
+                     f"{(min(least) / floor if least else float('nan')):.3g} | {_interval(mc, 'slack')} | "
+                     f"{_interval(mc, 'below_floor')} | {least_mc} | {rob['build_s']:.1f} | "
+                     f"{rob['solve_s']:.1f} | {rob['single_solve_s']:.1f} |")
+        if not rob["verified"]:
+            notes.append(f"- {case['problem']}: {rob['message']}; a plan that fails a scenario's replay "
+                         "is not judged by the Monte Carlo.")
+    return lines + ([""] + notes if notes else [])
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--work", required=True, type=Path, help="folder of the cases' results folders")
-    parser.add_argument("--cases", nargs="*", choices=sorted(CASES), help="cases to run (default: all)")
+    parser.add_argument("--cases", nargs="*", choices=sorted({**CASES, **SCENARIO_CASES}),
+                        help="cases to run (default: all)")
     parser.add_argument("--workers", type=int, help="Monte Carlo worker processes")
     parser.add_argument("--write", action="store_true", help="write the results files from --work")
     parser.add_argument("--goal", type=Path, help="a tetherplan montecarlo folder of deploy-robust-spin")
@@ -319,7 +381,7 @@ def main(argv: list[str] | None = None) -> int:
         RESULTS.with_suffix(".md").write_text(markdown(record))
         print(f"wrote {RESULTS.with_suffix('.md')} and .json ({len(record['cases'])} cases)")
         return 0
-    for name in args.cases or list(CASES):
+    for name in args.cases or [*CASES, *SCENARIO_CASES]:
         run_case(name, args.work, args.workers)
     return 0
 
