@@ -46,7 +46,7 @@ from pathlib import Path
 
 from planner.errors import InputError, ProblemFileError
 from planner.problem.model_files import model_section
-from planner.problem.reader import Table, parse_toml
+from planner.problem.reader import Table, parse_toml, read_bounded
 from planner.problem.spec import ModelSpec
 
 DISTRIBUTIONS = ("normal", "uniform")
@@ -200,7 +200,9 @@ def _station_keeping(t: Table, dist: str) -> StationKeeping:
 def load_uncertainty(path: str | Path, n_satellites: int) -> UncertaintySpec:
     """Read and validate an uncertainty file (one-line :class:`~planner.errors.InputError` otherwise).
 
-    A name out of :data:`SHIPPED_UNCERTAINTY` is the installed copy of ``problems/uncertainty/NAME.toml``.
+    A name out of :data:`SHIPPED_UNCERTAINTY` is the installed copy of ``problems/uncertainty/NAME.toml``
+    (its ``source`` is the name); any other file is read as a problem file is (a regular UTF-8 file of at
+    most :data:`~planner.problem.reader.MAX_FILE_BYTES` bytes).
     """
     if str(path) in SHIPPED_UNCERTAINTY:
         from planner.problem.files import _packaged
@@ -208,14 +210,6 @@ def load_uncertainty(path: str | Path, n_satellites: int) -> UncertaintySpec:
         resource = _packaged(f"uncertainty/{path}")
         if resource is None:
             raise InputError(f"the shipped uncertainty file {str(path)!r} is missing from the installation")
-        return parse_uncertainty(resource.read_text("utf-8"), str(resource), n_satellites)
-    p = Path(path)
-    try:
-        raw = p.read_bytes()
-    except OSError as exc:
-        raise ProblemFileError(str(path), "file", f"cannot be read ({exc.strerror or exc})") from None
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError:
-        raise ProblemFileError(str(path), "file", "expected UTF-8 text") from None
-    return parse_uncertainty(text, str(path), n_satellites)
+        # Recorded by its name (montecarlo.json, summary.json), not by where the package is installed.
+        return parse_uncertainty(resource.read_text("utf-8"), str(path), n_satellites)
+    return parse_uncertainty(read_bounded(Path(path), str(path), "uncertainty file"), str(path), n_satellites)

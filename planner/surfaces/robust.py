@@ -110,7 +110,8 @@ def scenarios_record(spec: RobustSpec, uncertainty: UncertaintySpec, samples: in
     rows = []
     for k, (p, c) in enumerate(zip(scenarios, result.scenarios, strict=True)):
         ver = c.verification
-        rows.append({"scenario": k, "source": p.source, "masses_kg": list(p.formation.masses_kg),
+        shown = shown_source(problem.source) + p.source[len(problem.source):]  # the scenario's label kept
+        rows.append({"scenario": k, "source": shown, "masses_kg": list(p.formation.masses_kg),
                      "spin_rate_radps": p.formation.spin_rate_radps,
                      "area_m2": list(p.model.area_m2) if p.model.srp else None,
                      "reflectivity": list(p.model.reflectivity) if p.model.srp else None,
