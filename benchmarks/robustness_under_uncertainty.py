@@ -333,7 +333,7 @@ def scenario_lines(cases: dict[str, Any]) -> list[str]:
              "scenarios were not made from). The price is the nominal scenario's objective on the shared "
              "plan against the nominal problem solved alone on the same mesh; `least replay` is the least "
              "tension of any scenario's replay, in multiples of the floor; solve times on this 2-core "
-             "machine (see the load noted with each run).", "",
+             "machine, load average 1-4 during the scenario runs (one other job at a time).", "",
              "| problem | uncertainty (criterion) | K | intervals | verified | mean objective "
              "| nominal alone | price | least replay | slack | below floor | least MC tension | build s "
              "| solve s "
