@@ -29,6 +29,7 @@ import time
 from pathlib import Path
 
 from machine_info import machine_summary
+from markdown_section import replace_section
 
 from planner.problem.files import list_problems
 
@@ -111,20 +112,6 @@ def markdown(rows: list[dict[str, object]], light: list[dict[str, object]], head
     return "\n".join(lines) + "\n"
 
 
-def replace_section(path: Path, section: str) -> None:
-    """Put ``section`` in place of the file's :data:`HEADING` section (up to the next ``## ``)."""
-    text = path.read_text(encoding="utf-8") if path.is_file() else ""
-    lines = text.splitlines(keepends=True)
-    if HEADING + "\n" in lines:
-        start = lines.index(HEADING + "\n")
-        end = next((i for i in range(start + 1, len(lines)) if lines[i].startswith("## ")), len(lines))
-        rest = lines[end:]
-        text = "".join(lines[:start]) + section + ("\n" + "".join(rest) if rest else "")
-    else:
-        text = text.rstrip("\n") + ("\n\n" if text else "") + section
-    path.write_text(text, encoding="utf-8")
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5, help="fresh processes per case (default 5)")
@@ -161,7 +148,7 @@ def main() -> None:
     section = markdown(rows, light, header)
     print(section)
     if args.markdown is not None:
-        replace_section(args.markdown, section)
+        replace_section(args.markdown, HEADING, section)
 
 
 if __name__ == "__main__":

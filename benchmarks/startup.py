@@ -26,6 +26,7 @@ import time
 from pathlib import Path
 
 from machine_info import machine_summary
+from markdown_section import replace_section
 
 ROOT = Path(__file__).resolve().parents[1]
 HEADING = "## Start-up"
@@ -85,20 +86,6 @@ def markdown(rows: list[dict[str, object]], header: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def replace_section(path: Path, section: str) -> None:
-    """Put ``section`` in place of the file's :data:`HEADING` section (up to the next ``## ``)."""
-    text = path.read_text(encoding="utf-8") if path.is_file() else ""
-    lines = text.splitlines(keepends=True)
-    if HEADING + "\n" in lines:
-        start = lines.index(HEADING + "\n")
-        end = next((i for i in range(start + 1, len(lines)) if lines[i].startswith("## ")), len(lines))
-        rest = lines[end:]
-        text = "".join(lines[:start]) + section + ("\n" + "".join(rest) if rest else "")
-    else:
-        text = text.rstrip("\n") + ("\n\n" if text else "") + section
-    path.write_text(text, encoding="utf-8")
-
-
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5, help="fresh processes per case (default 5)")
@@ -117,7 +104,7 @@ def main(argv: list[str] | None = None) -> None:
     section = markdown(rows, header)
     print(section)
     if args.write is not None:
-        replace_section(args.write, section)
+        replace_section(args.write, HEADING, section)
 
 
 if __name__ == "__main__":

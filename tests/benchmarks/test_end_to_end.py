@@ -14,13 +14,13 @@ import end_to_end as e2e  # noqa: E402
 def test_the_section_is_replaced_and_the_rest_kept(tmp_path: Path) -> None:
     path = tmp_path / "bench.md"
     path.write_text(f"# Title\n\nintro\n\n{e2e.HEADING}\n\nold table\n\n## Later\n\nkept\n")
-    e2e.replace_section(path, f"{e2e.HEADING}\n\nnew table\n")
+    e2e.replace_section(path, e2e.HEADING, f"{e2e.HEADING}\n\nnew table\n")
     assert path.read_text() == f"# Title\n\nintro\n\n{e2e.HEADING}\n\nnew table\n\n## Later\n\nkept\n"
-    e2e.replace_section(path, f"{e2e.HEADING}\n\nnewer\n")
+    e2e.replace_section(path, e2e.HEADING, f"{e2e.HEADING}\n\nnewer\n")
     assert path.read_text().count(e2e.HEADING) == 1 and "newer" in path.read_text()
     other = tmp_path / "other.md"
     other.write_text("# Other\n\ntext\n")
-    e2e.replace_section(other, f"{e2e.HEADING}\n\nt\n")
+    e2e.replace_section(other, e2e.HEADING, f"{e2e.HEADING}\n\nt\n")
     assert other.read_text() == f"# Other\n\ntext\n\n{e2e.HEADING}\n\nt\n"
 
 

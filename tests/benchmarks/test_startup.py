@@ -12,7 +12,7 @@ import startup  # noqa: E402
 def test_the_section_is_replaced_and_the_rest_kept(tmp_path: Path) -> None:
     path = tmp_path / "bench.md"
     path.write_text(f"# Title\n\n{startup.HEADING}\n\nold table\n\n## Later\n\nkept\n")
-    startup.replace_section(path, f"{startup.HEADING}\n\nnew table\n")
+    startup.replace_section(path, startup.HEADING, f"{startup.HEADING}\n\nnew table\n")
     assert path.read_text() == f"# Title\n\n{startup.HEADING}\n\nnew table\n\n## Later\n\nkept\n"
 
 
