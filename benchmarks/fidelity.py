@@ -39,7 +39,7 @@ PROBLEMS = ("bench-planar-deploy", "deploy", "deploy-min-time", "deploy-fast-spi
 
 def _replay(name: str, model_name: str, hold: bool, solution: Any = None,
             summary: Any = None) -> dict[str, Any]:
-    from planner.problem.files import load_model
+    from planner.problem.model_files import load_model
     from planner.solving.fidelity import replay_in_model
     from planner.surfaces.results_folder import load_results
 
@@ -54,7 +54,8 @@ def _replay(name: str, model_name: str, hold: bool, solution: Any = None,
 
 
 def _replan(name: str) -> tuple[dict[str, Any], Any, Any]:
-    from planner.problem.files import load_model, load_problem
+    from planner.problem.files import load_problem
+    from planner.problem.model_files import load_model
     from planner.solving.verified_solve import solve_verified
     from planner.surfaces.export_json import parameters
 

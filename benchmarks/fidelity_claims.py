@@ -85,7 +85,7 @@ def _sag_max(traj: Any) -> float:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from planner.problem.files import load_model
+    from planner.problem.model_files import load_model
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", default=str(ROOT / "results" / "fidelity-claims.json"))

@@ -54,14 +54,53 @@ def _imported_modules(path: Path, name: str, known: set[str]) -> set[str]:
     return found & known
 
 
-def test_no_two_modules_import_each_other() -> None:
-    """File-level import cycles, including imports inside functions and under TYPE_CHECKING, which the
-    layer contract (between packages) does not see."""
+def _cycles(imports: dict[str, set[str]]) -> list[list[str]]:
+    """The import cycles: strongly connected components of more than one module (Tarjan's algorithm)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    found: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(imports.get(v, ())):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                found.append(sorted(component))
+
+    for v in sorted(imports):
+        if v not in index:
+            visit(v)
+    return found
+
+
+def test_no_modules_import_each_other() -> None:
+    """File-level import cycles of any length, including imports inside functions and under TYPE_CHECKING,
+    which the layer contract (between packages) does not see."""
     files = {}
     for path in (ROOT / "planner").rglob("*.py"):
         parts = path.relative_to(ROOT).with_suffix("").parts
         files[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = path
     known = set(files)
-    imports = {name: _imported_modules(path, name, known) for name, path in files.items()}
-    cycles = sorted((a, b) for a in imports for b in imports[a] if a < b and a in imports.get(b, set()))
-    assert not cycles, f"modules that import each other: {cycles}"
+    imports = {name: _imported_modules(path, name, known) - {name} for name, path in files.items()}
+    assert _cycles(imports) == [], "modules that import each other, directly or through others"
+
+
+def test_the_cycle_finder_finds_a_loop_of_three() -> None:
+    assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    assert _cycles({"a": {"b"}, "b": set()}) == []

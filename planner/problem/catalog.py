@@ -70,3 +70,19 @@ def problem_folders() -> list[Any]:
     if _REPO_PROBLEMS.is_dir():
         folders.append(_REPO_PROBLEMS)
     return folders
+
+
+def safe_name(text: str) -> str:
+    """A name safe to use as one path component under an output directory.
+
+    Strips directory parts (``/`` and ``\\``), lower-cases, maps every character outside
+    ``[a-z0-9-]`` to ``-``, collapses and trims hyphens and truncates to 64 characters;
+    an empty result becomes ``"problem"``. The result never contains ``/``, ``..`` or a
+    leading ``-``.
+    """
+    base = re.split(r"[/\\]", text)[-1].lower()
+    if base.endswith(".toml"):
+        base = base[: -len(".toml")]
+    cleaned = re.sub(r"[^a-z0-9-]+", "-", base)
+    cleaned = re.sub(r"-{2,}", "-", cleaned).strip("-")[:64].strip("-")
+    return cleaned or "problem"

@@ -63,7 +63,6 @@ import functools
 import importlib
 import math
 import os
-import re
 from pathlib import Path
 from typing import Any
 
@@ -73,24 +72,8 @@ from planner.problem import model_files, robust, sections
 from planner.problem.catalog import NAME_PATTERN, problem_folders, problem_path
 from planner.problem.catalog import list_problems as list_problems  # re-exported: the named problems
 from planner.problem.catalog import packaged_file as _packaged
-from planner.problem.reader import Table, parse_toml, read_bounded
-from planner.problem.spec import ModelSpec, OrbitSpec, Problem
-
-
-def safe_name(text: str) -> str:
-    """A name safe to use as one path component under an output directory.
-
-    Strips directory parts (``/`` and ``\\``), lower-cases, maps every character outside
-    ``[a-z0-9-]`` to ``-``, collapses and trims hyphens and truncates to 64 characters;
-    an empty result becomes ``"problem"``. The result never contains ``/``, ``..`` or a
-    leading ``-``.
-    """
-    base = re.split(r"[/\\]", text)[-1].lower()
-    if base.endswith(".toml"):
-        base = base[: -len(".toml")]
-    cleaned = re.sub(r"[^a-z0-9-]+", "-", base)
-    cleaned = re.sub(r"-{2,}", "-", cleaned).strip("-")[:64].strip("-")
-    return cleaned or "problem"
+from planner.problem.reader import Table, parse_toml, read_text
+from planner.problem.spec import OrbitSpec, Problem
 
 
 def parse_problem(text: str, source: str = "<string>", check_orbit: bool = False) -> Problem:
@@ -176,18 +159,6 @@ def _build(top: Table, source: str) -> Problem:
                    robust=robust_spec)
 
 
-def _read(path: Path | Any, shown: str) -> str:
-    if isinstance(path, str | os.PathLike):
-        return read_bounded(path, shown)
-    try:  # a packaged resource (importlib.resources), part of the installation
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise ProblemFileError(shown, "file", f"cannot be read ({exc.strerror or exc})") from None
-    try:
-        return raw.decode("utf-8")
-    except UnicodeDecodeError:
-        raise ProblemFileError(shown, "file", "expected UTF-8 text") from None
-
 
 def problem_text(name_or_path: str) -> tuple[str, str]:
     """The text of a named problem or a problem file and its source (the file's path).
@@ -202,9 +173,9 @@ def problem_text(name_or_path: str) -> tuple[str, str]:
         if not looks_like_path and not path.is_file():
             raise InputError(f"{name_or_path[:40]!r} is neither a problem file nor a problem name "
                              "(names use [a-z0-9-]; see tetherplan list)")
-        return _read(path, name_or_path), name_or_path
+        return read_text(path, name_or_path), name_or_path
     shown = problem_path(name_or_path)
-    return _read(_packaged(name_or_path), shown), shown
+    return read_text(_packaged(name_or_path), shown), shown
 
 
 def load_problem(name_or_path: str, check_orbit: bool = False) -> Problem:
@@ -237,25 +208,6 @@ def shown_source(source: str) -> str:
             return source
     return source
 
-
-def load_model(name_or_path: str, n_satellites: int) -> ModelSpec:
-    """Load a model file: a shipped model by name (:data:`~planner.problem.model_files.SHIPPED_MODELS`)
-    or a path.
-
-    ``n_satellites`` broadcasts and checks the per-satellite solar-pressure values.
-    """
-    if name_or_path in model_files.SHIPPED_MODELS:
-        resource = _packaged(f"models/{name_or_path}")
-        if resource is None:
-            raise InputError(f"the shipped model {name_or_path!r} is missing from the installation")
-        shown = str(resource)
-        return model_files.parse_model(_read(resource, shown), shown, n_satellites, name_or_path)
-    path = Path(name_or_path)
-    if not path.is_file():
-        known = ", ".join(model_files.SHIPPED_MODELS)
-        raise InputError(f"{name_or_path[:60]!r} is neither a model file nor a shipped model ({known})")
-    text = _read(path, name_or_path)
-    return model_files.parse_model(text, name_or_path, n_satellites, safe_name(path.name))
 
 
 # -- reference-orbit checks (optional: they need the periodic-orbit solver) --------------------

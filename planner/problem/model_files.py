@@ -22,11 +22,13 @@ in ``problems/models/`` (:data:`SHIPPED_MODELS`).
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import cast
 
-from planner.errors import ProblemFileError
+from planner.errors import InputError, ProblemFileError
 from planner.physics.forces import GRAVITY_MODELS, PRIMARY_GM_M3PS2
-from planner.problem.reader import Table, parse_toml
+from planner.problem.catalog import packaged_file, safe_name
+from planner.problem.reader import Table, parse_toml, read_text
 from planner.problem.spec import ModelSpec, TetherModel
 
 SHIPPED_MODELS = ("planning", "srp", "eccentric", "full")
@@ -102,3 +104,23 @@ def check_plannable(model: ModelSpec, source: str) -> None:
     if model.tethers != "rigid":
         raise ProblemFileError(source, "model.tethers",
                                'plans are made with rigid tethers; "unilateral" is for tetherplan replay')
+
+
+def load_model(name_or_path: str, n_satellites: int) -> ModelSpec:
+    """Load a model file: a shipped model by name (:data:`~planner.problem.SHIPPED_MODELS`)
+    or a path.
+
+    ``n_satellites`` broadcasts and checks the per-satellite solar-pressure values.
+    """
+    if name_or_path in SHIPPED_MODELS:
+        resource = packaged_file(f"models/{name_or_path}")
+        if resource is None:
+            raise InputError(f"the shipped model {name_or_path!r} is missing from the installation")
+        shown = str(resource)
+        return parse_model(read_text(resource, shown), shown, n_satellites, name_or_path)
+    path = Path(name_or_path)
+    if not path.is_file():
+        known = ", ".join(SHIPPED_MODELS)
+        raise InputError(f"{name_or_path[:60]!r} is neither a model file nor a shipped model ({known})")
+    text = read_text(path, name_or_path)
+    return parse_model(text, name_or_path, n_satellites, safe_name(path.name))

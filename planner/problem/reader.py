@@ -326,3 +326,17 @@ def read_bounded(path: str | os.PathLike[str], shown: str, kind: str = "problem 
         return b"".join(chunks).decode("utf-8")
     except UnicodeDecodeError:
         raise ProblemFileError(shown, "file", "expected UTF-8 text") from None
+
+
+def read_text(path: str | os.PathLike[str] | Any, shown: str) -> str:
+    """The text of a file (:func:`read_bounded`) or of a packaged resource (``importlib.resources``)."""
+    if isinstance(path, str | os.PathLike):
+        return read_bounded(path, shown)
+    try:  # a packaged resource (importlib.resources), part of the installation
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise ProblemFileError(shown, "file", f"cannot be read ({exc.strerror or exc})") from None
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ProblemFileError(shown, "file", "expected UTF-8 text") from None

@@ -27,11 +27,11 @@ table and an optional one-line ``description``; it replaces the problem file's s
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
 from planner.errors import ProblemFileError
 from planner.problem.reader import Table, parse_toml, read_bounded
+from planner.problem.spec import RobustSpec
 from planner.problem.uncertainty import MAX_SAMPLES, SHIPPED_UNCERTAINTY
 
 METHODS = ("backoff", "scenarios")
@@ -41,36 +41,6 @@ BACKOFF_KEYS = ("floor_factor", "max_steps", "floor_max_N")
 SCENARIO_KEYS = ("scenarios", "selection", "seed")
 MAX_STEPS = 64
 MAX_SCENARIOS = 64
-
-
-@dataclass(frozen=True)
-class RobustSpec:
-    """A validated ``[robust]`` section (see the module docstring); ``uncertainty`` is resolved:
-    a shipped name, or a path made absolute against the file that named it."""
-
-    method: str
-    uncertainty: str = "default"
-    max_slack_probability: float = 0.01
-    criterion: str = "slack"
-    samples: int | None = None
-    floor_factor: float = 2.0
-    max_steps: int = 8
-    floor_max_N: float | None = None
-    scenarios: int = 8
-    selection: str = "drawn"
-    seed: int | None = None
-    source: str = "<string>"
-
-    def as_dict(self) -> dict[str, object]:
-        """The settings as ``summary.json`` records them."""
-        out: dict[str, object] = {"method": self.method, "uncertainty": self.uncertainty,
-                                  "max_slack_probability": self.max_slack_probability,
-                                  "criterion": self.criterion, "samples": self.samples}
-        if self.method == "backoff":
-            out.update(floor_factor=self.floor_factor, max_steps=self.max_steps, floor_max_N=self.floor_max_N)
-        else:
-            out.update(scenarios=self.scenarios, selection=self.selection, seed=self.seed)
-        return out
 
 
 def _uncertainty(t: Table, source: str) -> str:

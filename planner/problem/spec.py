@@ -10,16 +10,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Literal
+from typing import Literal
 
 import numpy as np
 
 from planner.physics.constants import DEFAULT_UNITS, Units
 from planner.physics.forces import ForceModel, SolarPressure
 from planner.physics.formation import Formation, TetherGraph
-
-if TYPE_CHECKING:
-    from planner.problem.robust import RobustSpec
 
 OrbitFamily = Literal["l2", "lyapunov", "halo", "vertical"]
 OrbitParameter = Literal["ax_km", "az_km", "jacobi"]
@@ -245,6 +242,36 @@ class SolverSpec:
     def options_dict(self) -> dict[str, SolverOption]:
         """The options as a dictionary, for the solver call."""
         return dict(self.options)
+
+
+@dataclass(frozen=True)
+class RobustSpec:
+    """A validated ``[robust]`` section (:mod:`planner.problem.robust`); ``uncertainty`` is resolved:
+    a shipped name, or a path made absolute against the file that named it."""
+
+    method: str
+    uncertainty: str = "default"
+    max_slack_probability: float = 0.01
+    criterion: str = "slack"
+    samples: int | None = None
+    floor_factor: float = 2.0
+    max_steps: int = 8
+    floor_max_N: float | None = None
+    scenarios: int = 8
+    selection: str = "drawn"
+    seed: int | None = None
+    source: str = "<string>"
+
+    def as_dict(self) -> dict[str, object]:
+        """The settings as ``summary.json`` records them."""
+        out: dict[str, object] = {"method": self.method, "uncertainty": self.uncertainty,
+                                  "max_slack_probability": self.max_slack_probability,
+                                  "criterion": self.criterion, "samples": self.samples}
+        if self.method == "backoff":
+            out.update(floor_factor=self.floor_factor, max_steps=self.max_steps, floor_max_N=self.floor_max_N)
+        else:
+            out.update(scenarios=self.scenarios, selection=self.selection, seed=self.seed)
+        return out
 
 
 @dataclass(frozen=True)

@@ -45,7 +45,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from planner.errors import InputError, ProblemFileError
-from planner.problem.model_files import model_section
+from planner.problem.catalog import packaged_file
+from planner.problem.model_files import load_model, model_section
 from planner.problem.reader import Table, parse_toml, read_bounded
 from planner.problem.spec import ModelSpec
 
@@ -122,8 +123,6 @@ def _section(top: Table, name: str) -> Table:
 
 
 def _model(top: Table, n_satellites: int) -> ModelSpec:
-    from planner.problem.files import load_model
-
     if top.has("model") and isinstance(top.data["model"], dict):
         return model_section(top.table("model"), n_satellites, "uncertainty")
     name = top.string("model", default="planning") or "planning"
@@ -205,9 +204,7 @@ def load_uncertainty(path: str | Path, n_satellites: int) -> UncertaintySpec:
     most :data:`~planner.problem.reader.MAX_FILE_BYTES` bytes).
     """
     if str(path) in SHIPPED_UNCERTAINTY:
-        from planner.problem.files import _packaged
-
-        resource = _packaged(f"uncertainty/{path}")
+        resource = packaged_file(f"uncertainty/{path}")
         if resource is None:
             raise InputError(f"the shipped uncertainty file {str(path)!r} is missing from the installation")
         # Recorded by its name (montecarlo.json, summary.json), not by where the package is installed.

@@ -30,8 +30,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from planner.problem.robust import RobustSpec
-from planner.problem.spec import Problem
+from planner.problem.spec import Problem, RobustSpec
 from planner.solving.verified_solve import Checked
 from planner.studies.montecarlo import Z95, wilson_interval
 

@@ -263,7 +263,7 @@ def sweep(spec_file: str | Path, out: str | Path | None = None, *, executor: str
 
     ``out`` defaults to ``tetherplan-out/sweeps/NAME/``.
     """
-    from planner.problem.files import safe_name
+    from planner.problem.catalog import safe_name
     from planner.studies.sweep_spec import load_sweep
     from planner.surfaces.sweep import run_sweep
 

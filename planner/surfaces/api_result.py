@@ -24,7 +24,7 @@ import numpy as np
 
 from planner.errors import InputError, SolveError
 from planner.physics.formation import DegenerateFormationError
-from planner.problem.files import safe_name
+from planner.problem.catalog import safe_name
 from planner.problem.spec import Problem
 from planner.simulation.trajectory import Trajectory
 from planner.solving.kkt import KKTReport

@@ -38,7 +38,7 @@ from planner.physics.frames import (
     ecliptic_to_equatorial,
     hill_x_longitude_rad,
 )
-from planner.problem.files import safe_name
+from planner.problem.catalog import safe_name
 from planner.surfaces.atomic import write_text_atomic
 from planner.surfaces.results_folder import load_profile, load_summary
 

@@ -15,8 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from planner.problem.files import shown_source
-from planner.problem.robust import RobustSpec
-from planner.problem.spec import Problem
+from planner.problem.spec import Problem, RobustSpec
 from planner.problem.uncertainty import SHIPPED_UNCERTAINTY, UncertaintySpec
 from planner.solving.scenarios import ScenarioResult
 from planner.solving.solution import Solution

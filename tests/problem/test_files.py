@@ -21,6 +21,7 @@ from hypothesis import strategies as st
 from tomli_w import dumps as toml_dumps
 
 from planner.errors import InputError, ProblemFileError
+from planner.problem.catalog import safe_name
 from planner.problem.files import (
     check_orbit_parameters,
     check_orbit_range,
@@ -29,7 +30,6 @@ from planner.problem.files import (
     parse_problem,
     problem_from_data,
     problem_path,
-    safe_name,
     shown_source,
 )
 

@@ -7,8 +7,8 @@ from pathlib import Path
 import pytest
 
 from planner.errors import InputError, ProblemFileError
-from planner.problem.files import load_model, load_problem, parse_problem
-from planner.problem.model_files import SHIPPED_MODELS
+from planner.problem.files import load_problem, parse_problem
+from planner.problem.model_files import SHIPPED_MODELS, load_model
 
 ROOT = Path(__file__).resolve().parents[2]
 MINIMAL = (ROOT / "tests" / "data" / "minimal.toml").read_text()

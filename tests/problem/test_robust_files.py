@@ -8,7 +8,8 @@ import pytest
 
 from planner.errors import ProblemFileError
 from planner.problem.files import load_problem, parse_problem
-from planner.problem.robust import RobustSpec, load_robust, parse_robust
+from planner.problem.robust import load_robust, parse_robust
+from planner.problem.spec import RobustSpec
 
 ROOT = Path(__file__).resolve().parents[2]
 MINIMAL = (ROOT / "tests" / "data" / "minimal.toml").read_text()

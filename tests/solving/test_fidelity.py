@@ -7,8 +7,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from planner.problem.files import load_model, load_problem
-from planner.problem.model_files import model_of_plan
+from planner.problem.files import load_problem
+from planner.problem.model_files import load_model, model_of_plan
 from planner.problem.spec import ModelSpec
 from planner.solving.fidelity import replay_in_model
 from planner.solving.verified_solve import solve_verified

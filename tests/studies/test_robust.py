@@ -10,7 +10,7 @@ from typing import Any
 import pytest
 
 from planner.problem.files import load_problem
-from planner.problem.robust import RobustSpec
+from planner.problem.spec import RobustSpec
 from planner.studies.montecarlo import wilson_interval
 from planner.studies.robust import (
     BISECT_RTOL,

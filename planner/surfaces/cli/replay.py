@@ -18,7 +18,8 @@ from planner.errors import InputError
 
 def run(args: argparse.Namespace) -> int:
     """Replay, write, print a summary line; the exit code says whether the floor held."""
-    from planner.problem.files import load_model, safe_name
+    from planner.problem.catalog import safe_name
+    from planner.problem.model_files import load_model
     from planner.solving.fidelity import replay_in_model
     from planner.surfaces.replay_export import write_replay
     from planner.surfaces.results_folder import load_results

@@ -29,7 +29,8 @@ from pathlib import Path
 from planner.errors import InputError
 from planner.physics.constants import SECONDS_PER_DAY
 from planner.problem import sections
-from planner.problem.files import load_problem, safe_name
+from planner.problem.catalog import safe_name
+from planner.problem.files import load_problem
 from planner.problem.presolve import presolve_checks
 from planner.problem.robust import check_robust, load_robust
 from planner.problem.spec import Problem

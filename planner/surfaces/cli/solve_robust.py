@@ -20,9 +20,8 @@ from pathlib import Path
 from typing import Any
 
 from planner.errors import InputError
-from planner.problem.robust import RobustSpec
 from planner.problem.scenarios import scenario_problems
-from planner.problem.spec import Problem
+from planner.problem.spec import Problem, RobustSpec
 from planner.problem.uncertainty import UncertaintySpec, load_uncertainty
 from planner.solving.verified_solve import solve_verified
 from planner.studies.robust import Step, backoff, least_samples

@@ -20,9 +20,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-from planner.problem.robust import RobustSpec
 from planner.problem.scenarios import scenario_problems
-from planner.problem.spec import Problem
+from planner.problem.spec import Problem, RobustSpec
 from planner.problem.uncertainty import UncertaintySpec
 from planner.solving.scenarios import ScenarioResult, solve_scenarios
 from planner.solving.solve import solve

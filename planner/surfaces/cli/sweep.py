@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from planner.problem.files import safe_name
+from planner.problem.catalog import safe_name
 from planner.studies.sweep_spec import EXECUTORS, load_sweep
 from planner.surfaces import signals
 from planner.surfaces.results_folder import default_out_dir
