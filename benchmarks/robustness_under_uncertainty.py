@@ -359,6 +359,10 @@ def scenario_lines(cases: dict[str, Any]) -> list[str]:
         if not rob["verified"]:
             notes.append(f"- {case['problem']}: {rob['message']}; a plan that fails a scenario's replay "
                          "is not judged by the Monte Carlo.")
+    for name, case in SCENARIO_CASES.items():
+        if name not in cases:
+            notes.append(f"- {case['problem']} ({case['intervals']} intervals, K = {case['scenarios']}): not in "
+                         "this run.")
     return lines + ([""] + notes if notes else [])
 
 
