@@ -361,8 +361,8 @@ def scenario_lines(cases: dict[str, Any]) -> list[str]:
                          "is not judged by the Monte Carlo.")
     for name, case in SCENARIO_CASES.items():
         if name not in cases:
-            notes.append(f"- {case['problem']} ({case['intervals']} intervals, K = {case['scenarios']}): not in "
-                         "this run.")
+            notes.append(f"- {case['problem']} ({case['intervals']} intervals, K = {case['scenarios']}): "
+                         "not in this run.")
     return lines + ([""] + notes if notes else [])
 
 
