@@ -39,7 +39,7 @@ import numpy as np
 
 from planner.errors import InputError
 from planner.problem.spec import Problem
-from planner.problem.uncertainty import Spread, UncertaintySpec
+from planner.problem.uncertainty import Spread, UncertaintySpec, perturbed_masses, perturbed_surfaces
 
 SELECTIONS = ("drawn", "worst")
 """How :func:`scenario_problems` chooses the variants."""
@@ -88,10 +88,10 @@ def scenario_problems(problem: Problem, uncertainty: UncertaintySpec, count: int
     out = [problem]
     for k in range(1, count):
         rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(SCENARIO_STREAM, k)))
-        spin = float(_draw(rng, uncertainty.spin_rate_fraction, 1)[0])
-        mass = _draw(rng, uncertainty.mass_fraction, S)
-        area = _draw(rng, uncertainty.area_fraction, S)
-        refl = _draw(rng, uncertainty.reflectivity, S)
+        spin = float(uncertainty.spin_rate_fraction.draw(rng, 1)[0])
+        mass = uncertainty.mass_fraction.draw(rng, S)
+        area = uncertainty.area_fraction.draw(rng, S)
+        refl = uncertainty.reflectivity.draw(rng, S)
         label = f"drawn scenario {k} (seed {seed}, key ({SCENARIO_STREAM}, {k})) from {uncertainty.source}"
         out.append(_variant(problem, k, count, spin, mass, area, refl, label))
     return out
@@ -122,23 +122,13 @@ def _corner_fractions(unc: UncertaintySpec, spin: float, mass: np.ndarray
             -mass * _corner_size(unc.area_fraction), -mass * _corner_size(unc.reflectivity))
 
 
-def _draw(rng: np.random.Generator, spread: Spread, n: int) -> np.ndarray:
-    unit = rng.standard_normal(n) if spread.distribution == "normal" else rng.uniform(-1.0, 1.0, n)
-    return spread.size * unit
-
-
 def _variant(problem: Problem, k: int, count: int, spin: float, mass: np.ndarray, area: np.ndarray,
              refl: np.ndarray, label: str) -> Problem:
     """``problem`` with the offsets of one scenario applied (module docstring)."""
     f = problem.formation
-    masses = tuple(float(m * max(1.0 + e, 0.01)) for m, e in zip(f.masses_kg, mass, strict=True))
+    masses = perturbed_masses(f.masses_kg, mass)
     formation = replace(f, masses_kg=masses, spin_rate_radps=float(f.spin_rate_radps * (1.0 + spin)))
-    model = problem.model
-    if model.srp:
-        model = replace(model,
-                        area_m2=tuple(float(a * (1.0 + e)) for a, e in zip(model.area_m2, area, strict=True)),
-                        reflectivity=tuple(float(np.clip(c + e, 1.0, 2.0))
-                                           for c, e in zip(model.reflectivity, refl, strict=True)))
+    model = perturbed_surfaces(problem.model, area, refl)
     return replace(problem, formation=formation, model=model, name=f"{problem.name}-scenario-{k}",
                    description=f"{problem.description} ({label})",
                    source=f"{problem.source} [scenario {k} of {count}: {label}]")

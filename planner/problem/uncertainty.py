@@ -41,8 +41,10 @@ Each section may set its own ``distribution``. Every key is optional (zero uncer
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
+
+import numpy as np
 
 from planner.errors import InputError, ProblemFileError
 from planner.problem.catalog import packaged_file
@@ -63,6 +65,11 @@ class Spread:
 
     size: float = 0.0
     distribution: str = "normal"
+
+    def draw(self, rng: np.random.Generator, shape: int | tuple[int, ...]) -> np.ndarray:
+        """Offsets of this spread: ``size`` times a standard normal, or times a uniform on ``[-1, 1]``."""
+        unit = rng.standard_normal(shape) if self.distribution == "normal" else rng.uniform(-1.0, 1.0, shape)
+        return self.size * unit
 
 
 @dataclass(frozen=True)
@@ -210,3 +217,20 @@ def load_uncertainty(path: str | Path, n_satellites: int) -> UncertaintySpec:
         # Recorded by its name (montecarlo.json, summary.json), not by where the package is installed.
         return parse_uncertainty(resource.read_text("utf-8"), str(path), n_satellites)
     return parse_uncertainty(read_bounded(Path(path), str(path), "uncertainty file"), str(path), n_satellites)
+
+
+def perturbed_masses(masses: tuple[float, ...], fractions: np.ndarray) -> tuple[float, ...]:
+    """Masses with drawn fractional errors, ``m (1 + e)``, never below 1 % of the nominal value."""
+    return tuple(float(m * max(1.0 + e, 0.01)) for m, e in zip(masses, fractions, strict=True))
+
+
+def perturbed_surfaces(model: ModelSpec, area_fractions: np.ndarray,
+                       reflectivity_offsets: np.ndarray) -> ModelSpec:
+    """The model's Sun-facing areas ``A (1 + e_A)`` and reflectivities ``Cr + e_C`` (clipped to [1, 2]);
+    unchanged without solar pressure, the only force they enter."""
+    if not model.srp:
+        return model
+    area = tuple(float(a * (1.0 + e)) for a, e in zip(model.area_m2, area_fractions, strict=True))
+    refl = tuple(float(np.clip(c + e, 1.0, 2.0)) for c, e in zip(model.reflectivity, reflectivity_offsets,
+                                                                 strict=True))
+    return replace(model, area_m2=area, reflectivity=refl)

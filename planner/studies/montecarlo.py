@@ -39,7 +39,7 @@ import numpy as np
 from planner.errors import TetherplanError
 from planner.physics.formation import Formation
 from planner.problem.model_files import model_of_plan
-from planner.problem.uncertainty import UncertaintySpec
+from planner.problem.uncertainty import UncertaintySpec, perturbed_masses, perturbed_surfaces
 from planner.simulation.closed_loop import HillTracker, ReelLoop, SplinePath, closed_loop_reel
 from planner.simulation.polyeval import ClampedPoly
 from planner.simulation.simulator import simulate, tension_on_grid
@@ -47,7 +47,7 @@ from planner.simulation.trajectory import Trajectory
 from planner.solving.fidelity import MAX_SWITCHES, fine_tensions, first_slack_per_tether, solution_formation
 from planner.solving.solution import Solution
 from planner.solving.verify import initial_node_state, replay_commands, replay_inputs
-from planner.studies.montecarlo_draws import draw_sample, perturbed_masses, perturbed_model, perturbed_state
+from planner.studies.montecarlo_draws import draw_sample, perturbed_state
 
 BAND_POINTS = 101
 """Evenly spaced times at which every sample's tensions are kept for the percentile bands."""
@@ -151,8 +151,8 @@ def fly(study: MonteCarloStudy, index: int) -> tuple[dict[str, float], Trajector
     unc, sol, summary = study.uncertainty, prep.solution, prep.summary
     S, K = prep.nominal.n_satellites, prep.nominal.n_tethers
     draws = draw_sample(unc, index, S, K, prep.ticks)
-    model = perturbed_model(unc.model, draws)
-    masses = perturbed_masses(prep.nominal.masses_kg, draws)
+    model = perturbed_surfaces(unc.model, draws.area_fraction, draws.reflectivity)
+    masses = perturbed_masses(prep.nominal.masses_kg, draws.mass_fraction)
     formation = Formation(masses, prep.nominal.graph, prep.nominal.units, model.forces())
     spin_hill = float(summary["parameters"]["formation"]["spin_rate_radps"]) / prep.nominal.units.n_radps
     state0 = perturbed_state(formation, prep.nominal, initial_node_state(sol), draws, spin_hill)

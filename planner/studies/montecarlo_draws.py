@@ -19,14 +19,13 @@ taken relative to the perturbed masses' CM, so the satellites stay relative to t
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
 from planner.physics.formation import Formation
 from planner.problem.initial import InitialState
-from planner.problem.spec import ModelSpec
-from planner.problem.uncertainty import Spread, UncertaintySpec
+from planner.problem.uncertainty import UncertaintySpec
 
 
 @dataclass(frozen=True, eq=False)
@@ -83,43 +82,23 @@ def sample_rng(seed: int, index: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(index,)))
 
 
-def _draw(rng: np.random.Generator, spread: Spread, shape: tuple[int, ...]) -> np.ndarray:
-    unit = rng.standard_normal(shape) if spread.distribution == "normal" else rng.uniform(-1.0, 1.0, shape)
-    return spread.size * unit
-
-
 def draw_sample(spec: UncertaintySpec, index: int, n_satellites: int, n_tethers: int, ticks: int) -> Draws:
     """The draws of sample ``index`` (``ticks`` reel-controller ticks); see the module docstring."""
     rng = sample_rng(spec.seed, index)
     S, K = n_satellites, n_tethers
     return Draws(
-        cm_position_km=_draw(rng, spec.cm_position_km, (3,)),
-        cm_velocity_mps=_draw(rng, spec.cm_velocity_mps, (3,)),
-        satellite_position_m=_draw(rng, spec.satellite_position_m, (3, S)),
-        satellite_velocity_mps=_draw(rng, spec.satellite_velocity_mps, (3, S)),
-        spin_rate_fraction=float(_draw(rng, spec.spin_rate_fraction, (1,))[0]),
-        tether_length_m=_draw(rng, spec.tether_length_m, (K,)),
-        mass_fraction=_draw(rng, spec.mass_fraction, (S,)),
-        area_fraction=_draw(rng, spec.area_fraction, (S,)),
-        reflectivity=_draw(rng, spec.reflectivity, (S,)),
-        sk_execution=_draw(rng, spec.station_keeping.execution_fraction, (3,)),
-        reel_length_noise_m=_draw(rng, spec.reels.length_noise_m, (ticks, K)),
-        reel_rate_noise_mps=_draw(rng, spec.reels.rate_noise_mps, (ticks, K)))
-
-
-def perturbed_model(model: ModelSpec, draws: Draws) -> ModelSpec:
-    """The truth model with the drawn areas and reflectivities (clipped to Cr in [1, 2])."""
-    if not model.srp:
-        return model
-    area = tuple(float(a * (1.0 + f)) for a, f in zip(model.area_m2, draws.area_fraction, strict=True))
-    refl = tuple(float(np.clip(c + d, 1.0, 2.0)) for c, d in zip(model.reflectivity, draws.reflectivity,
-                                                                 strict=True))
-    return replace(model, area_m2=area, reflectivity=refl)
-
-
-def perturbed_masses(masses: tuple[float, ...], draws: Draws) -> tuple[float, ...]:
-    """The drawn masses (a mass never below 1 % of its nominal value)."""
-    return tuple(float(m * max(1.0 + f, 0.01)) for m, f in zip(masses, draws.mass_fraction, strict=True))
+        cm_position_km=spec.cm_position_km.draw(rng, (3,)),
+        cm_velocity_mps=spec.cm_velocity_mps.draw(rng, (3,)),
+        satellite_position_m=spec.satellite_position_m.draw(rng, (3, S)),
+        satellite_velocity_mps=spec.satellite_velocity_mps.draw(rng, (3, S)),
+        spin_rate_fraction=float(spec.spin_rate_fraction.draw(rng, (1,))[0]),
+        tether_length_m=spec.tether_length_m.draw(rng, (K,)),
+        mass_fraction=spec.mass_fraction.draw(rng, (S,)),
+        area_fraction=spec.area_fraction.draw(rng, (S,)),
+        reflectivity=spec.reflectivity.draw(rng, (S,)),
+        sk_execution=spec.station_keeping.execution_fraction.draw(rng, (3,)),
+        reel_length_noise_m=spec.reels.length_noise_m.draw(rng, (ticks, K)),
+        reel_rate_noise_mps=spec.reels.rate_noise_mps.draw(rng, (ticks, K)))
 
 
 def _impose_lengths(formation: Formation, r: np.ndarray, lengths: np.ndarray) -> np.ndarray:

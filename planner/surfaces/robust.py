@@ -57,6 +57,11 @@ def montecarlo_judge(out: Path, uncertainty: UncertaintySpec, samples: int, crit
     return judge
 
 
+def _shown_uncertainty(spec: RobustSpec) -> str:
+    """The uncertainty file as a results folder records it: a shipped name, or the file's shown path."""
+    return spec.uncertainty if spec.uncertainty in SHIPPED_UNCERTAINTY else shown_source(spec.uncertainty)
+
+
 def robust_record(spec: RobustSpec, uncertainty: UncertaintySpec, samples: int, problem_floor_N: float,
                   search: Backoff, out: Path) -> dict[str, Any]:
     """``summary.json``'s ``robust``: the settings, every step, the chosen floor and the price."""
@@ -70,8 +75,7 @@ def robust_record(spec: RobustSpec, uncertainty: UncertaintySpec, samples: int, 
         steps.append(record)
     chosen = search.steps[plan] if plan is not None else None
     return {"method": spec.method, "criterion": spec.criterion,
-            "uncertainty": spec.uncertainty if spec.uncertainty in SHIPPED_UNCERTAINTY
-            else shown_source(spec.uncertainty), "uncertainty_model": uncertainty.model.name,
+            "uncertainty": _shown_uncertainty(spec), "uncertainty_model": uncertainty.model.name,
             "seed": uncertainty.seed,
             "samples": samples, "max_probability": spec.max_slack_probability,
             "floor_factor": spec.floor_factor, "max_steps": spec.max_steps, "floor_max_N": spec.floor_max_N,
@@ -119,8 +123,7 @@ def scenarios_record(spec: RobustSpec, uncertainty: UncertaintySpec, samples: in
                      "least_tension_N": None if ver is None else ver.tension_min.tension_N})
     timings = result.timings
     return {"method": spec.method, "criterion": spec.criterion,
-            "uncertainty": spec.uncertainty if spec.uncertainty in SHIPPED_UNCERTAINTY
-            else shown_source(spec.uncertainty), "uncertainty_model": uncertainty.model.name,
+            "uncertainty": _shown_uncertainty(spec), "uncertainty_model": uncertainty.model.name,
             "seed": uncertainty.seed, "samples": samples, "max_probability": spec.max_slack_probability,
             "problem_floor_N": floor, "robust": bool(result.verified and passed),
             "scenarios": len(scenarios), "selection": spec.selection,
