@@ -28,16 +28,15 @@ import casadi as ca
 import numpy as np
 
 from planner.errors import InfeasibleError, InputError, SolveError
-from planner.problem.initial import InitialState, initial_state
+from planner.problem.initial import initial_state
 from planner.problem.precheck import necessary_conditions, summarize
 from planner.problem.reference import reference_orbit
 from planner.problem.spec import Problem
 from planner.solving.kkt import kkt_check, solver_kkt_functions
 from planner.solving.solution import Solution
-from planner.solving.solve import ACCEPTABLE_KKT_TOL, OPTIMAL_STATUSES, STATUS_HINTS, package, solver_options
+from planner.solving.solve import STATUS_HINTS, package, row_violation, solver_options, solver_outcome
 from planner.solving.verified_solve import Checked, check
-from planner.transcription.guess import naive_guess, simulated_guess
-from planner.transcription.nlp import Transcription
+from planner.transcription.guess import starting_guess
 from planner.transcription.scenarios import DEFAULT_SHARING, ScenarioTranscription
 
 
@@ -113,8 +112,8 @@ def solve_scenarios(problem: Problem, scenarios: Sequence[Problem], *, intervals
     solver = ca.nlpsol("tetherplan_scenarios", "ipopt", st.nlp, opts)
     build_s = time.perf_counter() - began
     start = time.perf_counter()
-    x0 = np.clip(st.pack([_guess(tr, ini) for tr, ini in zip(st.transcriptions, initials, strict=True)]),
-                 st.lbx, st.ubx)
+    guesses = [starting_guess(tr, ini).x for tr, ini in zip(st.transcriptions, initials, strict=True)]
+    x0 = np.clip(st.pack(guesses), st.lbx, st.ubx)
     guess_s = time.perf_counter() - start
     start = time.perf_counter()
     res = solver(x0=x0, lbx=st.lbx, ubx=st.ubx, lbg=st.lbg, ubg=st.ubg)
@@ -125,7 +124,8 @@ def solve_scenarios(problem: Problem, scenarios: Sequence[Problem], *, intervals
     report = kkt_check(solver_kkt_functions(solver), x, lam_g, lam_x, st.lbx, st.ubx, st.lbg, st.ubg)
     kkt_s = time.perf_counter() - start
     solver_status = str(stats["return_status"])
-    status = _classify(solver_status, st, x, report.passes(ACCEPTABLE_KKT_TOL))
+    status = solver_outcome(solver_status, report, lambda: max(
+        row_violation(tr, xk) for tr, xk in zip(st.transcriptions, st.split(x), strict=True)))
     objectives = st.scenario_objectives(x)
     timings: dict[str, object] = {"build_s": build_s, "guess_s": guess_s, "solve_s": solve_s, "kkt_s": kkt_s}
     checked = []
@@ -147,25 +147,6 @@ def solve_scenarios(problem: Problem, scenarios: Sequence[Problem], *, intervals
                           objective=float(np.mean(objectives)), objectives=[float(v) for v in objectives],
                           status=status, timings=timings, iterations=int(stats.get("iter_count", 0)),
                           message="" if verified else _failure(status, solver_status, scenarios, checked))
-
-
-def _guess(tr: Transcription, initial: InitialState) -> np.ndarray:
-    """The scenario's simulated guess (the constant initial state if the guess law cannot be simulated)."""
-    try:
-        return simulated_guess(tr, initial).x
-    except (SolveError, ValueError):
-        return naive_guess(tr).x
-
-
-def _classify(solver_status: str, st: ScenarioTranscription, x: np.ndarray, kkt_passes: bool) -> str:
-    """``optimal``, ``infeasible`` or ``failed``, as :func:`planner.solving.solve.classify`."""
-    if solver_status == "Solved_To_Acceptable_Level":
-        return "optimal" if kkt_passes else "failed"
-    if solver_status in OPTIMAL_STATUSES:
-        return "optimal"
-    if solver_status == "Infeasible_Problem_Detected":
-        return "infeasible"
-    return "failed"
 
 
 def _status_message(status: str, solver_status: str) -> str:

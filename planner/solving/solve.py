@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from planner.errors import InputError, SolveError
+from planner.errors import InputError
 from planner.problem.initial import InitialState, initial_state
 from planner.problem.precheck import Violation, necessary_conditions, summarize
 from planner.problem.reference import reference_orbit
@@ -29,7 +29,7 @@ from planner.solving.solution import Solution
 from planner.solving.warm_start import warm_start_guess
 from planner.timing import Stopwatch, merged
 from planner.transcription.blocks import block_derivatives
-from planner.transcription.guess import Guess, naive_guess, simulated_guess
+from planner.transcription.guess import Guess, naive_guess, starting_guess
 from planner.transcription.nlp import Transcription
 from planner.transcription.stage_form import StageForm, stage_form
 
@@ -458,12 +458,7 @@ def _starting_point(prep: Prepared, warm_start: Solution | None) -> Guess:
     tr = prep.transcription
     if warm_start is not None:
         return warm_start_guess(tr, warm_start)
-    try:
-        return simulated_guess(tr, prep.initial)
-    except (SolveError, ValueError):
-        # The heuristic law could not be simulated (integration failure, degenerate
-        # geometry): start from the constant initial state instead.
-        return naive_guess(tr)
+    return starting_guess(tr, prep.initial)
 
 
 def classify(solver_status: str, tr: Transcription, x: np.ndarray, kkt: KKTReport | None = None) -> str:
@@ -472,17 +467,27 @@ def classify(solver_status: str, tr: Transcription, x: np.ndarray, kkt: KKTRepor
     ``Solved_To_Acceptable_Level`` is optimal only when the independent KKT check ``kkt``
     passes :data:`ACCEPTABLE_KKT_TOL`.
     """
+    return solver_outcome(solver_status, kkt, lambda: row_violation(tr, x))
+
+
+def solver_outcome(solver_status: str, kkt: KKTReport | None, violation: Callable[[], float]) -> str:
+    """:func:`classify` of any NLP: ``violation()`` is the largest row violation of the returned point,
+    asked only when the status leaves feasibility open."""
     if solver_status == "Solved_To_Acceptable_Level":
         return "optimal" if kkt is not None and kkt.passes(ACCEPTABLE_KKT_TOL) else "failed"
     if solver_status in OPTIMAL_STATUSES:
         return "optimal"
     if solver_status in INFEASIBLE_STATUSES:
         return "infeasible"
-    if solver_status in INFEASIBLE_IF_VIOLATED:
-        g = tr.constraint_values(x)
-        if np.max(np.maximum(tr.lbg - g, g - tr.ubg), initial=0.0) > PRIMAL_TOL:
-            return "infeasible"
+    if solver_status in INFEASIBLE_IF_VIOLATED and violation() > PRIMAL_TOL:
+        return "infeasible"
     return "failed"
+
+
+def row_violation(tr: Transcription, x: np.ndarray) -> float:
+    """The largest violation of ``tr``'s rows at ``x`` (0 when every row holds)."""
+    g = tr.constraint_values(x)
+    return float(np.max(np.maximum(tr.lbg - g, g - tr.ubg), initial=0.0))
 
 
 def failure_message(status: str, solver_status: str, tr: Transcription, x: np.ndarray,

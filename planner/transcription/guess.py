@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planner.errors import SolveError
 from planner.problem import reels
 from planner.problem.initial import InitialState
 from planner.simulation.simulator import simulate, tension_on_grid
@@ -98,3 +99,12 @@ def naive_guess(tr: Transcription) -> Guess:
     floor = tr.lbx[tr.iz[0, 0]] * lay.z_scale
     Z = np.tile(floor, (tr.N, tr.degree, 1))
     return Guess(x=tr.pack(X, U, Z), source="naive")
+
+
+def starting_guess(tr: Transcription, initial: InitialState) -> Guess:
+    """The simulated guess, or the naive one where the guess law cannot be simulated (an integration
+    failure, a degenerate geometry)."""
+    try:
+        return simulated_guess(tr, initial)
+    except (SolveError, ValueError):
+        return naive_guess(tr)
