@@ -63,6 +63,10 @@ class Judgement:
         """The 95 % Wilson interval of the criterion's probability."""
         return wilson_interval(self.count, self.samples)
 
+    def passes(self, max_probability: float) -> bool:
+        """Whether the upper end of the interval is at most ``max_probability``."""
+        return self.interval[1] <= max_probability
+
     def as_dict(self) -> dict[str, Any]:
         """The record of ``summary.json``'s ``robust.steps[].montecarlo``."""
         lo, hi = self.interval
@@ -235,7 +239,7 @@ def backoff(problem: Problem, spec: RobustSpec, judge: Judge, solve: Callable[..
             plans[index] = (raised, checked)
             verdict = judge(index, raised, checked) if checked.verified else None
             ver = checked.verification
-            passed = verdict is not None and verdict.interval[1] <= spec.max_slack_probability
+            passed = verdict is not None and verdict.passes(spec.max_slack_probability)
             status = checked.solution.status if checked.verified or checked.solution.status != "optimal" \
                 else "failed"
             step = Step(index, phase, floor, status, checked.verified, float(checked.solution.objective),

@@ -107,7 +107,7 @@ def scenarios_record(spec: RobustSpec, uncertainty: UncertaintySpec, samples: in
     """``summary.json``'s ``robust`` for a scenario plan: the settings, every scenario, the Monte Carlo and
     the price against the nominal problem solved alone on the same mesh (``docs/outputs.md``)."""
     floor = problem.bounds.tension_min_N
-    passed = judgement is not None and judgement.interval[1] <= spec.max_slack_probability
+    passed = judgement is not None and judgement.passes(spec.max_slack_probability)
     alone = nominal.objective if nominal.status == "optimal" else None
     chosen = result.objectives[0]
     rows = []

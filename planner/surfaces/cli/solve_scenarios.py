@@ -102,7 +102,7 @@ def _seconds(result: ScenarioResult, key: str) -> float:
 
 def _judgement_line(j: Judgement, bound: float) -> str:
     lo, hi = j.interval
-    verdict = "pass" if hi <= bound else "fail"
+    verdict = "pass" if j.passes(bound) else "fail"
     return (f"  Monte Carlo: {j.count} of {j.samples} samples fail ({j.criterion}), 95 % interval "
             f"[{lo:.4f}, {hi:.4f}]  [{verdict}]")
 
