@@ -159,6 +159,11 @@ def _process(chains: Sequence[Chain], workers: int, fn: Callable[[Task], TaskRes
         pool.shutdown(wait=True, cancel_futures=True)
 
 
+def _run_parts(fn: Callable[[Task], TaskResult], spec: Any, run: Any, warm: bytes | None) -> TaskResult:
+    """``fn`` on the task of these parts (a Dask worker gets ``spec`` once, by reference)."""
+    return fn(Task(spec, run, warm))
+
+
 def _dask(chains: Sequence[Chain], workers: int, scheduler: str | None,
           fn: Callable[[Task], TaskResult]) -> Iterator[TaskResult]:
     try:
@@ -178,8 +183,18 @@ def _dask(chains: Sequence[Chain], workers: int, scheduler: str | None,
         except OSError as exc:
             raise InputError(f"cannot reach the Dask scheduler at {scheduler!r} ({exc}); "
                              "check --scheduler") from None
+    # Each distinct spec (a sweep, or a Monte Carlo study with its plan's solution, about 0.5 MB)
+    # is sent to every worker once; the tasks carry a reference to it instead of a copy.
+    scattered: dict[int, Any] = {}
+
+    def submit(task: Task) -> Any:
+        key = id(task.spec)
+        if key not in scattered:
+            scattered[key] = client.scatter(task.spec, broadcast=True, hash=False)
+        return client.submit(_run_parts, fn, scattered[key], task.run, task.warm, pure=False)
+
     try:
-        yield from _drive(chains, lambda task: client.submit(fn, task, pure=False),
+        yield from _drive(chains, submit,
                           lambda futures: dask_wait(futures, return_when="FIRST_COMPLETED").done)
     finally:
         client.close()
