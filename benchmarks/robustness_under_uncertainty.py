@@ -314,12 +314,10 @@ def markdown(record: dict[str, Any]) -> str:
                   f"{goal['below_floor_samples']}), least tension {q['q01']:.3f} / {q['q50']:.3f} / "
                   f"{q['q99']:.3f} times the floor (1 / 50 / 99 %), {goal['least_over_floor']:.3f} at the "
                   f"least. Step 0 therefore {verdict}. This row was flown with `tetherplan montecarlo` "
-                  "rather than inside `tetherplan solve --robust` (whose step 0 would fly the same samples "
-                  "of its own solve at that floor): at about 6 s of one core per sample the search could "
-                  "not be afforded "
-                  "twice on this shared machine. 400 is about the least count that can show <= 1 % at "
-                  "zero slack (`z^2 / (n + z^2) <= 0.01` needs n >= 381); the 1000 samples of the goal would "
-                  "have taken about 2.5 hours at the rate measured here, past the time available."]
+                  "rather than inside `tetherplan solve --robust`, whose step 0 flies the same samples "
+                  "of its own solve at that floor, so the search was not run a second time for it. "
+                  "At zero slack the upper end of the interval is `z^2 / (n + z^2)`: 1 % needs at least "
+                  f"381 samples, and {n} bound it at {hi:.2%}."]
     lines += ["", *scenario_lines(record.get("scenarios", {})), ""]
     return "\n".join(lines)
 
