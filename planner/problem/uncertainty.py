@@ -29,8 +29,9 @@ A TOML file, validated like problem files (every error one line naming the file 
     rate_gain_per_s = 4.0e-5         # k_r
 
     [station_keeping]
-    mode = "continuous"              # or "off" (the plan's own u_sk only, open loop)
-    rate_n = 5.0                     # closed-loop eigenvalue magnitude k (multiples of n)
+    mode = "continuous"              # "continuous", "impulsive" or "off" (the plan's own u_sk only)
+    rate_n = 5.0                     # continuous: closed-loop eigenvalue magnitude k (multiples of n)
+    interval_days = 7.0              # impulsive (required there, only there): days between burns
     execution_fraction = 0.01        # relative execution error, each axis
 
     [simulation]
@@ -53,9 +54,14 @@ from planner.problem.reader import Table, parse_toml, read_bounded
 from planner.problem.spec import ModelSpec
 
 DISTRIBUTIONS = ("normal", "uniform")
-SK_MODES = ("continuous", "off")
+SK_MODES = ("continuous", "impulsive", "off")
+SK_INTERVAL_DAYS = (0.1, 30.0)
+"""Accepted burn intervals of impulsive station keeping (days): at least 2.4 hours (ten burns a day
+at most), and short enough that every targeting span (up to two intervals) stays well
+below the 91-day half-period of the out-of-plane motion about L2, where the targeting is singular
+(:mod:`planner.simulation.impulsive`)."""
 MAX_SAMPLES = 1_000_000
-SHIPPED_UNCERTAINTY = ("default", "fast-spin", "planning", "srp")
+SHIPPED_UNCERTAINTY = ("default", "fast-spin", "impulsive", "planning", "srp")
 """Uncertainty files shipped in ``problems/uncertainty/`` (usable by name)."""
 
 
@@ -85,11 +91,13 @@ class ReelControl:
 
 @dataclass(frozen=True)
 class StationKeeping:
-    """CM station keeping: ``continuous`` (the Hill tracker) or ``off``."""
+    """CM station keeping: ``continuous`` (the Hill tracker), ``impulsive`` (a targeting burn every
+    ``interval_days``) or ``off``."""
 
     mode: str = "off"
     rate_n: float = 5.0
     execution_fraction: Spread = field(default_factory=Spread)
+    interval_days: float | None = None
 
 
 @dataclass(frozen=True)
@@ -194,11 +202,20 @@ def _reels(t: Table, dist: str) -> ReelControl:
 
 def _station_keeping(t: Table, dist: str) -> StationKeeping:
     d = _distribution(t, dist)
+    mode = t.choice("mode", SK_MODES, "off") or "off"
+    low, high = SK_INTERVAL_DAYS
+    interval = t.number("interval_days", "days", required=mode == "impulsive",
+                        check=lambda x: low <= x <= high, what=f"a burn interval in [{low:g}, {high:g}]")
+    if interval is not None and mode != "impulsive":
+        raise t.error("interval_days", f'applies to mode = "impulsive" only, not {mode!r}')
+    if t.has("rate_n") and mode == "impulsive":
+        raise t.error("rate_n", 'applies to mode = "continuous" only; impulsive burns are set by interval_days')
     out = StationKeeping(
-        mode=t.choice("mode", SK_MODES, "off") or "off",
+        mode=mode,
         rate_n=float(t.number("rate_n", "n", default=5.0, check=lambda x: 0.0 < x <= 1e3,
                               what="a rate in (0, 1000]") or 5.0),
-        execution_fraction=_spread(t, "execution_fraction", "", d, 0.5))
+        execution_fraction=_spread(t, "execution_fraction", "", d, 0.5),
+        interval_days=None if interval is None else float(interval))
     t.finish()
     return out
 

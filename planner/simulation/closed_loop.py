@@ -144,13 +144,21 @@ def _corrected(plan: PiecewisePolynomialReel, ticks: np.ndarray, da: np.ndarray,
     return PiecewisePolynomialReel(PPoly(c, breaks), np.asarray(l0) + e0, np.asarray(v0))
 
 
-def hill_gain(R_p: np.ndarray, rate: float) -> tuple[np.ndarray, np.ndarray]:
-    """The gains ``(K_R, K_V)`` of :class:`HillTracker` about ``R_p``: ``u = -K_R dR - K_V dV``."""
+CORIOLIS = np.array([[0.0, -2.0, 0.0], [2.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+"""The matrix ``C`` of the Coriolis term, ``C dV = 2 z x dV`` (Hill units)."""
+
+
+def hill_hessian(R_p: np.ndarray) -> np.ndarray:
+    """``G(R) = diag(3, 0, -1) + (3 R R^T - r^2 I) / r^5``, the Hessian of the Hill potential at ``R_p``
+    (:func:`planner.physics.hill.hessian_phi` on plain floats)."""
     R = np.asarray(R_p, float).reshape(3)
     r2 = float(R @ R)
-    G = np.diag([3.0, 0.0, -1.0]) + (3.0 * np.outer(R, R) - r2 * np.eye(3)) / r2**2.5
-    C = np.array([[0.0, -2.0, 0.0], [2.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
-    return G + rate * rate * np.eye(3), 2.0 * rate * np.eye(3) - C
+    return np.diag([3.0, 0.0, -1.0]) + (3.0 * np.outer(R, R) - r2 * np.eye(3)) / r2**2.5
+
+
+def hill_gain(R_p: np.ndarray, rate: float) -> tuple[np.ndarray, np.ndarray]:
+    """The gains ``(K_R, K_V)`` of :class:`HillTracker` about ``R_p``: ``u = -K_R dR - K_V dV``."""
+    return hill_hessian(R_p) + rate * rate * np.eye(3), 2.0 * rate * np.eye(3) - CORIOLIS
 
 
 @dataclass(frozen=True)

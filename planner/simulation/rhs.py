@@ -60,6 +60,15 @@ class CmFeedback(Protocol):
     def feedback(self, t: float, R: np.ndarray, V: np.ndarray) -> np.ndarray: ...
 
 
+class CmBurns(Protocol):
+    """Impulsive CM station keeping: the CM velocity change (Hill units) at each of its burn times."""
+
+    @property
+    def times(self) -> tuple[float, ...]: ...
+
+    def burn(self, t: float, R: np.ndarray, V: np.ndarray) -> np.ndarray: ...
+
+
 @dataclass(frozen=True)
 class CmHold:
     """Station keeping that holds the CM on a path: ``u = k^2 (R_p - R) + 2 k (V_p - V)``.

@@ -47,13 +47,16 @@ from planner.physics.derived import derived_quantities
 from planner.problem.initial import InitialState
 from planner.problem.reels import ReelProfile
 from planner.simulation.dense import DenseState, pack_state, unpack_states
-from planner.simulation.rhs import CmFeedback, Evaluator, UskFn, WFn, mapped_tensions
+from planner.simulation.rhs import CmBurns, CmFeedback, Evaluator, UskFn, WFn, mapped_tensions
 from planner.simulation.trajectory import (
     FINE_PER_STEP,
+    CmBurn,
     EventFn,
     ReelImpulse,
     TetherModel,
     Trajectory,
+    apply_burn,
+    burn_schedule,
     default_atol,
     inputs_on,
     reel_jumps,
@@ -69,6 +72,7 @@ class _Run:
     ev: Evaluator
     slack: list[float] = field(default_factory=list)
     impulses: list[ReelImpulse] = field(default_factory=list)
+    burns: list[CmBurn] = field(default_factory=list)
     user_events: list[list[np.ndarray]] = field(default_factory=list)
     stopped: bool = False
 
@@ -155,7 +159,7 @@ def simulate(formation: fm.Formation, state0: InitialState, reel: ReelProfile, d
              max_step: float | None = None, events: Sequence[EventFn] = (), n_ref0: np.ndarray | None = None,
              max_condition: float = 1e10, breakpoints: Sequence[float] = (), tethers: TetherModel = "rigid",
              restitution: float = 0.0, cm_hold: CmFeedback | None = None,
-             max_switches: int = 10000) -> Trajectory:
+             cm_burns: CmBurns | None = None, max_switches: int = 10000) -> Trajectory:
     """Integrate the formation from ``state0`` for ``duration_hill`` under the reel profile ``reel``.
 
     Parameters
@@ -208,6 +212,10 @@ def simulate(formation: fm.Formation, state0: InitialState, reel: ReelProfile, d
         Optional feedback that holds the CM on a given path (:class:`~planner.simulation.rhs.CmHold`,
         :class:`~planner.simulation.closed_loop.HillTracker`),
         added to ``usk``; ``Trajectory.usk`` records ``usk`` alone, :meth:`CmHold.feedback` the rest.
+    cm_burns
+        Optional impulsive station keeping (:class:`~planner.simulation.impulsive.ImpulsiveTracker`):
+        at each of its burn times in ``[0, duration_hill)`` the integration stops and restarts (the
+        times are breakpoints) and the CM velocity jumps by its burn; ``Trajectory.burns`` records them.
 
     Returns
     -------
@@ -233,7 +241,8 @@ def simulate(formation: fm.Formation, state0: InitialState, reel: ReelProfile, d
         return simulate_unilateral(formation, state0, reel, duration_hill, restitution=restitution, usk=usk,
                                    w=w, rtol=rtol, atol=atol, method=method, t_eval=t_eval, max_step=max_step,
                                    events=events, n_ref0=n_ref0, max_condition=max_condition,
-                                   breakpoints=breakpoints, cm_hold=cm_hold, max_switches=max_switches)
+                                   breakpoints=breakpoints, cm_hold=cm_hold, cm_burns=cm_burns,
+                                   max_switches=max_switches)
     if tethers != "rigid":
         raise InputError(f"tethers must be \"rigid\" or \"unilateral\", got {tethers!r}")
     if not (np.isfinite(duration_hill) and duration_hill > 0.0):
@@ -243,16 +252,21 @@ def simulate(formation: fm.Formation, state0: InitialState, reel: ReelProfile, d
     opts: dict[str, object] = {"method": method, "rtol": rtol,
                                "atol": default_atol(state0, rtol) if atol is None else atol,
                                "max_step": np.inf if max_step is None else max_step}
+    burn_at = burn_schedule(cm_burns, duration_hill)
+    y = apply_burn(cm_burns, burn_at, 0.0, y, run.burns)
     y = _jump(run, 0.0, y, force=False)
     jumps_at = set(reel.rate_jumps)
     sols, jumps, starts, ends = [], [], [], []
-    for i, seg in enumerate(segments(reel, duration_hill, breakpoints)):
+    for i, seg in enumerate(segments(reel, duration_hill, (*breakpoints, *burn_at))):
         jumped = i > 0 and seg[0] in jumps_at
+        burned = i > 0 and seg[0] in burn_at
+        if burned:
+            y = apply_burn(cm_burns, burn_at, seg[0], y, run.burns)
         if jumped:
             y = _jump(run, seg[0], y, force=True)
         sol = _integrate(run, seg, y, opts, events)
         sols.append(sol)
-        jumps.append(jumped)
+        jumps.append(jumped or (burned and bool(np.any(run.burns[-1].dv))))
         starts.append(seg[0])
         ends.append(float(sol.t[-1]))
         y = sol.y[:, -1]
@@ -303,7 +317,7 @@ def _assemble(run: _Run, dense: DenseState, t: np.ndarray, ys: np.ndarray, t_ree
         first_slack_time=min(run.slack) if run.slack else None,
         min_tension_N=T_min, min_tension_time=t_min, min_tension_tether=k_min,
         impulses=tuple(run.impulses), event_times=user_events, rhs_calls=ev.calls,
-        reel=ev.reel, usk_fn=ev.usk, w_fn=ev.w, dense=dense)
+        reel=ev.reel, usk_fn=ev.usk, w_fn=ev.w, dense=dense, burns=tuple(run.burns))
 
 
 def tension_on_grid(trajectory: Trajectory, t_grid: np.ndarray) -> np.ndarray:

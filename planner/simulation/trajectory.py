@@ -22,7 +22,7 @@ from planner.problem.initial import InitialState
 from planner.problem.reels import ReelProfile
 from planner.simulation.dense import DenseState, StateSample
 from planner.simulation.polyeval import ClampedPoly
-from planner.simulation.rhs import UskFn, WFn
+from planner.simulation.rhs import CmBurns, UskFn, WFn
 from planner.simulation.unilateral_record import UnilateralRecord
 
 EventFn = Callable[[float, np.ndarray], float]
@@ -38,6 +38,14 @@ class ReelImpulse:
 
     t: float
     impulse_Ns: np.ndarray
+
+
+@dataclass(frozen=True)
+class CmBurn:
+    """An impulsive station-keeping burn: time (Hill units) and the CM velocity change (Hill units)."""
+
+    t: float
+    dv: np.ndarray
 
 
 @dataclass(frozen=True, eq=False)
@@ -59,6 +67,8 @@ class Trajectory:
     holds the impulses at the reel's rate jumps only, the drift of a slack tether is its
     relative gap, and ``unilateral`` records the slack intervals and every impulse
     (:class:`~planner.simulation.unilateral_record.UnilateralRecord`); it is ``None`` for rigid tethers.
+    ``burns`` holds every burn of impulsive station keeping (``simulate(..., cm_burns=...)``) in time
+    order; at a burn the default output holds two rows, before and after it.
     """
 
     formation: fm.Formation
@@ -85,10 +95,34 @@ class Trajectory:
     w_fn: WFn | None = field(repr=False)
     dense: DenseState = field(repr=False)
     unilateral: UnilateralRecord | None = None
+    burns: tuple[CmBurn, ...] = ()
 
     def sample(self, t_hill: float | np.ndarray) -> StateSample:
         """The state at arbitrary times from the dense output (right limit at a rate jump)."""
         return self.dense(t_hill)
+
+
+def burn_schedule(burns: CmBurns | None, duration: float) -> dict[float, int]:
+    """The burn times of ``burns`` within ``[0, duration)`` (Hill time), each with its order."""
+    if burns is None:
+        return {}
+    return {float(t): j for j, t in enumerate(sorted(burns.times)) if 0.0 <= t < duration}
+
+
+def apply_burn(burns: CmBurns | None, at: dict[float, int], t: float, y: np.ndarray,
+               done: list[CmBurn]) -> np.ndarray:
+    """``y`` with the CM velocity changed by the burn at ``t`` (if one is due; recorded in ``done``).
+
+    Only ``V`` changes: the satellites' states are relative to the CM, so every satellite gets the
+    same velocity change and the formation's relative motion is untouched.
+    """
+    if burns is None or t not in at:
+        return y
+    dv = np.asarray(burns.burn(t, y[0:3].copy(), y[3:6].copy()), float).reshape(3)
+    done.append(CmBurn(t, dv))
+    y = y.copy()
+    y[3:6] += dv
+    return y
 
 
 def default_atol(state0: InitialState, rtol: float) -> np.ndarray:

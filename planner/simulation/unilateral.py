@@ -39,13 +39,16 @@ from planner.problem.initial import InitialState
 from planner.problem.reels import ReelProfile
 from planner.simulation import contact
 from planner.simulation.dense import DenseState, pack_state, unpack_states
-from planner.simulation.rhs import CmFeedback, Evaluator, UskFn, WFn, mapped_systems
+from planner.simulation.rhs import CmBurns, CmFeedback, Evaluator, UskFn, WFn, mapped_systems
 from planner.simulation.stepping import integrate_to_event
 from planner.simulation.trajectory import (
     FINE_PER_STEP,
+    CmBurn,
     EventFn,
     ReelImpulse,
     Trajectory,
+    apply_burn,
+    burn_schedule,
     default_atol,
     inputs_on,
     reel_jumps,
@@ -95,6 +98,7 @@ class _Run:
         self.intervals: list[list[tuple[float, float]]] = [[] for _ in range(ev.K)]
         self.first: list[float | None] = [None] * ev.K
         self.user_events: list[list[np.ndarray]] = []
+        self.burns: list[CmBurn] = []
 
     def solve(self, t: float) -> Any:
         return lambda A, rhs: self.ev.solve(A, rhs, t)
@@ -283,7 +287,7 @@ def simulate_unilateral(formation: fm.Formation, state0: InitialState, reel: Ree
                         t_eval: np.ndarray | None = None, max_step: float | None = None,
                         events: Sequence[EventFn] = (), n_ref0: np.ndarray | None = None,
                         max_condition: float = 1e10, breakpoints: Sequence[float] = (),
-                        cm_hold: CmFeedback | None = None,
+                        cm_hold: CmFeedback | None = None, cm_burns: CmBurns | None = None,
                         max_switches: int = 10000) -> Trajectory:
     """:func:`~planner.simulation.simulator.simulate` with unilateral tethers (called through its
     ``tethers="unilateral"``); the extra arguments are ``restitution`` (``e`` in ``[0, 1]``) and
@@ -304,7 +308,9 @@ def simulate_unilateral(formation: fm.Formation, state0: InitialState, reel: Ree
                                "max_step": np.inf if max_step is None else max_step}
     jumps_at = set(reel.rate_jumps)
     pieces: list[_Piece] = []
-    for i, seg in enumerate(segments(reel, duration_hill, breakpoints)):
+    burn_at = burn_schedule(cm_burns, duration_hill)
+    for i, seg in enumerate(segments(reel, duration_hill, (*breakpoints, *burn_at))):
+        y = apply_burn(cm_burns, burn_at, seg[0], y, run.burns)
         y, J = run.settle(seg[0], y, seg[0], run.taut.copy())
         if (i == 0 or seg[0] in jumps_at) and np.any(J != 0.0):
             run.reel_impulses.append(ReelImpulse(seg[0], formation.units.n_radps * J))
@@ -432,7 +438,7 @@ def _assemble(run: _Run, pieces: list[_Piece], t_eval: np.ndarray | None, n_ref0
         first_slack_time=min(firsts) if firsts else None,
         min_tension_N=T_min, min_tension_time=t_min, min_tension_tether=k_min,
         impulses=tuple(run.reel_impulses), event_times=user_events, rhs_calls=ev.calls,
-        reel=ev.reel, usk_fn=ev.usk, w_fn=ev.w, dense=dense, unilateral=record)
+        reel=ev.reel, usk_fn=ev.usk, w_fn=ev.w, dense=dense, unilateral=record, burns=tuple(run.burns))
 
 
 def unilateral_tension_on_grid(trajectory: Trajectory, t_grid: np.ndarray) -> np.ndarray:

@@ -6,7 +6,9 @@ perturbations (:mod:`planner.studies.montecarlo_draws`), builds the perturbed fo
 state, flies the plan's reel through the closed-loop reel controller
 (:func:`~planner.simulation.closed_loop.closed_loop_reel`) and its station-keeping command plus, with
 ``mode = "continuous"``, the Hill tracker on the planned CM path
-(:class:`~planner.simulation.closed_loop.HillTracker`), and measures on the verification's fine grid
+(:class:`~planner.simulation.closed_loop.HillTracker`), or with ``mode = "impulsive"`` a targeting
+burn every ``interval_days`` (:class:`~planner.simulation.impulsive.ImpulsiveTracker`, its schedule
+designed once per study), and measures on the verification's fine grid
 (:func:`~planner.solving.fidelity.fine_tensions`):
 
 - the least tension over the floor (per tether and overall) and the first slack time: the first
@@ -14,7 +16,8 @@ state, flies the plan's reel through the closed-loop reel controller
   more than :data:`~planner.solving.fidelity.MAX_SWITCHES` times fails and counts as slack);
 - the largest libration angle; the final length error ``max_k |l_k(T) - l_k,plan(T)|`` (m) and the
   final spin error ``Omega(T) / Omega_plan(T) - 1``; the CM's largest distance from the planned CM path
-  (km) and the station-keeping delta-v of the feedback ``int |u| dt`` (m/s);
+  (km) and the station-keeping delta-v (m/s): of the continuous feedback ``int |u| dt``, of the
+  impulsive burns ``sum_j |dv_j|`` (the delivered burns, each also recorded with its time);
 - each tension on :data:`BAND_POINTS` evenly spaced times (the percentile bands of the figures).
 
 With zero uncertainty and ``mode = "off"`` a sample is exactly the deterministic replay of
@@ -36,11 +39,13 @@ from typing import Any
 
 import numpy as np
 
-from planner.errors import TetherplanError
+from planner.errors import InputError, TetherplanError
+from planner.physics.constants import Units
 from planner.physics.formation import Formation
 from planner.problem.model_files import model_of_plan
 from planner.problem.uncertainty import UncertaintySpec, perturbed_masses, perturbed_surfaces
 from planner.simulation.closed_loop import HillTracker, ReelLoop, SplinePath, closed_loop_reel
+from planner.simulation.impulsive import BurnSchedule, ImpulsiveTracker
 from planner.simulation.polyeval import ClampedPoly
 from planner.simulation.simulator import simulate, tension_on_grid
 from planner.simulation.trajectory import Trajectory
@@ -76,6 +81,13 @@ class MonteCarloStudy:
     summary_json: str
     plan_name: str
 
+    def __post_init__(self) -> None:
+        sk = self.uncertainty.station_keeping
+        days = float(self.summary.get("duration_s", math.inf)) / 86400.0
+        if sk.mode == "impulsive" and sk.interval_days is not None and sk.interval_days > days:
+            raise InputError(f"{self.uncertainty.source}: station_keeping.interval_days = {sk.interval_days:g} "
+                             f"is longer than the plan ({days:.4g} days): no burn would fly")
+
     @property
     def summary(self) -> dict[str, Any]:
         """The plan's ``summary.json``."""
@@ -100,6 +112,7 @@ class _Prepared:
     path: SplinePath
     duration: float
     ticks: int
+    burns: BurnSchedule | None
 
 
 def _load_solution(data: bytes) -> Solution:
@@ -123,7 +136,15 @@ def _prepared(study: MonteCarloStudy) -> _Prepared:
     t = np.linspace(0.0, float(planned.t[-1]), PATH_POINTS)
     s = planned.sample(t)
     path = SplinePath(t, np.hstack([s.R, s.V]))
-    return _Prepared(solution, summary, nominal, planned, path, duration, ticks)
+    sk = study.uncertainty.station_keeping
+    burns = None
+    if sk.mode == "impulsive" and sk.interval_days is not None:
+        interval = sk.interval_days / nominal.units.hill_to_days(1.0)
+        try:
+            burns = BurnSchedule.targeting(path, interval, duration)
+        except ValueError as exc:
+            raise InputError(f"{study.uncertainty.source}: station_keeping.interval_days: {exc}") from None
+    return _Prepared(solution, summary, nominal, planned, path, duration, ticks, burns)
 
 
 def _reel_loop(study: MonteCarloStudy, prep: _Prepared) -> ReelLoop:
@@ -163,14 +184,14 @@ def fly(study: MonteCarloStudy, index: int) -> tuple[dict[str, float], Trajector
                            draws.reel_length_noise_m, draws.reel_rate_noise_mps / n)
     # The command held at its ends, as in the replay (the same values, evaluated by index).
     usk_fn = None if usk is None else ClampedPoly(usk)
-    tracker = None
-    if unc.station_keeping.mode == "continuous":
-        ex = draws.sk_execution
-        tracker = HillTracker(prep.path, unc.station_keeping.rate_n,
-                              (float(ex[0]), float(ex[1]), float(ex[2])))
+    ex = draws.sk_execution
+    execution = (float(ex[0]), float(ex[1]), float(ex[2]))
+    tracker: HillTracker | ImpulsiveTracker | None = None
     options = _tether_options(study)
-    if tracker is not None:
-        options["cm_hold"] = tracker
+    if unc.station_keeping.mode == "continuous":
+        tracker = options["cm_hold"] = HillTracker(prep.path, unc.station_keeping.rate_n, execution)
+    elif prep.burns is not None:
+        tracker = options["cm_burns"] = ImpulsiveTracker(prep.burns, execution)
     traj = simulate(formation, state0, run.reel, prep.duration, usk=usk_fn, rtol=unc.rtol,
                     breakpoints=tuple(float(b) for b in sol.breaks_hill[1:-1]), **options)
     return draws.columns(), traj, tracker, run.saturated_ticks
@@ -193,6 +214,7 @@ def run_sample(study: MonteCarloStudy, index: int) -> dict[str, Any]:
         return {**record, "status": "failed", "error": message}
     record["draws"] = draws
     record["outcomes"] = {**_outcomes(study, prep, traj, tracker), "reel_saturated_ticks": saturated}
+    record["sk_burns"] = burn_records(traj, prep.nominal.units)
     t_band = np.linspace(0.0, float(traj.t[-1]), BAND_POINTS)
     record["_tension_band_N"] = tension_on_grid(traj, t_band).T.tolist()
     record["status"] = "ok"
@@ -209,9 +231,11 @@ def _outcomes(study: MonteCarloStudy, prep: _Prepared, traj: Trajectory, tracker
     first = None if not firsts else float(units.hill_to_days(min(firsts)))
     ps, rs = prep.planned.sample(t), traj.sample(t)
     dv = 0.0
-    if tracker is not None:
+    if isinstance(tracker, HillTracker):
         u = tracker.feedback_on(t, rs.R, rs.V)
         dv = float(np.trapezoid(np.linalg.norm(u, axis=1), t)) * units.velocity_mps
+    elif traj.burns:
+        dv = float(sum(np.linalg.norm(b.dv) for b in traj.burns)) * units.velocity_mps
     end = float(traj.t[-1])
     final = state0_lengths(traj.formation, traj.sample(end))
     planned_final = state0_lengths(traj.formation, prep.planned.sample(end))
@@ -224,9 +248,19 @@ def _outcomes(study: MonteCarloStudy, prep: _Prepared, traj: Trajectory, tracker
         "final_length_error_m": float(np.max(np.abs(final - planned_final))),
         "final_spin_error_fraction": spin / spin_plan - 1.0,
         "max_cm_deviation_km": float(np.max(np.linalg.norm(rs.R - ps.R, axis=1))) * units.length_m / 1e3,
-        "sk_delta_v_mps": dv}
+        "sk_delta_v_mps": dv, "sk_burn_count": len(traj.burns)}
     for k, value in enumerate(mins):
         out[f"tether{k + 1}_min_over_floor"] = float(value)
+    return out
+
+
+def burn_records(traj: Trajectory, units: Units) -> list[dict[str, Any]]:
+    """Every impulsive burn of a sample: time (days), delivered delta-v (m/s, Hill axes) and its size."""
+    out = []
+    for b in traj.burns:
+        dv = np.asarray(b.dv, float) * units.velocity_mps
+        out.append({"t_days": float(units.hill_to_days(b.t)), "dv_mps": [float(x) for x in dv],
+                    "dv_magnitude_mps": float(np.linalg.norm(dv))})
     return out
 
 

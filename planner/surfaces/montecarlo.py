@@ -107,6 +107,7 @@ def _summary(study: MonteCarloStudy, records: list[dict[str, Any]], samples: int
             "description": unc.description, "model": {"name": unc.model.name, **unc.model.as_dict()},
             "seed": unc.seed, "requested_samples": samples, "complete": len(records),
             "tension_floor_N": plan.get("tension_min_N"), "station_keeping": unc.station_keeping.mode,
+            "station_keeping_interval_days": unc.station_keeping.interval_days,
             **summarize(records), "fingerprint": study.fingerprint(),
             "failed": [r["sample_id"] for r in records if r.get("status") != "ok"],
             "files": ["samples.csv", "montecarlo.json", "samples/"]}
