@@ -209,7 +209,8 @@ def _station_keeping(t: Table, dist: str) -> StationKeeping:
     if interval is not None and mode != "impulsive":
         raise t.error("interval_days", f'applies to mode = "impulsive" only, not {mode!r}')
     if t.has("rate_n") and mode == "impulsive":
-        raise t.error("rate_n", 'applies to mode = "continuous" only; impulsive burns are set by interval_days')
+        raise t.error("rate_n", 'applies to mode = "continuous" only; impulsive burns are set by '
+                                'interval_days')
     out = StationKeeping(
         mode=mode,
         rate_n=float(t.number("rate_n", "n", default=5.0, check=lambda x: 0.0 < x <= 1e3,

@@ -85,8 +85,9 @@ class MonteCarloStudy:
         sk = self.uncertainty.station_keeping
         days = float(self.summary.get("duration_s", math.inf)) / 86400.0
         if sk.mode == "impulsive" and sk.interval_days is not None and sk.interval_days > days:
-            raise InputError(f"{self.uncertainty.source}: station_keeping.interval_days = {sk.interval_days:g} "
-                             f"is longer than the plan ({days:.4g} days): no burn would fly")
+            raise InputError(f"{self.uncertainty.source}: station_keeping.interval_days = "
+                             f"{sk.interval_days:g} is longer than the plan ({days:.4g} days): "
+                             "no burn would fly")
 
     @property
     def summary(self) -> dict[str, Any]:

@@ -100,7 +100,8 @@ def test_execution_error_scales_each_axis_of_the_burn() -> None:
 
 @pytest.mark.parametrize(("interval", "duration", "count"), [(1.0, 10.0, 10), (3.0, 10.0, 3), (0.7, 2.1, 3),
                                                                (5.0, 4.0, 0)])
-def test_burn_count_is_the_floor_of_duration_over_interval(interval: float, duration: float, count: int) -> None:
+def test_burn_count_is_the_floor_of_duration_over_interval(interval: float, duration: float,
+                                                           count: int) -> None:
     times, targets = burn_times(interval, duration)
     assert times.size == count
     if count:

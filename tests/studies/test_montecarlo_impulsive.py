@@ -147,13 +147,15 @@ def test_an_interval_longer_than_the_plan_is_refused() -> None:
     summary = json.loads((DEPLOY / "summary.json").read_text())
     summary["duration_s"] = 86400.0 * 5.0
     unc = parse_uncertainty(WEEKLY, "u.toml", 3)
-    with pytest.raises(InputError, match=r"u.toml: station_keeping.interval_days = 7 is longer than the plan"):
+    with pytest.raises(InputError, match=r"u.toml: station_keeping.interval_days = 7 is longer than the plan "
+                                         r"\(5 days\)"):
         MonteCarloStudy(unc, b"", json.dumps(summary), "short")
 
 
 def test_the_shipped_impulsive_file_is_the_default_with_burns_every_two_days() -> None:
     spec = load_uncertainty(ROOT / "problems" / "uncertainty" / "impulsive.toml", 3)
-    assert dataclasses.replace(load_uncertainty("impulsive", 3), source="") == dataclasses.replace(spec, source="")
+    by_name = load_uncertainty("impulsive", 3)  # the installed copy
+    assert dataclasses.replace(by_name, source="") == dataclasses.replace(spec, source="")
     default = load_uncertainty("default", 3)
     assert spec.station_keeping.mode == "impulsive" and spec.station_keeping.interval_days == 2.0
     same = dataclasses.replace(spec, station_keeping=default.station_keeping, description="", source="")

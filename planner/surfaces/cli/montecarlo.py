@@ -70,7 +70,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "the outcomes. Exit 0: every sample ran; 1: some failed; 2: bad input.")
     p.add_argument("dir", metavar="DIR", help="results folder written by tetherplan solve")
     p.add_argument("--uncertainty", required=True, metavar="FILE",
-                   help="uncertainty file (TOML), or a shipped one: default, fast-spin, impulsive, planning, srp")
+                   help="uncertainty file (TOML), or a shipped one: default, fast-spin, impulsive, planning, "
+                        "srp")
     p.add_argument("--samples", type=int, metavar="N", help="number of samples (default: the file's)")
     p.add_argument("--executor", choices=("serial", "process", "dask"), default="process",
                    help="where samples execute (default: a local process pool)")
