@@ -40,7 +40,7 @@ class ReelImpulse:
     impulse_Ns: np.ndarray
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class CmBurn:
     """An impulsive station-keeping burn: time (Hill units) and the CM velocity change (Hill units)."""
 
@@ -102,14 +102,14 @@ class Trajectory:
         return self.dense(t_hill)
 
 
-def burn_schedule(burns: CmBurns | None, duration: float) -> dict[float, int]:
-    """The burn times of ``burns`` within ``[0, duration)`` (Hill time), each with its order."""
+def burn_schedule(burns: CmBurns | None, duration: float) -> tuple[float, ...]:
+    """The burn times of ``burns`` within ``[0, duration)`` (Hill time), in order."""
     if burns is None:
-        return {}
-    return {float(t): j for j, t in enumerate(sorted(burns.times)) if 0.0 <= t < duration}
+        return ()
+    return tuple(sorted(float(t) for t in burns.times if 0.0 <= t < duration))
 
 
-def apply_burn(burns: CmBurns | None, at: dict[float, int], t: float, y: np.ndarray,
+def apply_burn(burns: CmBurns | None, at: tuple[float, ...], t: float, y: np.ndarray,
                done: list[CmBurn]) -> np.ndarray:
     """``y`` with the CM velocity changed by the burn at ``t`` (if one is due; recorded in ``done``).
 
