@@ -4,13 +4,15 @@ Usage::
 
     python benchmarks/robustness_under_uncertainty.py --work DIR [--cases NAME ...] [--workers N]
     python benchmarks/robustness_under_uncertainty.py --work DIR --write [--goal MCDIR]
+        [--scenario-goal MCDIR]
 
 The first form runs ``tetherplan solve PROBLEM --robust FILE --out DIR/CASE`` for each case of
 :data:`CASES` (a case already in ``DIR`` with a ``robust`` summary is kept). Step 0 of every search is
 the nominal plan at the problem's own floor, so its Monte Carlo is the nominal plan's; the chosen step
 is the backoff plan's. ``--write`` turns the folders into ``results/robustness-under-uncertainty.md``
 and the ``.json`` beside it; ``--goal MCDIR`` adds a ``tetherplan montecarlo`` folder of the
-deploy-robust-spin plan flown with more samples (the 1 % goal). The cases of :data:`SCENARIO_CASES` are
+deploy-robust-spin plan flown with more samples (the 1 % goal), ``--scenario-goal MCDIR`` one of its
+committed scenario plan (``results/deploy-robust-spin-scenarios``). The cases of :data:`SCENARIO_CASES` are
 ``tetherplan solve PROBLEM --robust FILE --intervals N`` with ``method = "scenarios"``.
 """
 
@@ -201,8 +203,29 @@ def unfinished(work: Path, name: str) -> dict[str, Any] | None:
             "chosen_objective": None, "price": None, "steps": steps}
 
 
-def collect(work: Path, goal: Path | None) -> dict[str, Any]:
-    """The record of every case (its ``robust`` object) and of the goal run."""
+def _goal_record(mc_dir: Path, plan: Path) -> dict[str, Any]:
+    """A ``tetherplan montecarlo`` folder of the committed plan ``plan``: its verdict and margins."""
+    mc = json.loads((mc_dir / "montecarlo.json").read_text())
+    committed = json.loads((plan / "summary.json").read_text())
+    out = {key: mc[key] for key in ("plan", "uncertainty", "seed", "samples", "slack_samples",
+                                    "failed_samples", "slack_probability",
+                                    "slack_probability_wilson95", "tension_floor_N")}
+    out["uncertainty"] = "fast-spin"
+    out["min_tension_over_floor"] = mc["quantiles"]["min_tension_over_floor"]
+    out["plan_objective"] = committed["objective"]
+    out["plan_least_tension_N"] = committed["simulation"]["tension_min_N"]
+    with (mc_dir / "samples.csv").open() as f:
+        rows = [r for r in csv.DictReader(f) if r["status"] == "ok"]
+    ratios = [float(r["min_tension_over_floor"]) for r in rows]
+    below = mc["failed_samples"] + sum(x < 1.0 for x in ratios)
+    out["least_over_floor"] = min(ratios) if ratios else None
+    out["below_floor_samples"] = below
+    out["below_floor_wilson95"] = list(wilson_interval(below, mc["samples"]))
+    return out
+
+
+def collect(work: Path, goal: Path | None, scenario_goal: Path | None = None) -> dict[str, Any]:
+    """The record of every case (its ``robust`` object) and of the goal runs."""
     out: dict[str, Any] = {"cases": {}}
     for name, case in CASES.items():
         path = work / name / "summary.json"
@@ -222,22 +245,13 @@ def collect(work: Path, goal: Path | None) -> dict[str, Any]:
             data = json.loads(path.read_text())
             out["scenarios"][name] = {"case": case, "robust": data["robust"], "objective": data["objective"]}
     if goal is not None:
-        mc = json.loads((goal / "montecarlo.json").read_text())
-        committed = json.loads((ROOT / "results" / "deploy-robust-spin" / "summary.json").read_text())
-        out["goal"] = {key: mc[key] for key in ("plan", "uncertainty", "seed", "samples", "slack_samples",
-                                                "failed_samples", "slack_probability",
-                                                "slack_probability_wilson95", "tension_floor_N")}
-        out["goal"]["uncertainty"] = "fast-spin"
-        out["goal"]["min_tension_over_floor"] = mc["quantiles"]["min_tension_over_floor"]
-        out["goal"]["plan_objective"] = committed["objective"]
-        out["goal"]["plan_least_tension_N"] = committed["simulation"]["tension_min_N"]
-        with (goal / "samples.csv").open() as f:
-            rows = [r for r in csv.DictReader(f) if r["status"] == "ok"]
-        ratios = [float(r["min_tension_over_floor"]) for r in rows]
-        below = mc["failed_samples"] + sum(x < 1.0 for x in ratios)
-        out["goal"]["least_over_floor"] = min(ratios) if ratios else None
-        out["goal"]["below_floor_samples"] = below
-        out["goal"]["below_floor_wilson95"] = list(wilson_interval(below, mc["samples"]))
+        out["goal"] = _goal_record(goal, ROOT / "results" / "deploy-robust-spin")
+    if scenario_goal is not None:
+        plan = ROOT / "results" / "deploy-robust-spin-scenarios"
+        out["scenario_goal"] = _goal_record(scenario_goal, plan)
+        robust = json.loads((plan / "summary.json").read_text())["robust"]
+        out["scenario_goal"].update({key: robust[key] for key in ("scenarios", "price", "mean_objective",
+                                                                  "nominal_objective")})
     return out
 
 
@@ -317,7 +331,20 @@ def markdown(record: dict[str, Any]) -> str:
                   "rather than inside `tetherplan solve --robust`, whose step 0 flies the same samples "
                   "of its own solve at that floor, so the search was not run a second time for it. "
                   "At zero slack the upper end of the interval is `z^2 / (n + z^2)`: 1 % needs at least "
-                  f"381 samples, and {n} bound it at {hi:.2%}."]
+                  f"381 samples, and {n} bound it at {100 * hi:.2f} %."]
+    sgoal = record.get("scenario_goal")
+    if sgoal is not None:
+        lo, hi = sgoal["slack_probability_wilson95"]
+        q = sgoal["min_tension_over_floor"]
+        n = sgoal["samples"]
+        lines += ["", f"The scenario plan `results/deploy-robust-spin-scenarios/` (K = {sgoal['scenarios']}, "
+                  f"mean objective {sgoal['mean_objective']:.9g} against {sgoal['nominal_objective']:.9g} "
+                  f"for the nominal problem alone on the same 30 intervals: price {100 * sgoal['price']:.3f} %), "
+                  f"flown the same way with `--samples {n}`: **{sgoal['slack_samples']} of {n} samples "
+                  f"slack, 95 % Wilson interval [{lo:.4f}, {hi:.4f}]** ({sgoal['failed_samples']} failed; "
+                  f"below the floor: {sgoal['below_floor_samples']}), least tension {q['q01']:.3f} / "
+                  f"{q['q50']:.3f} / {q['q99']:.3f} times the floor (1 / 50 / 99 %), "
+                  f"{sgoal['least_over_floor']:.3f} at the least."]
     lines += ["", *scenario_lines(record.get("scenarios", {})), ""]
     return "\n".join(lines)
 
@@ -373,10 +400,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, help="Monte Carlo worker processes")
     parser.add_argument("--write", action="store_true", help="write the results files from --work")
     parser.add_argument("--goal", type=Path, help="a tetherplan montecarlo folder of deploy-robust-spin")
+    parser.add_argument("--scenario-goal", type=Path,
+                        help="a tetherplan montecarlo folder of results/deploy-robust-spin-scenarios")
     parser.add_argument("--goal-wall-min", type=float, help="measured wall time of the --goal run, minutes")
     args = parser.parse_args(argv)
     if args.write:
-        record = collect(args.work, args.goal)
+        record = collect(args.work, args.goal, args.scenario_goal)
         if "goal" in record:
             record["goal"]["wall_min"] = args.goal_wall_min
         RESULTS.with_suffix(".json").write_text(json.dumps(record, indent=1, allow_nan=False) + "\n")
