@@ -10,11 +10,13 @@ kept within 0.1 %.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import pytest
 
-from planner.problem.files import list_problems, load_problem
-from planner.solving.verified_solve import solve_verified
-from planner.solving.verify import solution_kkt, verify
+from planner.problem.files import list_problems
+from planner.problem.spec import Problem
+from planner.solving.verified_solve import Checked
 
 COARSE = {
     "bench-planar-deploy": 40,
@@ -37,10 +39,6 @@ deploy-fast-spin spins fastest while it is short (W L^2 conserved) and keeps its
 (scaled error 0.11 against a 1 % claim, 1.1 against 0.1 %: refined to 80); deploy-robust-spin keeps
 its 40 too."""
 
-MAX_ITER = 200
-"""Iteration cap for the test: the named problems that converge at these meshes need <= 140 iterations
-(deploy-min-time, the most); a run that stalls fails after this many instead of the problem's 1000."""
-
 KKT_TOL = 1e-6
 
 
@@ -49,15 +47,20 @@ def test_every_named_problem_has_a_coarse_mesh() -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", sorted(COARSE))
-def test_named_problem_solves_to_a_verified_optimum(name: str) -> None:
-    problem = load_problem(name)
-    checked = solve_verified(problem, intervals=COARSE[name], options={"ipopt.max_iter": MAX_ITER})
+@pytest.mark.parametrize("name", [pytest.param(name, marks=pytest.mark.xdist_group(f"solve-{name}"))
+                                  for name in sorted(COARSE)])
+def test_named_problem_solves_to_a_verified_optimum(
+        name: str, verified_solve: Callable[[str, int], tuple[Problem, Checked]]) -> None:
+    # The solve (tests/conftest.py, IPOPT capped at 200 iterations) is shared with the other tests of
+    # the same problem and mesh; its KKT report and replay are the ones the verified solve made of its
+    # last pass (planner.solving.verified_solve.check: solution_kkt and verify of that solution).
+    problem, checked = verified_solve(name, COARSE[name])
     sol = checked.solution
     assert sol.status == "optimal", f"{name}: {sol.status} ({sol.solver_status}): {sol.message}"
-    kkt = solution_kkt(problem, sol)
-    assert kkt.passes(KKT_TOL), f"{name}: {kkt}"
-    check = verify(problem, sol)
+    kkt = checked.kkt
+    assert kkt is not None and kkt.passes(KKT_TOL), f"{name}: {kkt}"
+    check = checked.verification
+    assert check is not None, f"{name}: {checked.note}"
     figures = check.as_dict()
     assert check.checks["state_agreement"], f"{name}: scaled state error {check.agreement.scaled_error:.3g}"
     assert check.checks["no_slack"], f"{name}: slack at {check.first_slack_time_s} s"

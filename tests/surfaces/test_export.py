@@ -4,18 +4,18 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from planner.physics.constants import DEFAULT_UNITS
-from planner.problem.files import load_problem
 from planner.problem.spec import Problem
 from planner.simulation.simulator import tension_on_grid
 from planner.solving.solution import Solution
 from planner.solving.solve import solve
-from planner.solving.verified_solve import solve_verified
+from planner.solving.verified_solve import Checked
 from planner.solving.verify import Verification, kkt_report
 from planner.surfaces.cli.main import main
 from planner.surfaces.export import ROWS_PER_INTERVAL, write_results
@@ -36,11 +36,15 @@ HEADER = (["t_s", "node"]
              "usk_x_mps2", "usk_y_mps2", "usk_z_mps2", "tilt_deg", "spin_radps"])
 
 
+pytestmark = pytest.mark.xdist_group("solve-bench-planar-deploy")
+"""The verified solve is the one tests/solving/test_named_solves.py checks (shared, tests/conftest.py)."""
+
+
 @pytest.fixture(scope="module")
-def solved() -> Solved:
-    problem = load_problem("bench-planar-deploy")
-    checked = solve_verified(problem, intervals=40, degree=DEGREE)
+def solved(verified_solve: Callable[[str, int], tuple[Problem, Checked]]) -> Solved:
+    problem, checked = verified_solve("bench-planar-deploy", 40)
     assert checked.verified and checked.solution.intervals == INTERVALS, checked.solution.message
+    assert checked.solution.degree == DEGREE and checked.verification is not None
     return problem, checked.solution, checked.verification
 
 
