@@ -88,11 +88,8 @@ def test_implicit_starts_and_a_time_limit_are_refused() -> None:
 
 
 FATROP_MESHES = {"bench-planar-deploy": 40, "reshape": 20, "deploy-fast-spin": 40, "deploy": 30,
-                 "retrieve": 30, "halo-hold": 40, "deploy-min-time": 20}
-"""Every named problem compared between the backends (intervals): at its own mesh, deploy-min-time at
-the 20 intervals its verified solve starts from (tests/solving/test_named_solves.py), where it keeps
-the free final time, its copies in every stage and the bang-coast-bang reels that make it the hardest
-case for fatrop, at a fraction of the cost of its own 30."""
+                 "retrieve": 30, "halo-hold": 40, "deploy-min-time": 30}
+"""Every named problem at its own mesh, compared between the backends (intervals)."""
 
 
 @pytest.mark.slow
