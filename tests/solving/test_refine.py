@@ -92,11 +92,21 @@ def test_error_estimate_falls_with_the_mesh() -> None:
     assert errs[0] / errs[1] > 6.0, errs
 
 
+REFINE_TOL = {"bench-planar-deploy": DEFAULT_TOL, "deploy": 1e-5}
+"""Tolerance of each refinement case. The benchmark at the default, where its refined optimum is the
+best known one. deploy (five revolutions: the spin sets the error) at 1e-5: measured 30 -> 90 -> 123 ->
+124 intervals at degree 3, 49.9 s of CPU with the replay, against 30x3 -> 108x3 -> 108x4 -> 109x4 ->
+110x4 and 78.9 s at 1e-6; the claims (each pass on a mesh at least as fine, the last one within the
+tolerance, the replay agreeing and above the floor) are the same. The degree rise is
+test_ph_refinement_raises_the_degree_where_that_is_cheaper's and
+test_next_mesh_raises_the_degree_for_spread_errors_and_splits_local_ones's."""
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["bench-planar-deploy", "deploy"])
+@pytest.mark.parametrize("name", sorted(REFINE_TOL))
 def test_refinement_reaches_the_tolerance_and_the_floor(name: str) -> None:
     p = load_problem(name)
-    tol = DEFAULT_TOL
+    tol = REFINE_TOL[name]
     sol = solve_adaptive(p, tol=tol)
     hist = sol.mesh_history
     assert sol.status == "optimal" and hist is not None
