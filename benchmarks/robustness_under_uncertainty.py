@@ -339,7 +339,8 @@ def markdown(record: dict[str, Any]) -> str:
         n = sgoal["samples"]
         lines += ["", f"The scenario plan `results/deploy-robust-spin-scenarios/` (K = {sgoal['scenarios']}, "
                   f"mean objective {sgoal['mean_objective']:.9g} against {sgoal['nominal_objective']:.9g} "
-                  f"for the nominal problem alone on the same 30 intervals: price {100 * sgoal['price']:.3f} %), "
+                  "for the nominal problem alone on the same 30 intervals: "
+                  f"price {100 * sgoal['price']:.3f} %), "
                   f"flown the same way with `--samples {n}`: **{sgoal['slack_samples']} of {n} samples "
                   f"slack, 95 % Wilson interval [{lo:.4f}, {hi:.4f}]** ({sgoal['failed_samples']} failed; "
                   f"below the floor: {sgoal['below_floor_samples']}), least tension {q['q01']:.3f} / "
