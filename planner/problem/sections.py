@@ -292,7 +292,8 @@ def mesh_section(t: Table | None) -> MeshSpec:
     spec = MeshSpec(intervals=t.integer("intervals", 1, MAX_INTERVALS, MeshSpec.intervals),
                     degree=t.integer("degree", 1, 9, MeshSpec.degree),
                     check_points=t.integer("check_points", 0, 8, MeshSpec.check_points),
-                    hull_checks=t.boolean("hull_checks", MeshSpec.hull_checks))
+                    hull_checks=t.boolean("hull_checks", MeshSpec.hull_checks),
+                    tension_margin=t.boolean("tension_margin", MeshSpec.tension_margin))
     t.finish()
     return spec
 

@@ -212,13 +212,16 @@ class MeshSpec:
     accelerations at the interior Bernstein coefficients of each interval's control
     polynomial (:func:`planner.transcription.radau.control_hull_matrix`), which bounds the
     reel acceleration everywhere in the interval and the tension to second order in the state
-    change across it.
+    change across it. ``tension_margin`` tightens the tension limits at the nodes and check
+    points by the estimated gap between the collocation's tensions and a true trajectory's on
+    this mesh (:mod:`planner.transcription.margins`).
     """
 
     intervals: int = 40
     degree: int = 3
     check_points: int = 1
     hull_checks: bool = False
+    tension_margin: bool = True
 
 
 @dataclass(frozen=True)

@@ -210,4 +210,4 @@ def mesh_transcription(problem: Problem, sol: Solution) -> Transcription:
 
     reference = reference_orbit(problem.orbit, problem.units)
     return Transcription(problem, initial_state(problem, reference), reference, degree=sol.degree,
-                         breaks=sol.breaks_hill / sol.breaks_hill[-1], check_points=0)
+                         breaks=sol.breaks_hill / sol.breaks_hill[-1], check_points=0, tension_margin=False)

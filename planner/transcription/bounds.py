@@ -73,21 +73,27 @@ def _control_box(p: Problem, lay: Layout, final: bool) -> tuple[np.ndarray, np.n
     return lo, hi, names
 
 
-def _tension_box(p: Problem, lay: Layout) -> tuple[np.ndarray, np.ndarray, list[str]]:
+def _tension_box(p: Problem, lay: Layout, margin_N: float = 0.0) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """Tension floor and ceiling, each tightened by ``margin_N`` (the ceiling no further than the floor)."""
     u = p.units
     K = lay.n_teth
-    lo = np.full(K, u.force_n_to_rel(p.bounds.tension_min_N))
-    hi = np.full(K, np.inf if p.bounds.tension_max_N is None else u.force_n_to_rel(p.bounds.tension_max_N))
+    lo_N = p.bounds.tension_min_N + margin_N
+    hi_N = None if p.bounds.tension_max_N is None else max(p.bounds.tension_max_N - margin_N, lo_N)
+    lo = np.full(K, u.force_n_to_rel(lo_N))
+    hi = np.full(K, np.inf if hi_N is None else u.force_n_to_rel(hi_N))
     names = [f"tension floor on tether {k + 1}" for k in range(K)]
     return lo, hi, names
 
 
 def node_bounds(p: Problem, lay: Layout, index: VariableIndex, keep: np.ndarray, x_initial: np.ndarray,
-                tau_nominal: float) -> tuple[np.ndarray, np.ndarray, list[str]]:
+                tau_nominal: float,
+                tension_margin_N: float = 0.0) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """Scaled ``(lbx, ubx, family)`` of the whole decision vector.
 
     ``keep`` are the full-state coordinates the node states carry (the reduction), ``x_initial``
-    the full scaled initial state, ``tau_nominal`` the nominal horizon in the time scale.
+    the full scaled initial state, ``tau_nominal`` the nominal horizon in the time scale,
+    ``tension_margin_N`` the margin that tightens the tension floor and ceiling at the nodes and
+    check points (:mod:`planner.transcription.margins`).
     """
     lbx = np.full(index.nw, -np.inf)
     ubx = np.full(index.nw, np.inf)
@@ -99,7 +105,7 @@ def node_bounds(p: Problem, lay: Layout, index: VariableIndex, keep: np.ndarray,
         for n, k in zip(names, idx, strict=True):
             fam[k] = n
 
-    tlo, thi, tnames = _tension_box(p, lay)
+    tlo, thi, tnames = _tension_box(p, lay, tension_margin_N)
 
     def state_box(final: bool) -> tuple[np.ndarray, np.ndarray, list[str], np.ndarray]:
         lo, hi, names = _state_box(p, lay, final)

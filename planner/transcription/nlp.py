@@ -53,6 +53,7 @@ import numpy as np
 
 from planner.errors import InputError
 from planner.physics import formation as fm
+from planner.problem.initial import InitialState
 from planner.problem.spec import Problem
 from planner.transcription import radau as co
 from planner.transcription.bounds import check_limits, node_bounds
@@ -100,7 +101,7 @@ class Transcription:
                  check_points: int | Sequence[int] | np.ndarray | None = None,
                  hull_checks: bool | None = None,
                  extra_checks: Sequence[Sequence[float] | np.ndarray] | None = None,
-                 reduce: bool = True) -> None:
+                 reduce: bool = True, tension_margin: bool | None = None) -> None:
         start = time.perf_counter()
         self.problem = problem
         self.reference = reference
@@ -147,6 +148,14 @@ class Transcription:
                            self.hull_checks, extra_checks)
         self._allocate()
         self.x_initial = self._initial_scaled(initial)
+        self.tension_margin_N = 0.0
+        """The margin of the tension limits at the nodes and check points, N
+        (:mod:`planner.transcription.margins`; ``tension_margin``, default ``mesh.tension_margin``)."""
+        if (problem.mesh.tension_margin if tension_margin is None else tension_margin) and \
+                isinstance(initial, InitialState):
+            from planner.transcription.margins import tension_margin_N
+
+            self.tension_margin_N = tension_margin_N(self, initial)
         """The full scaled initial state (its :attr:`reduction` coordinates are fixed by bounds)."""
         implied = self.reduction.expand_array(self.x_initial[self.reduction.keep])
         if not np.allclose(implied, self.x_initial, rtol=1e-10, atol=1e-10):
@@ -304,7 +313,8 @@ class Transcription:
         self.ubg = np.concatenate(self._ubg)
         del self._g, self._lbg, self._ubg
         self.lbx, self.ubx, self.x_family = node_bounds(self.problem, self.layout, self.index,
-                                                        self.reduction.keep, self.x_initial, self.tau_nominal)
+                                                        self.reduction.keep, self.x_initial, self.tau_nominal,
+                                                        self.tension_margin_N)
         self.ng = self.lbg.size
 
     def _times_and_reference(self, tau_f: list) -> tuple[list, list]:
