@@ -100,6 +100,7 @@ CASES = [
     ("float is not an integer", "deploy", edit("mesh.intervals", 30.5), "mesh.intervals", "integer"),
     ("number is not a boolean", "deploy", edit("final.taut_after_stop", 1), "final.taut_after_stop", "true"),
     ("string is not a boolean", "deploy", edit("mesh.hull_checks", "yes"), "mesh.hull_checks", "true"),
+    ("margin is a boolean", "deploy", edit("mesh.tension_margin", 0.01), "mesh.tension_margin", "true"),
     ("table is not a number", "deploy", edit("formation.spin_rate_n", {"value": 1}), "formation.spin_rate_n",
      "table"),
     ("wrong array length", "deploy", edit("formation.initial_lengths_m", [1000.0, 1000.0]),
@@ -218,6 +219,7 @@ def test_mesh_check_point_options() -> None:
     data["mesh"].update(hull_checks=True, check_points=3)
     mesh = parse(data).mesh
     assert mesh.hull_checks and mesh.check_points == 3
+    assert mesh.tension_margin and not parse({**data, "mesh": {"tension_margin": False}}).mesh.tension_margin
 
 
 def test_toml_syntax_error_has_line_number() -> None:

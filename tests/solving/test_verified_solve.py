@@ -37,6 +37,12 @@ def _robustness() -> types.ModuleType:
     return robustness
 
 
+def _without_margin(problem: Problem) -> Problem:
+    """``problem`` with the plain tension limits (``mesh.tension_margin = false``): the repairs
+    below are tested on the plans that need them."""
+    return dataclasses.replace(problem, mesh=dataclasses.replace(problem.mesh, tension_margin=False))
+
+
 def _robustness_case(index: int) -> Problem:
     """The perturbed deploy-min-time problem of robustness case ``index`` (suite seed 20261213)."""
     robustness = _robustness()
@@ -46,12 +52,34 @@ def _robustness_case(index: int) -> Problem:
 
 
 @pytest.mark.slow
-def test_a_coarse_benchmark_is_refined_until_the_replay_agrees() -> None:
-    """bench-planar-deploy at 20 intervals converges, but its replay dips to about 0.86 of the
-    floor near the end; at 40 to 0.9955 (the replay departs from the polynomials: doubling), at
-    80 to just below the floor where the polynomials dip too (an exchange pass), then verified.
-    Measured: 20 -> 40 -> 80 -> 80 with one extra check point, replay minimum 0.99953 floor."""
+def test_the_benchmark_is_verified_by_its_first_solve() -> None:
+    """bench-planar-deploy on its own 40 intervals. With the plain floor the optimum's replay dips
+    to 0.9955 of it in the last interval (measured), below the 0.999 a verified plan needs, and the
+    repairs took 40 -> 80 -> 80 with a check point. With the tension margin (0.51 % of the floor on
+    this mesh, planner.transcription.margins) the first solve is the verified plan: no repair pass,
+    its objective within 1e-4 of the repaired optimum 0.0457284106 (results/bench-planar-deploy)."""
     problem = load_problem("bench-planar-deploy")
+    floor = problem.bounds.tension_min_N
+    plain = solve_verified(_without_margin(problem), max_refinements=0)
+    assert plain.solution.status == "optimal" and not plain.verified
+    assert plain.verification.checks == {"state_agreement": True, "tension_floor": False, "no_slack": True}
+    c = solve_verified(problem)
+    assert c.verified, c.solution.mesh_history
+    assert c.solution.mesh_history is None and c.timings["repair_passes"] == 0
+    assert c.solution.intervals == 40
+    assert c.verification.tension_min.tension_N >= 0.999 * floor
+    assert abs(c.solution.objective - 0.0457284106) < 1e-4
+    _assert_floor_held_independently(problem, c)
+
+
+@pytest.mark.slow
+def test_a_coarse_benchmark_is_refined_until_the_replay_agrees() -> None:
+    """bench-planar-deploy at 20 intervals with the plain floor converges, but its replay dips to
+    about 0.86 of the floor near the end; at 40 to 0.9955 (the replay departs from the
+    polynomials: doubling), at 80 to just below the floor where the polynomials dip too (an
+    exchange pass), then verified.
+    Measured: 20 -> 40 -> 80 -> 80 with one extra check point, replay minimum 0.99953 floor."""
+    problem = _without_margin(load_problem("bench-planar-deploy"))
     notes: list[str] = []
     c = solve_verified(problem, intervals=20, on_refine=notes.append)
     assert c.verified, c.solution.message
@@ -163,7 +191,7 @@ def test_a_tension_dip_between_check_points_is_repaired_by_the_exchange() -> Non
     below it after doubling to 60 and 120 intervals). One exchange pass adds a check point at each
     dip the polynomials account for and lifts the replay's minimum to within 1 % of the floor on
     the same mesh (measured: 3 points, 13 iterations, 0.993 of the floor)."""
-    problem = _robustness_case(30)
+    problem = _without_margin(_robustness_case(30))
     # Without the control-hull bounds the problem file now sets (the exchange alone is tested).
     problem = dataclasses.replace(problem, mesh=dataclasses.replace(problem.mesh, hull_checks=False))
     first = check(problem, solve(problem))
@@ -210,7 +238,7 @@ def test_a_reel_overshooting_its_limit_between_nodes_gets_the_hull_bounds() -> N
     overshoots its acceleration limit between the nodes and the replay dips below the floor
     there; the repair switches the hull bounds on (recorded in the solution and its mesh
     history) and the plan verifies, the independent re-simulation agreeing."""
-    problem = _robustness_case(44)
+    problem = _without_margin(_robustness_case(44))
     problem = dataclasses.replace(problem, mesh=dataclasses.replace(problem.mesh, hull_checks=False))
     reasons: list[str] = []
     checked = solve_verified(problem, on_refine=reasons.append)
