@@ -31,8 +31,8 @@ h^5: deploy (5 revolutions), retrieve and halo-hold (one 179-day halo period at 
 1.67 at 20 intervals, 0.04 at 40, against a 1 % claim) need 30 intervals for a 1 % claim (the
 0.1 % one the repair loop's doubling reaches), reshape and deploy-min-time pass at 20.
 bench-planar-deploy starts from its own 40 intervals: at 20 the replay dips to 0.86 of the
-floor near the end; check points at 40 intervals give 0.9955, so the verified solve goes on
-to 80.
+floor near the end; check points at 40 intervals give 0.9955 on the plain floor, and 1.0007
+with the tension margin (planner.transcription.margins), verified without a repair.
 deploy-fast-spin spins fastest while it is short (W L^2 conserved) and keeps its default 40
 (scaled error 0.11 against a 1 % claim, 1.1 against 0.1 %: refined to 80); deploy-robust-spin keeps
 its 40 too."""

@@ -69,7 +69,9 @@ def test_bounds_fix_initial_state_and_final_lengths() -> None:
     last = tr.ix[-1, -1]
     np.testing.assert_allclose(tr.lbx[last[sl["l"]]] * tr.scales.length_m, [2000.0] * 3)
     np.testing.assert_allclose(tr.ubx[last[sl["ldot"]]], [0.0] * 3)
-    floor_rel = tr.problem.units.force_n_to_rel(tr.problem.bounds.tension_min_N)
+    # The floor with the tension margin (tests/transcription/test_margins.py), capped on 4 intervals.
+    assert tr.tension_margin_N == pytest.approx(0.05 * tr.problem.bounds.tension_min_N, rel=1e-12)
+    floor_rel = tr.problem.units.force_n_to_rel(tr.problem.bounds.tension_min_N + tr.tension_margin_N)
     np.testing.assert_allclose(tr.lbx[tr.iz] * tr.scales.tension, floor_rel)
 
 
