@@ -22,6 +22,7 @@ from planner.problem import reels
 from planner.problem.initial import InitialState
 from planner.simulation.simulator import simulate, tension_on_grid
 from planner.simulation.trajectory import Trajectory
+from planner.transcription.guess_law import heuristic_reel
 from planner.transcription.nlp import Transcription
 
 
@@ -35,34 +36,13 @@ class Guess:
     source: str = "simulated"
 
 
-def final_lengths_m(tr: Transcription) -> np.ndarray:
-    """Target lengths of the heuristic law: the terminal lengths, else the initial ones."""
-    p = tr.problem
-    target = p.final.lengths_m if p.final.lengths_m is not None else p.formation.initial_lengths_m
-    return np.broadcast_to(np.asarray(target, float), (tr.layout.n_teth,)).copy()
-
-
-def heuristic_reel(tr: Transcription, duration_hill: float, law: str | None = None) -> reels.ReelProfile:
-    """The guess reel law over ``duration_hill`` from the initial to the final lengths."""
-    p = tr.problem
-    l0 = np.asarray(p.formation.initial_lengths_m, float)
-    l1 = final_lengths_m(tr)
-    law = law or p.guess.law
-    if np.allclose(l0, l1) or law == "cosine":
-        return reels.CosineReel(l0, np.where(np.isclose(l0, l1), l0 * (1 + 1e-12), l1), duration_hill)
-    if law == "constant":
-        rate = np.maximum(np.abs(l1 - l0), 1e-9) / duration_hill
-        return reels.ConstantRateReel(l0, l1, rate)
-    return reels.ExponentialReel.over_duration(l0, l1, duration_hill)
-
-
 def simulated_guess(tr: Transcription, initial: InitialState, law: str | None = None,
                     reel: reels.ReelProfile | None = None, rtol: float = 1e-9) -> Guess:
     """Sample a forward simulation of the heuristic reel law on the collocation grid."""
     lay = tr.layout
     tau_f = tr.tau_nominal
     duration = tau_f * tr.scales.t_ref_hill
-    reel = reel or heuristic_reel(tr, duration, law)
+    reel = reel or heuristic_reel(tr.problem, duration, law)
     t_nodes = tr.node_fractions() * duration
     times = np.unique(t_nodes.ravel())
     traj = simulate(tr.model.formation, initial, reel, duration, rtol=rtol)

@@ -39,17 +39,39 @@ problem file turns it off.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 
 from planner.errors import SolveError
 from planner.problem.initial import InitialState
+from planner.problem.spec import Problem
 from planner.simulation.simulator import simulate, tension_on_grid
 from planner.transcription import radau as co
+from planner.transcription.guess_law import heuristic_reel
+from planner.transcription.model import Layout, PointModel
+from planner.transcription.scaling import Scales
 
-if TYPE_CHECKING:
-    from planner.transcription.nlp import Transcription
+
+class Mesh(Protocol):
+    """What the margin reads of a transcription (:class:`planner.transcription.nlp.Transcription`,
+    which computes its margin while it is built)."""
+
+    problem: Problem
+    model: PointModel
+    layout: Layout
+    scales: Scales
+    degree: int
+    N: int
+    breaks: np.ndarray
+    tau_nominal: float
+
+    def node_fractions(self) -> np.ndarray: ...
+
+    def reference_states(self, t_hill: np.ndarray) -> np.ndarray: ...
+
+    def polynomial_tensions(self, xs: np.ndarray, us: np.ndarray, t_hill: np.ndarray) -> np.ndarray: ...
+
 
 SAMPLES = 16
 """Points per interval (midpoints of equal parts) at which the tensions are compared."""
@@ -61,7 +83,7 @@ SIM_RTOL = 1e-9
 """Integrator tolerance of the guess trajectory (that of the simulated guess)."""
 
 
-def interpolation_errors(tr: Transcription, initial: InitialState, samples: int = SAMPLES) -> np.ndarray:
+def interpolation_errors(tr: Mesh, initial: InitialState, samples: int = SAMPLES) -> np.ndarray:
     """``(N, K)`` largest ``|T_poly - T_true|`` (N) of the simulated guess per interval and tether.
 
     ``T_true`` are the tensions of the simulated guess, ``T_poly`` those of its node states
@@ -69,11 +91,9 @@ def interpolation_errors(tr: Transcription, initial: InitialState, samples: int 
     (the module docstring). Raises :class:`~planner.errors.SolveError` where the guess law
     cannot be simulated.
     """
-    from planner.transcription.guess import heuristic_reel
-
     lay, d, N = tr.layout, tr.degree, tr.N
     duration = tr.tau_nominal * tr.scales.t_ref_hill
-    reel = heuristic_reel(tr, duration)
+    reel = heuristic_reel(tr.problem, duration)
     traj = simulate(tr.model.formation, initial, reel, duration, rtol=SIM_RTOL)
     t_nodes = tr.node_fractions() * duration
     times = t_nodes.ravel()
@@ -100,7 +120,7 @@ def interpolation_errors(tr: Transcription, initial: InitialState, samples: int 
     return np.abs(T_poly - T_true).reshape(N, samples, -1).max(axis=1)
 
 
-def tension_margin_N(tr: Transcription, initial: InitialState) -> float:
+def tension_margin_N(tr: Mesh, initial: InitialState) -> float:
     """The margin of the tension limits, N (the module docstring): 0 where the guess cannot be
     simulated, at most :data:`MAX_RELATIVE` of the floor."""
     try:
