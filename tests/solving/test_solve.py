@@ -21,9 +21,11 @@ from planner.solving.solve import prepare, run, solve
 from planner.transcription.guess import simulated_guess
 from planner.transcription.nlp import Transcription
 
-BEST_KNOWN_40 = 0.0457335310
+BEST_KNOWN_40 = 0.0457409524
 """Best objective found for bench-planar-deploy at 40 intervals with the default check points
-(tension floor also enforced between the nodes). This is the planner's own output, not an
+(tension floor also enforced between the nodes) and the default tension margin (the floor raised
+by 0.507 % of itself at the nodes and check points, planner.transcription.margins); with the plain
+floor it is 0.0457335310. This is the planner's own output, not an
 independent reference: a regression value that says the default path still reaches the best
 of the local optima the planner found (its optimality rests on the KKT and replay tests).
 Without check points (check_points=0) the optimum is 0.0457315537: the default guess and
@@ -199,9 +201,11 @@ def test_mesh_refinement_converges(bench: Problem) -> None:
     points add between-node constraints that themselves change with the mesh: with them the last
     difference is 1.2e-5 relative instead of 8e-6).
     """
+    # The tension margin off too: it falls with the mesh (tests/transcription/test_margins.py).
+    plain = dataclasses.replace(bench, mesh=dataclasses.replace(bench.mesh, tension_margin=False))
     sols = []
     for n in (20, 40, 80, 160):
-        sol = solve(bench, intervals=n, check_points=0)
+        sol = solve(plain, intervals=n, check_points=0)
         assert sol.status == "optimal", (n, sol.message)
         sols.append(sol)
     J = np.array([s.objective for s in sols])
@@ -221,13 +225,14 @@ def test_check_points_keep_the_replayed_tension_above_the_floor(bench: Problem,
                                                                 bench_solution: Solution) -> None:
     """Without check points the replay dips 3.7 % below the floor at 40 intervals.
 
-    With the default check points the replay's fine-grid minimum is 0.9955 of the floor (measured);
-    what remains is the collocation's state error at this mesh (the polynomials themselves stay
-    above the floor at every check point). That is short of the 0.1 % the verification claims,
-    so a verified solve refines this mesh (tests/solving/test_verified_solve.py).
+    With the default check points on the plain floor the replay's fine-grid minimum is 0.9955 of
+    the floor (measured): what remains is the collocation's state error at this mesh (the
+    polynomials themselves stay above the floor at every check point), short of the 0.1 % the
+    verification claims (tests/solving/test_verified_solve.py). With the default tension margin
+    as well the replay keeps the floor (measured 1.0007 of it).
     """
     from planner.solving.verify import verify
 
     check = verify(bench, bench_solution)
-    assert check.tension_min.tension_N >= 0.99 * bench.bounds.tension_min_N
-    assert check.checks["state_agreement"] and not check.checks["tension_floor"]
+    assert check.tension_min.tension_N >= 0.999 * bench.bounds.tension_min_N
+    assert check.checks["state_agreement"] and check.checks["tension_floor"]
