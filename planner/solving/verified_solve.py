@@ -3,8 +3,10 @@
 A converged collocation is only a plan once the independent checks accept it: the KKT
 residuals (:mod:`planner.solving.kkt`) and the simulator replay (:mod:`planner.solving.verify`:
 state agreement at every node, fine-grid tension floor and ceiling, no slack).
-:func:`solve_verified` repairs what it can, each repair a new solve recorded in
-``Solution.mesh_history`` (and so in ``summary.json``):
+With the tension margin (``mesh.tension_margin``, :mod:`planner.transcription.margins`) the
+first solve is :func:`margin_solve`, so that a plan riding the tension floor is verified on its
+first mesh. :func:`solve_verified` repairs what the checks still reject, each repair a new solve
+recorded in ``Solution.mesh_history`` (and so in ``summary.json``):
 
 - the states agree but the replay's tension leaves its bounds between the check points: the
   same mesh again with a check point added where each tether's tension is worst in every
@@ -308,13 +310,51 @@ def _reason(name: str, c: Checked, n_old: int, n_new: int, denser: list[np.ndarr
     return f"{name}: {why} at {n_old} intervals: solving again at {n_new}"
 
 
+def plain_floor(problem: Problem) -> Problem:
+    """``problem`` with the plain tension limits (``mesh.tension_margin`` off)."""
+    return dataclasses.replace(problem, mesh=dataclasses.replace(problem.mesh, tension_margin=False))
+
+
+def margin_solve(problem: Problem, n: int, kwargs: dict,
+                 solve: Callable[..., Solution]) -> tuple[Solution, str]:
+    """The first solve from the simulated guess with the tension margin, by continuation: on the
+    plain limits first, then with the margin warm-started from that optimum; and the start it
+    records.
+
+    The tension limits are a nonconvex constraint and the problem has several local optima: on
+    the plain limits and with the margin the same simulated guess can lead IPOPT to different
+    ones. Measured on the perturbed bench-planar-deploy cases 14 and 28 of
+    benchmarks/robustness.py at 40 intervals: 0.049695 and 0.082967 on the plain floor, 0.059037
+    and 0.085972 with the margin from the guess, 0.049717 and 0.082983 with the margin
+    warm-started from the plain optimum (2 iterations each; bench-planar-deploy 3). Where the
+    plain solve is not optimal, the margin solve starts from the simulated guess; where the
+    warm-started one is not, the plain solution is the pass's (its replay decides, and the
+    repairs follow with the margin).
+    """
+    plain = solve(plain_floor(problem), intervals=n, **kwargs)
+    if plain.status != "optimal":
+        return solve(problem, intervals=n, **kwargs), "simulated guess"
+    sol = solve(problem, intervals=n, warm_start=plain, **kwargs)
+    both = merged(plain.timings, sol.timings)
+    if sol.status != "optimal":
+        return dataclasses.replace(plain, timings=both), "simulated guess (plain limits)"
+    return (dataclasses.replace(sol, timings=both),
+            "simulated guess on the plain limits, then the tension margin warm-started")
+
+
 def _first_pass(problem: Problem, n: int, refine_tol: float | None, warm: Solution | None,
                 max_intervals: int, max_degree: int, kwargs: dict,
                 solve: Callable[..., Solution]) -> tuple[Checked, list[dict[str, object]]]:
-    """The first solve: on ``n`` uniform intervals, or adaptive to ``refine_tol`` (refine.py)."""
+    """The first solve: on ``n`` uniform intervals (:func:`margin_solve` with the tension margin),
+    or adaptive to ``refine_tol`` (refine.py)."""
     if refine_tol is None:
-        current = check(problem, solve(problem, intervals=n, warm_start=warm, **kwargs))
-        return current, [_entry(current, "warm start" if warm is not None else "simulated guess")]
+        if warm is None and problem.mesh.tension_margin:
+            sol, start = margin_solve(problem, n, kwargs, solve)
+        else:
+            sol, start = solve(problem, intervals=n, warm_start=warm, **kwargs), (
+                "warm start" if warm is not None else "simulated guess")
+        current = check(problem, sol)
+        return current, [_entry(current, start)]
     if warm is not None:
         raise InputError("adaptive refinement starts from the simulated guess: drop the warm start or the "
                          "refinement tolerance")

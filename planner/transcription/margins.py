@@ -34,7 +34,9 @@ applied as ``floor + delta`` and ``ceiling - delta`` on the tensions at every no
 point (:func:`planner.transcription.bounds.node_bounds`), and is capped at
 :data:`MAX_RELATIVE` of the floor: a mesh whose tensions are off by more than that is too coarse
 for a margin to make up, and the repair loop refines it. ``mesh.tension_margin = false`` in the
-problem file turns it off.
+problem file turns it off. ``tetherplan solve`` reaches the margin's optimum by continuation from
+the plain limits' (:func:`planner.solving.verified_solve.margin_solve`), which keeps the local
+optimum the plain limits lead to.
 """
 
 from __future__ import annotations

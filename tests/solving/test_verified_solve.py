@@ -73,6 +73,25 @@ def test_the_benchmark_is_verified_by_its_first_solve() -> None:
 
 
 @pytest.mark.slow
+def test_the_margin_continues_from_the_plain_optimum() -> None:
+    """Perturbed bench-planar-deploy (robustness case 28): from the simulated guess the plain floor
+    and the margin lead IPOPT to different local optima (measured 0.082967 and 0.085972); the
+    first solve continues from the plain optimum, so it keeps that basin (measured 0.082983) and
+    pays only the margin, and its replay holds the floor (measured 1.0003 of it) on the first pass."""
+    robustness = _robustness()
+    case = robustness.make_cases(8, 20261213)[28]
+    problem = robustness.perturb(load_problem(case.problem), case)
+    assert problem.mesh.tension_margin
+    plain = solve(_without_margin(problem))
+    assert plain.status == "optimal"
+    c = solve_verified(problem)
+    assert c.verified and c.solution.mesh_history is None, c.solution.mesh_history
+    # Tighter limits cost something, and no more than the margin's share of the objective.
+    assert plain.objective <= c.solution.objective <= plain.objective * (1.0 + 1e-3)
+    assert c.solution.timings["build_s"] > plain.timings["build_s"]  # both solves are counted
+
+
+@pytest.mark.slow
 def test_a_coarse_benchmark_is_refined_until_the_replay_agrees() -> None:
     """bench-planar-deploy at 20 intervals with the plain floor converges, but its replay dips to
     about 0.86 of the floor near the end; at 40 to 0.9955 (the replay departs from the
