@@ -20,9 +20,9 @@ from planner.solving.verify import Verification, kkt_report
 from planner.surfaces.cli.main import main
 from planner.surfaces.export import ROWS_PER_INTERVAL, write_results
 
-INTERVALS = 80
-"""bench-planar-deploy as the verified solve leaves it from its own 40 intervals, where the replay
-dips 0.45 % below the floor (more than the 0.1 % claimed): doubled to 80 and one exchange pass."""
+INTERVALS = 40
+"""bench-planar-deploy as the verified solve leaves it: verified on its own 40 intervals (the
+tension margin of docs/model.md keeps its replay above the floor)."""
 DEGREE = 3
 Solved = tuple[Problem, Solution, Verification]
 
@@ -168,7 +168,7 @@ def test_solution_round_trip_and_warm_start(out: Path, solved: Solved) -> None:
             assert len(a) == len(b) and all(np.array_equal(x, y) for x, y in zip(a, b, strict=True)), f.name
         else:
             assert a == b, f.name
-    # On its own mesh and check points (the repair added one) the saved point is reused as it is.
+    # On its own mesh and check points the saved point is reused as it is.
     again = solve(problem, intervals=INTERVALS, degree=DEGREE, warm_start=back,
                   check_points=back.check_points, extra_checks=back.extra_checks)
     assert again.status == "optimal"
