@@ -79,12 +79,36 @@ class AfterStop:
 
 def _dense_rigid(formation: fm.Formation, r: np.ndarray, v: np.ndarray,
                  cms: np.ndarray) -> np.ndarray:
-    """Least rigid-spin tension (kg m n^2) per CM position ``cms`` ``(M, 3)``, over tethers and azimuths."""
-    rs, vs, Rs = ca.SX.sym("r", 3, r.shape[1]), ca.SX.sym("v", 3, r.shape[1]), ca.SX.sym("R", 3)
-    T = rigid_spin_min_tensions(formation, rs, vs, [Rs], psi_samples=DENSE_AZIMUTHS)
-    fn = ca.Function("rigid_min", [rs, vs, Rs], [ca.mmin(T)]).map(cms.shape[0])
-    return np.asarray(fn(ca.repmat(ca.DM(r), 1, cms.shape[0]), ca.repmat(ca.DM(v), 1, cms.shape[0]),
-                         ca.DM(cms.T))).ravel()
+    """Least rigid-spin tension (kg m n^2) per CM position ``cms`` ``(M, 3)``, over tethers and azimuths.
+
+    The azimuths are the configuration ``(r, v)`` turned about +z (:func:`azimuth_turns`) and
+    passed to one function of a single azimuth (:func:`rigid_spin_min_tensions` at ``psi = 0``),
+    mapped over every azimuth and CM position: its graph holds three tension systems instead of
+    three per azimuth. Turning ``r`` and ``v`` about +z turns the normal and the angular momentum
+    alike and leaves the inertial spin rate as it is (the frame rate is along +z), so each column
+    is the one :func:`rigid_spin_min_tensions` computes at that azimuth, to round-off.
+    """
+    S, M = r.shape[1], cms.shape[0]
+    rs, vs, Rs = ca.SX.sym("r", 3, S), ca.SX.sym("v", 3, S), ca.SX.sym("R", 3)
+    T = rigid_spin_min_tensions(formation, rs, vs, [Rs], psi_samples=1)
+    turns = azimuth_turns(DENSE_AZIMUTHS)  # (A, 3, 3)
+    A = turns.shape[0]
+    r_all = np.concatenate([q @ r for q in turns], axis=1)  # (3, A S), azimuth by azimuth
+    v_all = np.concatenate([q @ v for q in turns], axis=1)
+    fn = ca.Function("rigid_min", [rs, vs, Rs], [ca.mmin(T)]).map(A * M)
+    least = fn(ca.repmat(ca.DM(r_all), 1, M), ca.repmat(ca.DM(v_all), 1, M),
+               ca.DM(np.repeat(cms.T, A, axis=1)))
+    return np.asarray(least).reshape(M, A).min(axis=1)
+
+
+def azimuth_turns(count: int) -> np.ndarray:
+    """``(count, 3, 3)`` rotations about +z by ``psi = pi j / count``, those of
+    :func:`~planner.physics.rigid_spin.rigid_spin_min_tensions`."""
+    psi = np.pi * np.arange(count) / count
+    c, s = np.cos(psi), np.sin(psi)
+    out = np.zeros((count, 3, 3))
+    out[:, 0, 0], out[:, 0, 1], out[:, 1, 0], out[:, 1, 1], out[:, 2, 2] = c, -s, s, c, 1.0
+    return out
 
 
 def _hold_reel(lengths: np.ndarray, duration: float) -> PiecewisePolynomialReel:

@@ -106,3 +106,30 @@ def test_taut_after_stop_holds_over_the_orbit_for_every_start_phase(phase: float
     ref = reference_orbit(p.orbit, p.units)
     t_min = p.units.time_to_hill(a.rigid_min_time_s) + float(c.solution.breaks_hill[-1])
     assert (t_min / ref.period + phase) % 1.0 == pytest.approx(0.5, abs=0.02)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_dense_check_by_turned_configurations_equals_every_azimuth_at_once(seed: int) -> None:
+    # The dense check evaluates one azimuth on configurations turned about +z; the direct form
+    # builds every azimuth into one graph (rigid_spin_min_tensions with DENSE_AZIMUTHS). Both are
+    # the same closed form, so they agree to round-off (1e-12 of the tension scale) at any state:
+    # random side lengths, tilt, spin and CM positions on and off the orbit.
+    from planner.solving.after_stop import DENSE_AZIMUTHS, _dense_rigid
+
+    rng = np.random.default_rng(seed)
+    p = _problem(0.0)
+    f = p.formation.formation(p.units)
+    ref = reference_orbit(p.orbit, p.units)
+    normal = rng.normal(size=3) * np.array([0.2, 0.2, 0.0]) + np.array([0.0, 0.0, 1.0])
+    normal /= np.linalg.norm(normal)
+    sides = tuple(rng.uniform(800.0, 1400.0, 3))
+    s = triangle_state(f, sides, normal, rng.uniform(0, np.pi), rng.uniform(3.0, 5.0), None, ref.state(0.0))
+    cms = np.vstack([ref.state(ref.period * rng.uniform(0.0, 1.0, 5))[:, 0:3],
+                     ref.state(0.0)[0:3] + rng.normal(scale=1e-3, size=(2, 3))])
+    rs, Rs = ca.SX.sym("r", 3, 3), ca.SX.sym("R", 3)
+    direct = ca.Function("direct", [rs, Rs], [ca.mmin(rigid_spin_min_tensions(f, rs, ca.DM(s.v), [Rs],
+                                                                              DENSE_AZIMUTHS))])
+    expected = np.array([float(direct(ca.DM(s.r), ca.DM(cm))) for cm in cms])
+    got = _dense_rigid(f, s.r, s.v, cms)
+    assert got.shape == (cms.shape[0],)
+    np.testing.assert_allclose(got, expected, rtol=0.0, atol=1e-12 * np.max(np.abs(expected)))
