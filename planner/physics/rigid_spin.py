@@ -100,15 +100,28 @@ def rigid_spin_min_tensions(formation: fm.Formation, r: ca.SX, v: ca.SX,
     nvec = fm.triangle_normal(r)
     spin = fm.inertial_spin_rate(formation, r, v, nvec)
     counts = [psi_samples] * len(cm_positions) if isinstance(psi_samples, int) else list(psi_samples)
+    least = _min_over_theta_function(formation, r.shape[1]) if isinstance(r, ca.SX) else None
     out = []
     for R, count in zip(cm_positions, counts, strict=True):
         for j in range(count):
             psi = np.pi * j / count
             c, s = np.cos(psi), np.sin(psi)
             Rz = ca.DM([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-            out.append(_min_over_theta(formation, R if isinstance(R, ca.SX | ca.MX) else ca.DM(R),
-                                       Rz @ r, Rz @ nvec, spin))
+            R_ = R if isinstance(R, ca.SX | ca.MX) else ca.DM(R)
+            out.append(_min_over_theta(formation, R_, Rz @ r, Rz @ nvec, spin) if least is None
+                       else least(R_, Rz @ r, Rz @ nvec, spin))
     return ca.vertcat(*out)
+
+
+def _min_over_theta_function(formation: fm.Formation, n_sat: int) -> ca.Function:
+    """:func:`_min_over_theta` as a function of ``(R, r, nvec, spin)``.
+
+    Called on SX arguments it expands to the expression :func:`_min_over_theta` builds (the same
+    operations: the same graph and values), built once instead of at every azimuth and CM
+    position (deploy's terminal rows: 36 of them, 0.06 s instead of 1.0 s).
+    """
+    R, r, n, w = ca.SX.sym("R", 3), ca.SX.sym("r", 3, n_sat), ca.SX.sym("n", 3), ca.SX.sym("w")
+    return ca.Function("min_over_theta", [R, r, n, w], [_min_over_theta(formation, R, r, n, w)])
 
 
 def inertial_tidal_tensor(R: np.ndarray) -> np.ndarray:

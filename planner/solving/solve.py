@@ -28,7 +28,7 @@ from planner.solving.kkt import KKTReport, kkt_check, solver_kkt_functions, viol
 from planner.solving.solution import Solution
 from planner.solving.warm_start import warm_start_guess
 from planner.timing import Stopwatch, merged
-from planner.transcription.blocks import block_derivatives
+from planner.transcription.blocks import BlockDerivatives, DerivativeCache, block_derivatives
 from planner.transcription.guess import Guess, naive_guess, starting_guess
 from planner.transcription.nlp import Transcription
 from planner.transcription.stage_form import StageForm, stage_form
@@ -174,13 +174,20 @@ class _ProgressCallback(ca.Callback):
     ``grad f + J^T lam_g + lam_x``, both in the scaled NLP, computed at the iterate.
     """
 
-    def __init__(self, tr: Transcription, user: IterationCallback) -> None:
+    def __init__(self, tr: Transcription, user: IterationCallback,
+                 blocks: BlockDerivatives | None = None) -> None:
         ca.Callback.__init__(self)
         self.tr, self.user, self.count = tr, user, 0
         x = tr.nlp["x"]
-        lg = (ca.MX if isinstance(x, ca.MX) else ca.SX).sym("lg", tr.ng)
-        grad = ca.gradient(tr.nlp["f"] + ca.dot(lg, tr.nlp["g"]), x)
-        self.grad_l = ca.Function("grad_l", [x, lg], [grad])
+        if blocks is None:
+            lg = (ca.MX if isinstance(x, ca.MX) else ca.SX).sym("lg", tr.ng)
+            grad = ca.gradient(tr.nlp["f"] + ca.dot(lg, tr.nlp["g"]), x)
+            self.grad_l = ca.Function("grad_l", [x, lg], [grad])
+        else:  # grad f + J^T lam from the assembled Jacobian: no derivative of the flat constraints
+            grad_f = ca.Function("grad_f", [x], [ca.gradient(tr.nlp["f"], x)])
+            w, lam = ca.MX.sym("x", tr.nw), ca.MX.sym("lg", tr.ng)
+            jac = blocks.jac_g(w, ca.MX(0, 1))[1]
+            self.grad_l = ca.Function("grad_l", [w, lam], [grad_f(w) + ca.mtimes(jac.T, lam)])
         self.construct("progress", {})
 
     def get_n_in(self) -> int:
@@ -216,7 +223,7 @@ def prepare(problem: Problem, *, intervals: int | None = None, degree: int | Non
             graph: str = "sx", check_points: int | Sequence[int] | None = None,
             backend: str | None = None, extra_checks: Sequence[Sequence[float]] | None = None,
             derivatives: str = "blocks", codegen: bool | None = None, reduce: bool | None = None,
-            hull_checks: bool | None = None) -> Prepared:
+            hull_checks: bool | None = None, templates: DerivativeCache | None = None) -> Prepared:
     """Build the transcription and the solver (timed as the build).
 
     ``explicit_starts`` and ``graph`` select the transcription variants of
@@ -235,7 +242,9 @@ def prepare(problem: Problem, *, intervals: int | None = None, degree: int | Non
     bench-planar-deploy at 40 intervals in 1.00 s instead of 2.52 s (30 iterations each), but
     stopped without converging on halo-hold at 40 and 50 intervals (full state: 19 and 105
     iterations); the cause was not found. ``hull_checks``
-    overrides the problem's ``mesh.hull_checks``.
+    overrides the problem's ``mesh.hull_checks``. ``templates`` keeps the interval templates'
+    derivatives for the next build (:class:`~planner.transcription.blocks.DerivativeCache`: the
+    passes of a repair loop, the runs of a sweep); ``None`` shares nothing.
     """
     start = time.perf_counter()
     backend = backend or problem.solver.backend
@@ -254,15 +263,15 @@ def prepare(problem: Problem, *, intervals: int | None = None, degree: int | Non
         opts.update(structure_detection="manual", **sf.structure)
         solver = ca.nlpsol("tetherplan", "fatrop", sf.nlp, opts)
         return Prepared(tr, initial, solver, time.perf_counter() - start, sf, reference_orbit_s=reference_s)
-    progress = None if callback is None else _ProgressCallback(tr, callback)
-    if progress is not None:
-        opts["iteration_callback"] = progress
     if derivatives not in ("blocks", "flat"):
         raise InputError(f"derivatives must be 'blocks' or 'flat', not {derivatives!r}")
     codegen = problem.solver.codegen if codegen is None else codegen
-    blocks = block_derivatives(tr, codegen=codegen) if derivatives == "blocks" else None
+    blocks = block_derivatives(tr, codegen=codegen, cache=templates) if derivatives == "blocks" else None
     if blocks is not None:
         opts.update(blocks.options())
+    progress = None if callback is None else _ProgressCallback(tr, callback, blocks)
+    if progress is not None:
+        opts["iteration_callback"] = progress
     solver = ca.nlpsol("tetherplan", "ipopt", tr.nlp if blocks is None else _called_oracle(tr), opts)
     kind = "casadi" if blocks is None else "compiled" if codegen else "templates"
     return Prepared(tr, initial, solver, time.perf_counter() - start, derivatives=kind, callback=progress,
@@ -386,7 +395,8 @@ def solve(problem: Problem, *, intervals: int | None = None, degree: int | None 
           guess: Guess | None = None, options: dict[str, object] | None = None,
           check_points: int | Sequence[int] | None = None, time_limit_s: float | None = None,
           breaks: np.ndarray | None = None, backend: str | None = None,
-          extra_checks: Sequence[Sequence[float]] | None = None, hull_checks: bool | None = None) -> Solution:
+          extra_checks: Sequence[Sequence[float]] | None = None, hull_checks: bool | None = None,
+          templates: DerivativeCache | None = None) -> Solution:
     """Transcribe and solve ``problem``; see the module docstring.
 
     Parameters
@@ -420,6 +430,8 @@ def solve(problem: Problem, *, intervals: int | None = None, degree: int | None 
     backend
         ``ipopt`` or ``fatrop`` (default: the problem's ``[solver] backend``). Fatrop is given
         a copy of a free final time in every stage and has no wall-clock limit.
+    templates
+        Derivatives of interval templates shared with other solves (:func:`prepare`).
 
     A request that violates a necessary condition (:mod:`planner.problem.precheck`) is
     reported ``infeasible`` without running IPOPT.
@@ -445,7 +457,7 @@ def solve(problem: Problem, *, intervals: int | None = None, degree: int | None 
         opts = {**WARM_START_OPTIONS, **opts}
     prep = prepare(problem, intervals=n_int, degree=deg, breaks=breaks, callback=callback, options=opts,
                    check_points=check_points, backend=backend, extra_checks=extra_checks,
-                   hull_checks=hull_checks)
+                   hull_checks=hull_checks, templates=templates)
     if guess is None:
         with watch("guess_s"):
             guess = _starting_point(prep, warm_start)

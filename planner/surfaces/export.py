@@ -44,7 +44,6 @@ from planner.solving.kkt import KKTReport
 from planner.solving.solution import Solution
 from planner.solving.verified_solve import is_verified
 from planner.solving.verify import Verification, control_ppoly
-from planner.surfaces import plots
 from planner.surfaces.atomic import write_text_atomic
 from planner.surfaces.export_json import summary, to_json
 from planner.surfaces.output_set import OutputError, write_set
@@ -173,6 +172,7 @@ def _draw_figures(out: Path, solution: Solution, data: dict[str, Any], started: 
     figures: the earlier run's are removed first) and raises :class:`FiguresError`.
     """
     drawn = time.perf_counter()
+    from planner.surfaces import plots  # matplotlib: imported when the figures are drawn, not before
 
     def remove_figures() -> None:
         for name in plots.FIGURES:

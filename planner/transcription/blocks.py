@@ -17,11 +17,22 @@ The templates are the same symbolic functions the flat NLP is built from, so the
 derivatives equal CasADi's of the flat graph to round-off (tests/transcription/test_blocks.py);
 :func:`block_derivatives` returns ``None`` for the transcription variants it does not cover
 (explicit interval starts, the mapped MX graph), which keep CasADi's default derivatives.
+
+Differentiating a template (its Jacobian, its Hessian, their functions) is most of what the
+templates cost, and it depends on the template alone: a :class:`DerivativeCache` keeps the
+derivative functions by the content of the template (:func:`template_digest`, its graph on
+fresh symbols), so that the passes of one solve (the repairs on a doubled mesh, the retry on
+the same one) and the runs of a sweep that share a layout differentiate each template once.
+Equal digests are equal functions, so a cached derivative is the one a new build would make.
 """
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import os
+from collections import OrderedDict
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -57,6 +68,98 @@ def eval_threads() -> int:
 def _mapped(f: ca.Function, n: int, threads: int) -> ca.Function:
     """``f`` mapped over ``n`` columns, on ``threads`` threads when more than one."""
     return f.map(n, "thread", min(threads, n)) if threads > 1 and n > 1 else f.map(n)
+
+
+def template_digest(fn: ca.Function, *salt: object) -> str:
+    """SHA-256 of ``fn``'s graph, independent of its name and of its symbols' names; ``salt``
+    (what else the derivatives depend on, e.g. the compilation) is hashed with it.
+
+    ``fn`` is called on fresh symbols of its input shapes and the resulting function serialised:
+    two templates with the same operations on the same constants give the same digest.
+    """
+    args = [ca.SX.sym(f"i{k}", fn.sparsity_in(k)) for k in range(fn.n_in())]
+    canonical = ca.Function("template", args, fn.call(args))
+    digest = hashlib.sha256(canonical.serialize().encode())
+    digest.update(repr(salt).encode())
+    return digest.hexdigest()
+
+
+@dataclass(frozen=True)
+class TemplateDerivatives:
+    """The derivative functions of one template, with the triplets of their sparsities."""
+
+    jac: ca.Function
+    """``(v, p) -> (g, nonzeros of dg/dv)`` (the tail: ``v -> ...``)."""
+    hess: ca.Function
+    """``(v, p, lam_f, lam) -> nonzeros of triu(d2(lam_f J + lam^T g)/dv2)`` (the tail: ``(v, lam)``)."""
+    jac_triplet: tuple[np.ndarray, np.ndarray]
+    hess_triplet: tuple[np.ndarray, np.ndarray]
+
+
+class DerivativeCache:
+    """Derivative functions of interval (and terminal-row) templates by :func:`template_digest`.
+
+    Belongs to its caller (a command, a sweep worker): pass the same cache to every build that may
+    share templates. At most ``max_entries`` templates are kept, the least recently used dropped.
+    ``hits`` and ``misses`` count the lookups.
+    """
+
+    def __init__(self, max_entries: int = 16) -> None:
+        self.max_entries = int(max_entries)
+        self._entries: OrderedDict[str, TemplateDerivatives] = OrderedDict()
+        self.hits = 0
+        self.misses = 0
+
+    def __len__(self) -> int:
+        return len(self._entries)
+
+    def get(self, key: str, build: Callable[[], TemplateDerivatives]) -> TemplateDerivatives:
+        """The entry of ``key``, made by ``build()`` when it is missing."""
+        if key in self._entries:
+            self.hits += 1
+            self._entries.move_to_end(key)
+            return self._entries[key]
+        self.misses += 1
+        entry = build()
+        self._entries[key] = entry
+        while len(self._entries) > self.max_entries:
+            self._entries.popitem(last=False)
+        return entry
+
+
+def _triplet(sp: ca.Sparsity) -> tuple[np.ndarray, np.ndarray]:
+    r, c = sp.get_triplet()
+    return np.asarray(r, dtype=int), np.asarray(c, dtype=int)
+
+
+def _interval_derivatives(rows: ca.Function, nv: int, n_p: int, ng: int,
+                          codegen: bool) -> TemplateDerivatives:
+    """Jacobian and Lagrangian Hessian functions of an interval template ``rows``."""
+    vs, ps = ca.SX.sym("v", nv), ca.SX.sym("p", n_p)
+    lg, lf = ca.SX.sym("lam", ng), ca.SX.sym("lam_f")
+    g, J = rows(vs, ps)
+    jac = ca.jacobian(g, vs)
+    hess = ca.triu(ca.hessian(lf * J + ca.dot(lg, g), vs)[0])
+    fj = ca.Function("jac_block", [vs, ps], [g, _nonzeros(jac)])
+    fh = ca.Function("hess_block", [vs, ps, lf, lg], [_nonzeros(hess)])
+    if codegen:
+        fj, fh = compiled([fj, fh])
+    return TemplateDerivatives(fj, fh, _triplet(jac.sparsity()), _triplet(hess.sparsity()))
+
+
+def _tail_derivatives(tail: ca.Function) -> TemplateDerivatives:
+    """Jacobian and Hessian functions of the terminal rows ``tail: v -> g``."""
+    wt = ca.SX.sym("v", tail.sparsity_in(0))
+    g_tail = tail(wt)
+    lt = ca.SX.sym("lam", g_tail.numel())
+    jac = ca.jacobian(g_tail, wt)
+    hess = ca.triu(ca.hessian(ca.dot(lt, g_tail), wt)[0])
+    # Not compiled: the terminal rows (taut after stop: every in-plane angle, azimuth and
+    # orbit sample) are one large function evaluated once per iteration; deploy's Hessian of
+    # them is 86 MB of C, which -O1 takes minutes to compile.
+    ftj = ca.Function("tail_jac_block", [wt], [g_tail, _nonzeros(jac)])
+    fth = ca.Function("tail_hess_block", [wt, lt], [_nonzeros(hess)])
+    return TemplateDerivatives(ftj, fth, _triplet(jac.sparsity()), _triplet(hess.sparsity()))
 
 
 @dataclass
@@ -174,8 +277,8 @@ class BlockDerivatives:
         return {"jac_g": self.jac_g, "hess_lag": self.hess_lag}
 
 
-def block_derivatives(tr: Transcription, codegen: bool = False, threads: int | None = None
-                      ) -> BlockDerivatives | None:
+def block_derivatives(tr: Transcription, codegen: bool = False, threads: int | None = None,
+                      cache: DerivativeCache | None = None) -> BlockDerivatives | None:
     """The assembled derivatives of ``tr``'s NLP, or ``None`` where the flat graph is not pure SX
     built from :meth:`Transcription.interval_rows` (see the module docstring).
 
@@ -183,7 +286,10 @@ def block_derivatives(tr: Transcription, codegen: bool = False, threads: int | N
     (:func:`planner.transcription.codegen.compiled`) and maps the compiled ones (the terminal rows'
     derivatives stay in CasADi's virtual machine). ``threads`` evaluate the mapped functions
     (default: :func:`eval_threads` for CasADi's virtual machine, one for compiled functions).
+    ``cache`` supplies and keeps the templates' derivative functions (:class:`DerivativeCache`;
+    default: a new one, nothing shared with other builds).
     """
+    cache = DerivativeCache() if cache is None else cache
     threads = (1 if codegen else eval_threads()) if threads is None else max(1, int(threads))
     if tr.explicit_starts or tr.graph != "sx" or not isinstance(tr.nlp["x"], ca.SX):
         return None
@@ -207,26 +313,19 @@ def block_derivatives(tr: Transcription, codegen: bool = False, threads: int | N
     for k in kinds:
         assert k.V is not None and k.R is not None and k.P is not None and k.rows is not None
         n, nv = k.V.shape
-        vs, ps = ca.SX.sym("v", nv), ca.SX.sym("p", k.P.shape[0])
-        lg, lf = ca.SX.sym("lam", k.ng), ca.SX.sym("lam_f")
-        g, J = k.rows(vs, ps)
-        jac = ca.jacobian(g, vs)
-        hess = ca.triu(ca.hessian(lf * J + ca.dot(lg, g), vs)[0])
-        fj = ca.Function(f"jac_block_{len(j_parts)}", [vs, ps], [g, _nonzeros(jac)])
-        fh = ca.Function(f"hess_block_{len(j_parts)}", [vs, ps, lf, lg], [_nonzeros(hess)])
-        if codegen:
-            fj, fh = compiled([fj, fh])
+        d = cache.get(template_digest(k.rows, "interval", bool(codegen)),
+                      functools.partial(_interval_derivatives, k.rows, nv, k.P.shape[0], k.ng, bool(codegen)))
         X = ca.reshape(x[k.V.ravel().tolist()], nv, n)
         L = ca.reshape(lam_g[k.R.ravel().tolist()], k.ng, n)
-        gk, jk = _mapped(fj, n, threads)(X, ca.DM(k.P))
-        hk = _mapped(fh, n, threads)(X, ca.DM(k.P), ca.repmat(lam_f, 1, n), L)
+        gk, jk = _mapped(d.jac, n, threads)(X, ca.DM(k.P))
+        hk = _mapped(d.hess, n, threads)(X, ca.DM(k.P), ca.repmat(lam_f, 1, n), L)
         g_parts.append(ca.vec(gk))
         g_rows.append(k.R.ravel())  # row-major (interval, row) = column-major of (ng, n)
-        jr, jc = jac.sparsity().get_triplet()
+        jr, jc = d.jac_triplet
         j_parts.append(ca.vec(jk))
         j_rows.append(k.R[:, jr].ravel())
         j_cols.append(k.V[:, jc].ravel())
-        hr, hc = hess.sparsity().get_triplet()
+        hr, hc = d.hess_triplet
         a, b = k.V[:, hr].ravel(), k.V[:, hc].ravel()
         h_parts.append(ca.vec(hk))
         h_rows.append(np.minimum(a, b))
@@ -234,26 +333,19 @@ def block_derivatives(tr: Transcription, codegen: bool = False, threads: int | N
     if tail_row < tr.ng:
         w = tr.nlp["x"]
         g_tail = tr.nlp["g"][tail_row:]
-        cols = np.unique(ca.jacobian(g_tail, w).sparsity().get_triplet()[1]).astype(int)
-        wt = w[cols.tolist()]
-        lt = ca.SX.sym("lam", g_tail.numel())
-        jac = ca.jacobian(g_tail, wt)
-        hess = ca.triu(ca.hessian(ca.dot(lt, g_tail), wt)[0])
-        # Not compiled: the terminal rows (taut after stop: every in-plane angle, azimuth and
-        # orbit sample) are one large function evaluated once per iteration; deploy's Hessian of
-        # them is 86 MB of C, which -O1 takes minutes to compile.
-        ftj = ca.Function("tail_jac_block", [wt], [g_tail, _nonzeros(jac)])
-        fth = ca.Function("tail_hess_block", [wt, lt], [_nonzeros(hess)])
-        gt, jt = ftj(x[cols.tolist()])
-        ht = fth(x[cols.tolist()], lam_g[tail_row:])
+        cols = np.unique(ca.jacobian_sparsity(g_tail, w).get_triplet()[1]).astype(int)
+        tail = ca.Function("tail_rows", [w[cols.tolist()]], [g_tail])
+        d = cache.get(template_digest(tail, "tail"), functools.partial(_tail_derivatives, tail))
+        gt, jt = d.jac(x[cols.tolist()])
+        ht = d.hess(x[cols.tolist()], lam_g[tail_row:])
         rows_t = np.arange(tail_row, tr.ng)
         g_parts.append(gt)
         g_rows.append(rows_t)
-        jr, jc = jac.sparsity().get_triplet()
+        jr, jc = d.jac_triplet
         j_parts.append(jt)
         j_rows.append(rows_t[jr])
         j_cols.append(cols[jc])
-        hr, hc = hess.sparsity().get_triplet()
+        hr, hc = d.hess_triplet
         h_parts.append(ht)
         h_rows.append(np.minimum(cols[hr], cols[hc]))
         h_cols.append(np.maximum(cols[hr], cols[hc]))

@@ -111,3 +111,22 @@ def test_critical_spin_at_the_near_earth_crossing_by_hand() -> None:
     got = critical_spin_squared(np.array([x, 0.0, z]), np.array([0.0, 0.0, 1.0]))
     assert got == pytest.approx(0.5 * (gxx - 3.0 * gyy), rel=1e-12)
     assert np.sqrt(got) == pytest.approx(3.91, abs=0.005)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_symbolic_configuration_gives_the_numeric_values(seed: int) -> None:
+    # With symbolic positions the closed form is built once as a function and called at every
+    # azimuth and CM position; with numeric ones it is evaluated directly. The two must give the
+    # same tensions at any configuration (same operations: equal to round-off, 1e-12 relative),
+    # azimuth by azimuth and CM position by CM position (unequal counts per position).
+    rng = np.random.default_rng(seed)
+    r, v = _state(rng.uniform(800.0, 1500.0), rng.uniform(3.0, 6.0), rng.uniform(0.0, 10.0),
+                  rng.uniform(0.0, 360.0))
+    r = r * (1.0 + 0.05 * rng.normal(size=r.shape))  # not equilateral
+    cms = [L2, L2 + rng.normal(scale=1e-3, size=3)]
+    rs, vs = ca.SX.sym("r", 3, 3), ca.SX.sym("v", 3, 3)
+    symbolic = ca.Function("t", [rs, vs], [rigid_spin_min_tensions(FORMATION, rs, vs, cms, [5, 3])])
+    got = np.asarray(symbolic(r, v)).ravel()
+    want = np.asarray(ca.evalf(rigid_spin_min_tensions(FORMATION, ca.DM(r), ca.DM(v), cms, [5, 3]))).ravel()
+    assert got.shape == want.shape == (3 * 8,)
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12 * np.abs(want).max())

@@ -231,3 +231,21 @@ def test_check_points_keep_the_replayed_tension_above_the_floor(bench: Problem,
     check = verify(bench, bench_solution)
     assert check.tension_min.tension_N >= 0.99 * bench.bounds.tension_min_N
     assert check.checks["state_agreement"] and not check.checks["tension_floor"]
+
+
+def test_progress_gradient_from_the_blocks_equals_the_flat_one() -> None:
+    """The progress display's dual infeasibility ``grad f + J^T lam`` from the assembled Jacobian
+    equals the gradient of the flat Lagrangian (to round-off, at a random point)."""
+    from planner.solving.solve import _ProgressCallback
+    from planner.transcription.blocks import block_derivatives
+
+    prep = prepare(load_problem("deploy"), intervals=3, derivatives="flat")
+    tr = prep.transcription
+    rng = np.random.default_rng(4)
+    x = np.clip(simulated_guess(tr, prep.initial).x, tr.lbx, tr.ubx) * (1.0 + 1e-3 * rng.normal(size=tr.nw))
+    lam = rng.normal(size=tr.ng)
+    flat = _ProgressCallback(tr, lambda *a: None)
+    blocks = _ProgressCallback(tr, lambda *a: None, block_derivatives(tr))
+    a, b = (np.asarray(cb.grad_l(x, lam)).ravel() for cb in (flat, blocks))
+    assert np.abs(a).max() > 0.0
+    np.testing.assert_allclose(b, a, rtol=0.0, atol=1e-11 * np.abs(a).max())

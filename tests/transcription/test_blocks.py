@@ -203,3 +203,49 @@ def test_a_failing_compiler_is_a_clear_input_error(monkeypatch: pytest.MonkeyPat
     with pytest.raises(InputError, match="code generation: .*false failed: no message"):
         prepare(load_problem("reshape"), intervals=2, codegen=True)
     assert not any(tmp_path.glob("*.so")) and not any(p.is_dir() for p in tmp_path.iterdir())
+
+
+def test_cached_derivatives_are_shared_by_equal_templates_only() -> None:
+    """A second build on a doubled mesh of deploy reuses every template's derivatives (the interval
+    template and the terminal taut-after-stop rows do not depend on the mesh) and assembles the
+    values of a build without the cache; another check layout is a template of its own."""
+    from planner.transcription.blocks import DerivativeCache, template_digest
+
+    p = load_problem("deploy")
+    cache = DerivativeCache()
+    first = prepare(p, intervals=3, derivatives="flat")
+    bd_first = block_derivatives(first.transcription, cache=cache)
+    assert bd_first is not None
+    assert (cache.hits, cache.misses, len(cache)) == (0, 2, 2)  # one interval kind, the tail rows
+    prep = prepare(p, intervals=6, derivatives="flat")
+    tr = prep.transcription
+    cached, fresh = block_derivatives(tr, cache=cache), block_derivatives(tr)
+    assert cached is not None and fresh is not None
+    assert (cache.hits, cache.misses) == (2, 2)
+    x, lam = _point(tr, prep, 3)
+    for a, b in ((cached.jac_g(x, []), fresh.jac_g(x, [])),
+                 ((cached.hess_lag(x, [], 0.4, lam),), (fresh.hess_lag(x, [], 0.4, lam),))):
+        for u, v in zip(a, b, strict=True):
+            np.testing.assert_array_equal(np.asarray(u.full()), np.asarray(v.full()))
+    other = prepare(p, intervals=3, check_points=2, derivatives="flat").transcription
+    block_derivatives(other, cache=cache)
+    assert (cache.hits, cache.misses) == (3, 3)  # the tail again; the new check layout is new
+    digests = {template_digest(k.rows) for k in [*bd_first.kinds, *cached.kinds]}
+    other_bd = block_derivatives(other)
+    assert other_bd is not None
+    assert len(digests) == 1 and digests != {template_digest(k.rows) for k in other_bd.kinds}
+
+
+def test_a_full_cache_drops_the_least_recently_used_entry() -> None:
+    from planner.transcription.blocks import DerivativeCache
+
+    cache = DerivativeCache(max_entries=2)
+    made: list[str] = []
+
+    def build(key: str):  # type: ignore[no-untyped-def]
+        return lambda: made.append(key) or key  # the entries are opaque to the cache
+
+    for key in ("a", "b", "a", "c", "b"):
+        cache.get(key, build(key))  # type: ignore[arg-type]
+    assert made == ["a", "b", "c", "b"]  # "b" was dropped when "c" came (after "a" was used)
+    assert (cache.hits, cache.misses, len(cache)) == (1, 4, 2)

@@ -50,6 +50,7 @@ from planner.surfaces.results_folder import default_out_dir, load_summary
 from planner.surfaces.summary_table import summary_table
 from planner.surfaces.timings import startup_s, timings_table
 from planner.transcription import codegen
+from planner.transcription.blocks import DerivativeCache
 
 _HELP = """Solve a named maneuver or a problem file by Radau collocation and IPOPT, verify the optimum
 (independent KKT check, replay through the forward simulator) and write profile.csv, summary.json,
@@ -244,7 +245,7 @@ def _solve_and_write(args: argparse.Namespace, problem: Problem, warm: Solution 
                                  callback=iteration, time_limit_s=args.time_limit_s, backend=args.backend,
                                  max_refinements=args.max_refinements, on_refine=repairing,
                                  refine_tol=args.refine_tol, refine_max_degree=args.refine_max_degree,
-                                 checkpoint=after_solve)
+                                 checkpoint=after_solve, templates=DerivativeCache())
     except signals.Interrupted as exc:
         raise signals.located(exc, exc.where or where()) from None
     finally:
