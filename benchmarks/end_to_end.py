@@ -50,27 +50,30 @@ def command() -> list[str]:
     return [str(script)] if script.is_file() else [sys.executable, "-m", "planner"]
 
 
-def timed(argv: list[str]) -> tuple[float, int]:
-    """Wall time (s) and exit code of one fresh process running ``argv``."""
+def timed(argv: list[str]) -> tuple[float, int, float]:
+    """Wall time (s), exit code and CPU time (user + system, s) of one fresh process running ``argv``."""
     start = time.perf_counter()
-    code = subprocess.run(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=ROOT).returncode
-    return time.perf_counter() - start, code
+    proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=ROOT)
+    _, status, usage = os.wait4(proc.pid, 0)
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    return time.perf_counter() - start, proc.returncode, usage.ru_utime + usage.ru_stime
 
 
 def solve_case(name: str, repeats: int, extra: list[str], scratch: Path) -> dict[str, object]:
     """``repeats`` fresh solves of ``name``; the medians of the wall time and of every stage."""
     load0 = os.getloadavg()[0]
-    walls, runs = [], []
+    walls, cpus, runs = [], [], []
     for k in range(repeats):
         out = scratch / f"{name}{'-'.join([''] + extra)}-{k}"
-        wall, code = timed([*command(), "solve", name, "--out", str(out), "--quiet", *extra])
+        wall, code, cpu = timed([*command(), "solve", name, "--out", str(out), "--quiet", *extra])
         if not (out / "summary.json").is_file():
             raise SystemExit(f"tetherplan solve {name} {' '.join(extra)} exited {code} without a summary")
         data = json.loads((out / "summary.json").read_text(encoding="utf-8"))
         walls.append(wall)
+        cpus.append(cpu)
         runs.append((code, data))
     row: dict[str, object] = {"problem": " ".join([name, *extra]), "wall_s": statistics.median(walls),
-                              "min_s": min(walls)}
+                              "min_s": min(walls), "cpu_s": statistics.median(cpus)}
     for key, _ in STAGES:
         values = [float(d["timings"][key]) for _, d in runs if d["timings"].get(key) is not None]
         row[key] = statistics.median(values) if values else float("nan")
@@ -85,8 +88,9 @@ def solve_case(name: str, repeats: int, extra: list[str], scratch: Path) -> dict
 def light_case(argv: list[str], repeats: int) -> dict[str, object]:
     """Median and minimum wall time of ``tetherplan ARGV`` (a command that solves nothing)."""
     runs = [timed([*command(), *argv]) for _ in range(repeats)]
-    return {"command": " ".join(["tetherplan", *argv]), "wall_s": statistics.median(w for w, _ in runs),
-            "min_s": min(w for w, _ in runs), "exit": runs[-1][1]}
+    return {"command": " ".join(["tetherplan", *argv]), "wall_s": statistics.median(w for w, _, _ in runs),
+            "min_s": min(w for w, _, _ in runs), "cpu_s": statistics.median(c for _, _, c in runs),
+            "exit": runs[-1][1]}
 
 
 def _fmt(value: object) -> str:
@@ -97,18 +101,18 @@ def _fmt(value: object) -> str:
 
 def markdown(rows: list[dict[str, object]], light: list[dict[str, object]], header: str) -> str:
     """The section: how it was measured, the solve table and the light commands."""
-    heads = ["problem", "wall_s", "min_s"] + [h for _, h in STAGES] + ["meshes", "verified", "objective",
-                                                                      "load"]
-    keys = ["problem", "wall_s", "min_s"] + [k for k, _ in STAGES] + ["meshes", "verified", "objective",
-                                                                     "load"]
+    heads = ["problem", "wall_s", "min_s", "cpu_s"] + [h for _, h in STAGES] + ["meshes", "verified",
+                                                                               "objective", "load"]
+    keys = ["problem", "wall_s", "min_s", "cpu_s"] + [k for k, _ in STAGES] + ["meshes", "verified",
+                                                                              "objective", "load"]
     lines = [HEADING, "", header, "",
              "| " + " | ".join(heads) + " |", "|" + "---|" * len(heads)]
     lines += ["| " + " | ".join(_fmt(r[k]) if k != "objective" else f"{r[k]:.9g}" for k in keys) + " |"
               for r in rows]
     if light:
-        lines += ["", "| command | wall_s | min_s | exit |", "|---|---|---|---|"]
-        lines += [f"| `{r['command']}` | {_fmt(r['wall_s'])} | {_fmt(r['min_s'])} | {r['exit']} |"
-                  for r in light]
+        lines += ["", "| command | wall_s | min_s | cpu_s | exit |", "|---|---|---|---|---|"]
+        lines += [f"| `{r['command']}` | {_fmt(r['wall_s'])} | {_fmt(r['min_s'])} | {_fmt(r['cpu_s'])} "
+                  f"| {r['exit']} |" for r in light]
     return "\n".join(lines) + "\n"
 
 
@@ -129,7 +133,8 @@ def main() -> None:
               + (f" --solve-args {' '.join(args.solve_args)}" if args.solve_args else "") + "`: every case "
               f"solved {args.repeats} times, each by a fresh `tetherplan solve NAME --out DIR --quiet` "
               "process; `wall_s` (median) and `min_s` timed from outside, start of the process to its "
-              "exit; the other columns the medians of summary.json's `timings` (seconds; "
+              "exit, `cpu_s` the median CPU time (user and system) of the process; the other "
+              "columns the medians of summary.json's `timings` (seconds; "
               "docs/outputs.md): start-up (interpreter and imports), problem load, reference orbit, "
               "guess simulation, build, solve, KKT check, the replays (of which integration, fine-grid "
               "tensions and the extreme search), repair analysis, the repair passes' wall time, export, "

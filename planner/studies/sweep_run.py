@@ -295,6 +295,7 @@ def optimize_run(spec: SweepSpec, run: RunSpec,
     from planner.solving.solve import solve
     from planner.solving.verified_solve import is_verified, solve_verified
     from planner.solving.verify import solution_kkt, verify
+    from planner.transcription.blocks import DerivativeCache
 
     problem = apply_parameters(spec.problem, run)
     duration_s = maneuver_duration_s(problem, run, spec)
@@ -305,7 +306,8 @@ def optimize_run(spec: SweepSpec, run: RunSpec,
     check = None
     if settings.max_refinements:
         checked = solve_verified(problem, intervals=settings.intervals, degree=settings.degree,
-                                 warm_start=warm_start, max_refinements=settings.max_refinements)
+                                 warm_start=warm_start, max_refinements=settings.max_refinements,
+                                 templates=DerivativeCache())  # shared by the run's repair passes
         solution, check = checked.solution, checked.verification
     else:
         solution = solve(problem, intervals=settings.intervals, degree=settings.degree, warm_start=warm_start)

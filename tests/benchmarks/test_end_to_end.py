@@ -37,13 +37,24 @@ def test_one_fresh_solve_per_repeat_and_the_table(tmp_path: Path, monkeypatch: p
     rows = [line for line in text.splitlines() if line.startswith("| reshape --intervals 12 |")]
     assert len(rows) == 1
     cells = [c.strip() for c in rows[0].strip("|").split("|")]
-    heads = ["problem", "wall_s", "min_s"] + [h for _, h in e2e.STAGES]
+    heads = ["problem", "wall_s", "min_s", "cpu_s"] + [h for _, h in e2e.STAGES]
     row = dict(zip(heads, cells, strict=False))
     # The outside wall time covers the process's own total (both medians of two runs, each
     # outside >= inside: the process starts after the clock and exits before it stops).
     assert float(row["wall_s"]) >= float(row["total"]) > float(row["solve"]) > 0.0
     assert float(row["min_s"]) <= float(row["wall_s"])
+    assert float(row["cpu_s"]) > 0.0  # the child's own CPU time, from its resource usage
     assert "| True |" in rows[0]
     for command in ("`tetherplan --help`", "`tetherplan list`", "`tetherplan check problems/deploy.toml`"):
         line = next(line for line in text.splitlines() if line.startswith(f"| {command} |"))
         assert line.endswith("| 0 |")
+
+
+def test_a_fresh_process_is_timed_with_its_cpu_time() -> None:
+    # A child that burns CPU for about 0.3 s and exits 3: its CPU time is its own (not this
+    # process's), at most its wall time (one thread) and at least most of the burn.
+    burn = ("import time\nt = time.process_time()\nwhile time.process_time() - t < 0.3: pass\n"
+            "raise SystemExit(3)")
+    wall, code, cpu = e2e.timed([sys.executable, "-c", burn])
+    assert code == 3
+    assert 0.25 <= cpu <= wall + 0.05
