@@ -373,14 +373,14 @@ class Transcription:
         lay, d, pm = self.layout, self.degree, self.model
         keep = self.reduction.keep.tolist()
         X, U, Z, Zc, Xc = V
-        D = co.differentiation_matrix(d)
+        D = co.differentiation_matrix(d).tolist()  # Python floats: no NumPy dispatch per SX product
         b = co.quadrature_weights(d)
         tether_rows = [f"tether constraint A T = b on tether {k + 1}" for k in range(lay.n_teth)]
         families = ([f"dynamics of {n}" for n in self._state_names()], tether_rows, pm.path_names)
         J = 0.0
         for j in range(1, d + 1):
             if points is None:
-                dxs = sum(D[j, m] * X[m] for m in range(d + 1))
+                dxs = sum(D[j][m] * X[m] for m in range(d + 1))
                 dyn, ten, path, L = pm.point(X[j], dxs, U[j - 1], Z[j - 1], h, t_nodes[j], rref[j])
             else:
                 dyn, ten, path, L = points[j - 1]
@@ -428,12 +428,12 @@ class Transcription:
         """
         d, lay = self.degree, self.layout
         K = lay.n_teth
-        Ls, Lc = self.check_states[c], self.check_controls[c]
+        Ls, Lc = self.check_states[c].tolist(), self.check_controls[c].tolist()  # as in interval_rows
         limits = check_limits(self.problem, self.layout)
         ldot = lay.slices()["ldot"]
         for k, s in enumerate(self.check_sets[c]):
-            xs = sum(Ls[k, m] * X[m] for m in range(d + 1) if Ls[k, m] != 0.0)
-            us = sum(Lc[k, m] * U[m] for m in range(d) if Lc[k, m] != 0.0)
+            xs = sum(Ls[k][m] * X[m] for m in range(d + 1) if Ls[k][m] != 0.0)
+            us = sum(Lc[k][m] * U[m] for m in range(d) if Lc[k][m] != 0.0)
             node = self._check_node(s)
             if Xc:
                 names = [f"state polynomial at a check point: {n}" for n in self._state_names()]
