@@ -37,6 +37,7 @@ from machine_info import machine_summary
 
 from planner.problem.files import load_problem
 from planner.solving.solve import DEFAULT_OPTIONS, prepare, run
+from planner.solving.verified_solve import plain_floor
 from planner.transcription.guess import simulated_guess
 
 L0_M = 1000.0
@@ -157,7 +158,7 @@ def initial_state() -> np.ndarray:
 
 def converted_guess(n: int, idx: dict[str, list], nw: int) -> np.ndarray:
     """The package's simulated guess on the same mesh, in the baseline's layout and units."""
-    problem = load_problem("bench-planar-deploy")
+    problem = plain_floor(load_problem("bench-planar-deploy"))
     prep = prepare(problem, intervals=n, check_points=0)
     tr = prep.transcription
     X, U, Z = tr.unpack(simulated_guess(tr, prep.initial).x)
@@ -216,10 +217,12 @@ def package_rows(n: int, repeats: int, cases: tuple[str, ...] = tuple(PACKAGE_CA
                  ) -> list[dict[str, object]]:
     """``tetherplan``'s solve of the benchmark per case of :data:`PACKAGE_CASES`: tension limits
     at the collocation points only (the baseline's constraints) and the defaults."""
-    problem = load_problem("bench-planar-deploy")
+    defaults = load_problem("bench-planar-deploy")
     rows = []
     for case in cases:
         kw = PACKAGE_CASES[case]
+        # The baseline's constraints: the plain floor at the collocation points (no tension margin).
+        problem = plain_floor(defaults) if kw.get("check_points") == 0 else defaults
         if kw.get("codegen"):  # compile (or load) the layout's library outside the timed build
             prepare(problem, intervals=2, **kw)
         prep = prepare(problem, intervals=n, **kw)
