@@ -22,12 +22,10 @@ import argparse
 import json
 import os
 import statistics
-import subprocess
-import sys
 import tempfile
-import time
 from pathlib import Path
 
+from fresh_process import command, timed
 from machine_info import machine_summary
 from markdown_section import replace_section
 
@@ -44,28 +42,13 @@ STAGES = (("startup_s", "start-up"), ("problem_load_s", "load"), ("reference_orb
 """``timings`` keys shown, with their column heads."""
 
 
-def command() -> list[str]:
-    """The ``tetherplan`` console script next to this interpreter, else ``python -m planner``."""
-    script = Path(sys.executable).with_name("tetherplan")
-    return [str(script)] if script.is_file() else [sys.executable, "-m", "planner"]
-
-
-def timed(argv: list[str]) -> tuple[float, int, float]:
-    """Wall time (s), exit code and CPU time (user + system, s) of one fresh process running ``argv``."""
-    start = time.perf_counter()
-    proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=ROOT)
-    _, status, usage = os.wait4(proc.pid, 0)
-    proc.returncode = os.waitstatus_to_exitcode(status)
-    return time.perf_counter() - start, proc.returncode, usage.ru_utime + usage.ru_stime
-
-
 def solve_case(name: str, repeats: int, extra: list[str], scratch: Path) -> dict[str, object]:
     """``repeats`` fresh solves of ``name``; the medians of the wall time and of every stage."""
     load0 = os.getloadavg()[0]
     walls, cpus, runs = [], [], []
     for k in range(repeats):
         out = scratch / f"{name}{'-'.join([''] + extra)}-{k}"
-        wall, code, cpu = timed([*command(), "solve", name, "--out", str(out), "--quiet", *extra])
+        wall, cpu, code = timed([*command(), "solve", name, "--out", str(out), "--quiet", *extra])
         if not (out / "summary.json").is_file():
             raise SystemExit(f"tetherplan solve {name} {' '.join(extra)} exited {code} without a summary")
         data = json.loads((out / "summary.json").read_text(encoding="utf-8"))
@@ -89,8 +72,8 @@ def light_case(argv: list[str], repeats: int) -> dict[str, object]:
     """Median and minimum wall time of ``tetherplan ARGV`` (a command that solves nothing)."""
     runs = [timed([*command(), *argv]) for _ in range(repeats)]
     return {"command": " ".join(["tetherplan", *argv]), "wall_s": statistics.median(w for w, _, _ in runs),
-            "min_s": min(w for w, _, _ in runs), "cpu_s": statistics.median(c for _, _, c in runs),
-            "exit": runs[-1][1]}
+            "min_s": min(w for w, _, _ in runs), "cpu_s": statistics.median(c for _, c, _ in runs),
+            "exit": runs[-1][2]}
 
 
 def _fmt(value: object) -> str:

@@ -22,9 +22,9 @@ import os
 import statistics
 import subprocess
 import sys
-import time
 from pathlib import Path
 
+from fresh_process import command, timed
 from machine_info import machine_summary
 from markdown_section import replace_section
 
@@ -45,22 +45,6 @@ NUMPY = ("python -c \"import numpy\"", [sys.executable, "-c", "import numpy"])
 PROBE = ("import sys\nfrom planner.surfaces.cli.main import main\n"
          "try:\n    main(sys.argv[1:])\nexcept SystemExit:\n    pass\n"
          f"print(' '.join(m for m in {HEAVY!r} if m in sys.modules) or '-', file=sys.stderr)\n")
-
-
-def command() -> list[str]:
-    """The ``tetherplan`` console script next to this interpreter, else ``python -m planner``."""
-    script = Path(sys.executable).with_name("tetherplan")
-    return [str(script)] if script.is_file() else [sys.executable, "-m", "planner"]
-
-
-def timed(argv: list[str]) -> tuple[float, float, int]:
-    """Wall time (s), CPU time (s, user + system) and exit code of one fresh process running ``argv``."""
-    start = time.perf_counter()
-    proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=ROOT)
-    _, status, usage = os.wait4(proc.pid, 0)
-    wall = time.perf_counter() - start
-    proc.returncode = os.waitstatus_to_exitcode(status)  # reaped here: Popen must not wait again
-    return wall, usage.ru_utime + usage.ru_stime, proc.returncode
 
 
 def heavy_imports(args: list[str]) -> str:

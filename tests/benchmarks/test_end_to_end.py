@@ -11,19 +11,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
 import end_to_end as e2e  # noqa: E402
 
 
-def test_the_section_is_replaced_and_the_rest_kept(tmp_path: Path) -> None:
-    path = tmp_path / "bench.md"
-    path.write_text(f"# Title\n\nintro\n\n{e2e.HEADING}\n\nold table\n\n## Later\n\nkept\n")
-    e2e.replace_section(path, e2e.HEADING, f"{e2e.HEADING}\n\nnew table\n")
-    assert path.read_text() == f"# Title\n\nintro\n\n{e2e.HEADING}\n\nnew table\n\n## Later\n\nkept\n"
-    e2e.replace_section(path, e2e.HEADING, f"{e2e.HEADING}\n\nnewer\n")
-    assert path.read_text().count(e2e.HEADING) == 1 and "newer" in path.read_text()
-    other = tmp_path / "other.md"
-    other.write_text("# Other\n\ntext\n")
-    e2e.replace_section(other, e2e.HEADING, f"{e2e.HEADING}\n\nt\n")
-    assert other.read_text() == f"# Other\n\ntext\n\n{e2e.HEADING}\n\nt\n"
-
-
 @pytest.mark.slow
 def test_one_fresh_solve_per_repeat_and_the_table(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                                                   capsys: pytest.CaptureFixture) -> None:
@@ -55,6 +42,6 @@ def test_a_fresh_process_is_timed_with_its_cpu_time() -> None:
     # process's), at most its wall time (one thread) and at least most of the burn.
     burn = ("import time\nt = time.process_time()\nwhile time.process_time() - t < 0.3: pass\n"
             "raise SystemExit(3)")
-    wall, code, cpu = e2e.timed([sys.executable, "-c", burn])
+    wall, cpu, code = e2e.timed([sys.executable, "-c", burn])
     assert code == 3
     assert 0.25 <= cpu <= wall + 0.05

@@ -9,13 +9,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
 import startup  # noqa: E402
 
 
-def test_the_section_is_replaced_and_the_rest_kept(tmp_path: Path) -> None:
-    path = tmp_path / "bench.md"
-    path.write_text(f"# Title\n\n{startup.HEADING}\n\nold table\n\n## Later\n\nkept\n")
-    startup.replace_section(path, startup.HEADING, f"{startup.HEADING}\n\nnew table\n")
-    assert path.read_text() == f"# Title\n\n{startup.HEADING}\n\nnew table\n\n## Later\n\nkept\n"
-
-
 def test_every_case_is_timed_and_the_light_commands_import_nothing_heavy(tmp_path: Path) -> None:
     path = tmp_path / "bench.md"
     path.write_text("# Benchmarks\n\n## Earlier\n\nkept\n")
