@@ -148,6 +148,7 @@ class Transcription:
                            self.hull_checks, extra_checks)
         self._allocate()
         self.x_initial = self._initial_scaled(initial)
+        """The full scaled initial state (its :attr:`reduction` coordinates are fixed by bounds)."""
         self.tension_margin_N = 0.0
         """The margin of the tension limits at the nodes and check points, N
         (:mod:`planner.transcription.margins`; ``tension_margin``, default ``mesh.tension_margin``)."""
@@ -156,7 +157,6 @@ class Transcription:
             from planner.transcription.margins import tension_margin_N
 
             self.tension_margin_N = tension_margin_N(self, initial)
-        """The full scaled initial state (its :attr:`reduction` coordinates are fixed by bounds)."""
         implied = self.reduction.expand_array(self.x_initial[self.reduction.keep])
         if not np.allclose(implied, self.x_initial, rtol=1e-10, atol=1e-10):
             raise ValueError("the initial state breaks the relations of the reduced coordinates "
