@@ -407,5 +407,5 @@ def ramped_constant_rate(l0: Values, l1: Values, rate: float,
         pieces = [(0.0, up), (ramp, np.zeros(3)), (stop - ramp, -up), (stop, np.zeros(3)), (end, None)]
         pieces = [p for i, p in enumerate(pieces) if i == 0 or p[0] > pieces[i - 1][0]]
         x = np.array([p[0] for p in pieces])
-        polys.append(PPoly(np.column_stack([p[1] for p in pieces[:-1]]), x))
+        polys.append(PPoly(np.column_stack([c for _, c in pieces[:-1] if c is not None]), x))
     return PiecewisePolynomialReel(polys, a, np.zeros(a.size))
