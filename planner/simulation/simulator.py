@@ -320,20 +320,23 @@ def _assemble(run: _Run, dense: DenseState, t: np.ndarray, ys: np.ndarray, t_ree
         reel=ev.reel, usk_fn=ev.usk, w_fn=ev.w, dense=dense, burns=tuple(run.burns))
 
 
-def tension_on_grid(trajectory: Trajectory, t_grid: np.ndarray) -> np.ndarray:
+def tension_on_grid(trajectory: Trajectory, t_grid: np.ndarray,
+                    states: np.ndarray | None = None) -> np.ndarray:
     """Tensions (N) ``(N, K)`` at arbitrary times from the dense state (the fine-grid tension check).
 
     At the final time the reel is sampled from the left, as in the integration. With unilateral
-    tethers each time's taut subsystem is solved and a slack tether's tension is zero.
+    tethers each time's taut subsystem is solved and a slack tether's tension is zero. ``states``
+    ``(N, 6 + 6 S)`` is the dense state at ``t_grid`` where the caller has it already
+    (``trajectory.dense.y(t_grid)``).
     """
     if trajectory.unilateral is not None:
         from planner.simulation.unilateral import unilateral_tension_on_grid
 
-        return unilateral_tension_on_grid(trajectory, t_grid)
+        return unilateral_tension_on_grid(trajectory, t_grid, states)
     t = np.asarray(t_grid, float)
     end = trajectory.dense.ends[-1]
     t_reel = np.where(t >= end, np.nextafter(end, -np.inf), t)
-    ys = trajectory.dense.y(t)
+    ys = trajectory.dense.y(t) if states is None else states
     length, ldot, lddot = trajectory.reel.profile(t_reel)
     S = trajectory.formation.n_satellites
     usk = inputs_on(trajectory.usk_fn, t_reel, 3)

@@ -441,9 +441,11 @@ def _assemble(run: _Run, pieces: list[_Piece], t_eval: np.ndarray | None, n_ref0
         reel=ev.reel, usk_fn=ev.usk, w_fn=ev.w, dense=dense, unilateral=record, burns=tuple(run.burns))
 
 
-def unilateral_tension_on_grid(trajectory: Trajectory, t_grid: np.ndarray) -> np.ndarray:
+def unilateral_tension_on_grid(trajectory: Trajectory, t_grid: np.ndarray,
+                               states: np.ndarray | None = None) -> np.ndarray:
     """Tensions (N) ``(N, K)`` of a unilateral run at arbitrary times: each time's taut subsystem
-    (the right limit at an event), zero for the slack tethers."""
+    (the right limit at an event), zero for the slack tethers. ``states``: the dense state at
+    ``t_grid`` if already evaluated."""
     record = trajectory.unilateral
     if record is None:
         raise ValueError("not a unilateral trajectory")
@@ -454,4 +456,5 @@ def unilateral_tension_on_grid(trajectory: Trajectory, t_grid: np.ndarray) -> np
     ev = Evaluator(trajectory.formation, trajectory.reel, trajectory.usk_fn, trajectory.w_fn,
                    record.max_condition)
     run = _Run(ev, record.restitution, 1e-10, 1.0)
-    return _tensions_at(run, t, trajectory.dense.y(t), t_reel, record.taut[idx])
+    ys = trajectory.dense.y(t) if states is None else states
+    return _tensions_at(run, t, ys, t_reel, record.taut[idx])

@@ -179,17 +179,33 @@ def _spans(t_days: np.ndarray, mask: np.ndarray) -> list[list[float]]:
     return spans
 
 
-def fine_tensions(traj: Trajectory, breaks_hill: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Sorted times (Hill) and tensions (N) of the verification's fine grid and around its extremes."""
-    t, _ = fine_grid(breaks_hill)
-    t = t[t <= traj.t[-1]]
-    T = tension_on_grid(traj, t)
-    tn, Tn = near_extremes(traj, breaks_hill, t, T)
+def fine_tensions(traj: Trajectory, breaks_hill: np.ndarray,
+                  grid: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Sorted times (Hill) and tensions (N) of the verification's fine grid and around its minima.
+
+    The grid is :func:`~planner.solving.verify.fine_grid` within the run; around each tether's local
+    minima on it :func:`~planner.solving.verify.near_extremes` samples densely (``minima_only``: a
+    replay judges the floor and the first slack, and no ceiling). ``grid`` is ``(t, T)`` of that grid
+    where the caller has evaluated it already (as :func:`grid_times` and
+    :func:`~planner.simulation.simulator.tension_on_grid` give it).
+    """
+    if grid is None:
+        t = grid_times(traj, breaks_hill)
+        T = tension_on_grid(traj, t)
+    else:
+        t, T = grid
+    tn, Tn = near_extremes(traj, breaks_hill, t, T, minima_only=True)
     keep = tn <= traj.t[-1]
     t_all = np.concatenate([t, tn[keep]])
     T_all = np.vstack([T, Tn[keep]])
     order = np.argsort(t_all, kind="stable")
     return t_all[order], T_all[order]
+
+
+def grid_times(traj: Trajectory, breaks_hill: np.ndarray) -> np.ndarray:
+    """The times of :func:`~planner.solving.verify.fine_grid` that the run reached (Hill)."""
+    t, _ = fine_grid(breaks_hill)
+    return t[t <= traj.t[-1]]
 
 
 def replay_in_model(solution: Solution, summary: dict[str, Any], model: ModelSpec, hold_cm: bool = False,

@@ -16,8 +16,10 @@ designed once per study), and measures on the verification's fine grid
   more than :data:`~planner.solving.fidelity.MAX_SWITCHES` times fails and counts as slack);
 - the largest libration angle; the final length error ``max_k |l_k(T) - l_k,plan(T)|`` (m) and the
   final spin error ``Omega(T) / Omega_plan(T) - 1``; the CM's largest distance from the planned CM path
-  (km) and the station-keeping delta-v (m/s): of the continuous feedback ``int |u| dt``, of the
-  impulsive burns ``sum_j |dv_j|`` (the delivered burns, each also recorded with its time);
+  (km; on the fine grid, refined across the two cells around its largest value) and the
+  station-keeping delta-v (m/s): of the continuous feedback ``int |u| dt`` (Gauss-Legendre on every
+  cell of the fine grid, :data:`DV_GAUSS_POINTS` points), of the impulsive burns ``sum_j |dv_j|``
+  (the delivered burns, each also recorded with its time);
 - each tension on :data:`BAND_POINTS` evenly spaced times (the percentile bands of the figures).
 
 With zero uncertainty and ``mode = "off"`` a sample is exactly the deterministic replay of
@@ -38,6 +40,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.polynomial import legendre
 
 from planner.errors import InputError, TetherplanError
 from planner.physics.constants import Units
@@ -49,9 +52,15 @@ from planner.simulation.impulsive import BurnSchedule, ImpulsiveTracker
 from planner.simulation.polyeval import ClampedPoly
 from planner.simulation.simulator import simulate, tension_on_grid
 from planner.simulation.trajectory import Trajectory
-from planner.solving.fidelity import MAX_SWITCHES, fine_tensions, first_slack_per_tether, solution_formation
+from planner.solving.fidelity import (
+    MAX_SWITCHES,
+    fine_tensions,
+    first_slack_per_tether,
+    grid_times,
+    solution_formation,
+)
 from planner.solving.solution import Solution
-from planner.solving.verify import initial_node_state, replay_commands, replay_inputs
+from planner.solving.verify import NEAR_SAMPLES, fine_grid, initial_node_state, replay_commands, replay_inputs
 from planner.studies.montecarlo_draws import draw_sample, perturbed_state
 
 BAND_POINTS = 101
@@ -59,6 +68,10 @@ BAND_POINTS = 101
 
 PATH_POINTS = 4001
 """Samples of the planned CM path behind the station keeping's spline (about 40 per day of deploy)."""
+
+DV_GAUSS_POINTS = 3
+"""Gauss-Legendre points per fine-grid cell of the continuous feedback's delta-v integral (its
+error about 1e-9 of the value on deploy, against the trapezoid rule's 2e-7 on the same grid)."""
 
 QUANTILES = (0.01, 0.05, 0.5, 0.95, 0.99)
 """Quantiles of every outcome reported in ``montecarlo.json``."""
@@ -114,6 +127,8 @@ class _Prepared:
     duration: float
     ticks: int
     burns: BurnSchedule | None
+    planned_R: np.ndarray
+    """The planned CM ``R`` ``(N, 3)`` on the fine grid (:func:`~planner.solving.verify.fine_grid`)."""
 
 
 def _load_solution(data: bytes) -> Solution:
@@ -145,7 +160,8 @@ def _prepared(study: MonteCarloStudy) -> _Prepared:
             burns = BurnSchedule.targeting(path, interval, duration)
         except ValueError as exc:
             raise InputError(f"{study.uncertainty.source}: station_keeping.interval_days: {exc}") from None
-    return _Prepared(solution, summary, nominal, planned, path, duration, ticks, burns)
+    planned_R = planned.sample(fine_grid(solution.breaks_hill)[0]).R
+    return _Prepared(solution, summary, nominal, planned, path, duration, ticks, burns, planned_R)
 
 
 def _reel_loop(study: MonteCarloStudy, prep: _Prepared) -> ReelLoop:
@@ -225,16 +241,18 @@ def run_sample(study: MonteCarloStudy, index: int) -> dict[str, Any]:
 def _outcomes(study: MonteCarloStudy, prep: _Prepared, traj: Trajectory, tracker: Any) -> dict[str, Any]:
     units = prep.nominal.units
     floor = float(prep.summary["tension_min_N"])
-    t, T = fine_tensions(traj, prep.solution.breaks_hill)
+    breaks = prep.solution.breaks_hill
+    # The dense output on the fine grid is evaluated once: for its tensions and the CM's deviation.
+    t_grid = grid_times(traj, breaks)
+    y_grid = traj.dense.y(t_grid)
+    t, T = fine_tensions(traj, breaks, (t_grid, tension_on_grid(traj, t_grid, y_grid)))
     firsts = [x for x in first_slack_per_tether(traj, t, T) if x is not None]
     if traj.first_slack_time is not None:
         firsts.append(float(traj.first_slack_time))
     first = None if not firsts else float(units.hill_to_days(min(firsts)))
-    ps, rs = prep.planned.sample(t), traj.sample(t)
     dv = 0.0
     if isinstance(tracker, HillTracker):
-        u = tracker.feedback_on(t, rs.R, rs.V)
-        dv = float(np.trapezoid(np.linalg.norm(u, axis=1), t)) * units.velocity_mps
+        dv = _feedback_delta_v(traj, tracker, t_grid) * units.velocity_mps
     elif traj.burns:
         dv = float(sum(np.linalg.norm(b.dv) for b in traj.burns)) * units.velocity_mps
     end = float(traj.t[-1])
@@ -248,11 +266,32 @@ def _outcomes(study: MonteCarloStudy, prep: _Prepared, traj: Trajectory, tracker
         "max_libration_deg": float(np.degrees(np.max(traj.derived.libration_rad))),
         "final_length_error_m": float(np.max(np.abs(final - planned_final))),
         "final_spin_error_fraction": spin / spin_plan - 1.0,
-        "max_cm_deviation_km": float(np.max(np.linalg.norm(rs.R - ps.R, axis=1))) * units.length_m / 1e3,
+        "max_cm_deviation_km": _max_cm_deviation(traj, prep, t_grid, y_grid[:, 0:3]) * units.length_m / 1e3,
         "sk_delta_v_mps": dv, "sk_burn_count": len(traj.burns)}
     for k, value in enumerate(mins):
         out[f"tether{k + 1}_min_over_floor"] = float(value)
     return out
+
+
+def _feedback_delta_v(traj: Trajectory, tracker: HillTracker, t_grid: np.ndarray) -> float:
+    """``int |u| dt`` (Hill units) of the continuous feedback: :data:`DV_GAUSS_POINTS`-point
+    Gauss-Legendre on every cell of the fine grid ``t_grid`` (sorted)."""
+    g, w = legendre.leggauss(DV_GAUSS_POINTS)
+    a, b = t_grid[:-1, None], t_grid[1:, None]
+    t = (0.5 * (a + b) + 0.5 * (b - a) * g[None, :]).ravel()
+    s = traj.sample(t)
+    u = np.linalg.norm(tracker.feedback_on(t, s.R, s.V), axis=1).reshape(a.size, g.size)
+    return float(np.sum(0.5 * (b - a) * w[None, :] * u))
+
+
+def _max_cm_deviation(traj: Trajectory, prep: _Prepared, t_grid: np.ndarray, R_grid: np.ndarray) -> float:
+    """``max |R - R_p|`` (Hill units) over the fine grid, refined at :data:`NEAR_SAMPLES` points
+    across the two cells around the grid's largest value."""
+    dev = np.linalg.norm(R_grid - prep.planned_R[:t_grid.size], axis=1)
+    i = int(np.argmax(dev))
+    t = np.linspace(t_grid[max(i - 1, 0)], t_grid[min(i + 1, t_grid.size - 1)], NEAR_SAMPLES)
+    near = np.linalg.norm(traj.sample(t).R - prep.planned.sample(t).R, axis=1)
+    return float(max(dev[i], np.max(near)))
 
 
 def burn_records(traj: Trajectory, units: Units) -> list[dict[str, Any]]:

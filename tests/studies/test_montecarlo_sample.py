@@ -22,7 +22,8 @@ import numpy as np
 import pytest
 
 from planner.problem.uncertainty import load_uncertainty
-from planner.studies.montecarlo import MonteCarloStudy, run_sample
+from planner.solving.verify import fine_grid
+from planner.studies.montecarlo import MonteCarloStudy, _prepared, fly, run_sample
 
 ROOT = Path(__file__).resolve().parents[2]
 DEPLOY = ROOT / "results" / "deploy"
@@ -44,12 +45,17 @@ BAND_MIDDLE = [1.7005710762938025e-07, -4.531415451524257e-08, -2.93940166254534
 BAND_END = [9.073945620873955e-07, -5.576205675028925e-07, 1.4468910549309286e-06]
 
 
-def test_a_deploy_sample_is_unchanged_to_the_integration_tolerance() -> None:
+@pytest.fixture(scope="module")
+def rigid_study() -> MonteCarloStudy:
     summary = (DEPLOY / "summary.json").read_text()
     unc = load_uncertainty(ROOT / "problems" / "uncertainty" / "default.toml", 3)
     unc = dataclasses.replace(unc, model=dataclasses.replace(unc.model, tethers="rigid"))
+    return MonteCarloStudy(unc, (DEPLOY / "solution.npz").read_bytes(), summary, "deploy")
+
+
+def test_a_deploy_sample_is_unchanged_to_the_integration_tolerance(rigid_study: MonteCarloStudy) -> None:
+    study, unc = rigid_study, rigid_study.uncertainty
     assert unc.rtol == 1e-8
-    study = MonteCarloStudy(unc, (DEPLOY / "solution.npz").read_bytes(), summary, "deploy")
     record = run_sample(study, 0)
     assert record["status"] == "ok"
     out = record["outcomes"]
@@ -61,3 +67,21 @@ def test_a_deploy_sample_is_unchanged_to_the_integration_tolerance() -> None:
     scale = float(np.max(np.abs(band)))
     np.testing.assert_allclose(band[:, 50], BAND_MIDDLE, rtol=0.0, atol=tol * scale)
     np.testing.assert_allclose(band[:, 100], BAND_END, rtol=0.0, atol=tol * scale)
+
+
+def test_the_delta_v_and_the_cm_deviation_are_those_of_a_twenty_times_finer_grid(
+        rigid_study: MonteCarloStudy) -> None:
+    """The feedback's ``int |u| dt`` (Gauss-Legendre on the fine grid's cells) and the CM's largest
+    deviation (the grid refined around its largest value) agree with the trapezoid rule and the
+    maximum on 600 points per mesh interval to 1e-8 and 1e-9 (the trapezoid rule and the maximum
+    on the fine grid itself are 2.5e-7 and 1.1e-7 off)."""
+    out = run_sample(rigid_study, 0)["outcomes"]
+    _, traj, tracker, _ = fly(rigid_study, 0)
+    prep = _prepared(rigid_study)
+    units = prep.nominal.units
+    t, _ = fine_grid(prep.solution.breaks_hill, 600)
+    s = traj.sample(t)
+    u = np.linalg.norm(tracker.feedback_on(t, s.R, s.V), axis=1)
+    assert out["sk_delta_v_mps"] == pytest.approx(float(np.trapezoid(u, t)) * units.velocity_mps, rel=1e-8)
+    dev = float(np.max(np.linalg.norm(s.R - prep.planned.sample(t).R, axis=1))) * units.length_m / 1e3
+    assert out["max_cm_deviation_km"] == pytest.approx(dev, rel=1e-9)
