@@ -41,7 +41,13 @@ def _subsets(candidates: np.ndarray) -> Iterator[np.ndarray]:
 
 def _best(candidates: np.ndarray, preferred: np.ndarray,
           violation: Callable[[np.ndarray], tuple[float, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
-    """The admissible subset closest to ``preferred`` (the least violating one if none is admissible)."""
+    """The admissible subset closest to ``preferred`` (the least violating one if none is admissible).
+
+    The preferred set itself is tried first: when it is admissible no other subset is closer.
+    """
+    viol, x = violation(preferred & candidates)
+    if viol == 0.0:
+        return preferred & candidates, x
     best_key: tuple[bool, int, float] | None = None
     best: tuple[np.ndarray, np.ndarray] | None = None
     for mask in _subsets(candidates):

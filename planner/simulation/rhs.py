@@ -16,7 +16,7 @@ from __future__ import annotations
 import functools
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 import casadi as ca
 import numpy as np
@@ -131,6 +131,7 @@ class Evaluator:
         self._id = self._iB + 3 * S * K
         self.calls = 0
         self._profile = scalar_profile(reel)
+        self._maps: dict[int, tuple[Any, Callable[[], None], np.ndarray, np.ndarray]] = {}
 
     def profile(self, t_reel: float) -> ReelValues:
         """The reel's ``(l, ldot, lddot)`` at one time (:func:`scalar_profile`)."""
@@ -157,6 +158,41 @@ class Evaluator:
         inp[-1] = t
         self._eval()
         self.calls += 1
+
+    def systems_on(self, t: np.ndarray, y: np.ndarray, t_reel: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The tension systems at ``m`` points at once, one mapped call of :func:`rhs_function`.
+
+        ``t``, ``t_reel`` ``(m,)`` and the states ``y`` ``(n, m)`` (as a dense output gives them);
+        returns ``A`` ``(m, K, K)``, ``b`` ``(m, K)``, the tether distances ``(m, K)`` and the reel
+        lengths ``(m, K)``, with the reel sampled as :meth:`evaluate` samples it. The station-keeping
+        inputs are left at zero: the tension system and the distances do not depend on them.
+        """
+        m, n, K = t.size, self.n_state, self.K
+        if m not in self._maps:
+            fn = rhs_function(self.formation)
+            buf, evaluate = fn.map(m).buffer()
+            inp = np.zeros((m, fn.size1_in(0)))  # C order (m, n) is CasADi's column-major (n, m)
+            res = np.zeros((m, fn.size1_out(0)))
+            buf.set_arg(0, inp.data)
+            buf.set_res(0, res.data)
+            self._maps[m] = (buf, evaluate, inp, res)
+        _, evaluate, inp, res = self._maps[m]
+        inp[:, 0:n] = y.T
+        for j in range(m):
+            length, ldot, lddot = self._profile(float(t_reel[j]))
+            inp[j, n:n + K] = length
+            inp[j, n + K:n + 2 * K] = ldot
+            inp[j, n + 2 * K:n + 3 * K] = lddot
+            if self.w is not None:
+                inp[j, n + 3 * K + 3:n + 3 * K + 3 + 3 * self.S] = np.asarray(
+                    self.w(float(t_reel[j])), float).reshape(3, self.S).ravel(order="F")
+        inp[:, -1] = t
+        evaluate()
+        self.calls += m
+        A = res[:, self._iA:self._ib].reshape(m, K, K).transpose(0, 2, 1)
+        return (A, res[:, self._ib:self._iB].copy(), res[:, self._id:self._id + K].copy(),
+                inp[:, n:n + K].copy())
 
     def matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(A, b, B)`` of the last evaluation."""

@@ -10,7 +10,9 @@ on the dense output. A sign change shorter than a ``1 / samples`` of a step can 
 Event functions follow the :func:`solve_ivp` conventions: ``event(t, y) -> float`` with optional
 ``direction`` (+1: rising, -1: falling, 0: both) and ``terminal`` attributes. A crossing is a
 strict change of sign from one sample to the next in the given direction, so an event function
-that starts at zero does not fire at the start.
+that starts at zero does not fire at the start. Where the events have a batched form
+(:data:`BatchEvents`: all of them at many points at once, as a mapped evaluation gives them), the
+samples of each step are evaluated together by it; the roots still call the events one by one.
 """
 
 from __future__ import annotations
@@ -24,6 +26,9 @@ from scipy.integrate import BDF, DOP853, LSODA, RK23, RK45, OdeSolution, Radau
 from scipy.optimize import brentq
 
 EventFn = Callable[[float, np.ndarray], float]
+BatchEvents = Callable[[np.ndarray, np.ndarray], np.ndarray]
+"""``batch(ts, ys) -> (n_events, m)``: every event function's value at the times ``ts`` ``(m,)`` and
+states ``ys`` ``(n, m)``, column ``j`` that of ``[event(ts[j], ys[:, j]) for event in events]``."""
 
 METHODS = {"RK23": RK23, "RK45": RK45, "DOP853": DOP853, "Radau": Radau, "BDF": BDF, "LSODA": LSODA}
 """The :func:`scipy.integrate.solve_ivp` methods by name."""
@@ -49,10 +54,11 @@ def _crossed(g0: float, g1: float, direction: float) -> bool:
 
 def integrate_to_event(fun: Callable[[float, np.ndarray], np.ndarray], t0: float, t1: float, y0: np.ndarray,
                        events: Sequence[EventFn], samples: int, method: str = "DOP853",
-                       **options: Any) -> StepResult:
+                       batch: BatchEvents | None = None, **options: Any) -> StepResult:
     """Integrate ``y' = fun(t, y)`` from ``t0`` to ``t1``, stopping at the first terminal event.
 
-    ``options`` go to the SciPy solver (``rtol``, ``atol``, ``max_step``). Raises
+    ``batch``, if given, evaluates the ``samples`` points of every step at once (the same values as
+    ``events``). ``options`` go to the SciPy solver (``rtol``, ``atol``, ``max_step``). Raises
     ``RuntimeError`` with the solver's message if a step fails.
     """
     if method not in METHODS:
@@ -69,9 +75,18 @@ def integrate_to_event(fun: Callable[[float, np.ndarray], np.ndarray], t0: float
         if solver.status == "failed":
             raise RuntimeError(message or "step failed")
         dense = solver.dense_output()
-        for tk in np.linspace(solver.t_old, solver.t, samples + 1)[1:]:
-            yk = solver.y if tk == solver.t else dense(tk)
-            g = [float(e(tk, yk)) for e in events]
+        tks = np.linspace(solver.t_old, solver.t, samples + 1)[1:]
+        g_all = None
+        if batch is not None:
+            yks = np.asarray(dense(tks)).reshape(-1, tks.size)
+            yks[:, -1] = solver.y  # the step's end itself, not its interpolant
+            g_all = np.asarray(batch(tks, yks), float).T.tolist()
+        for j, tk in enumerate(tks):
+            if g_all is None:
+                yk = solver.y if tk == solver.t else dense(tk)
+                g = [float(e(tk, yk)) for e in events]
+            else:
+                g = g_all[j]
             hit = [i for i in range(len(events)) if _crossed(g_prev[i], g[i], directions[i])]
             found = {i: _root(events[i], dense, tp, tk) for i in hit}
             stop = min((found[i] for i in hit if terminal[i]), default=None)

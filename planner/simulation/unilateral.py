@@ -40,7 +40,7 @@ from planner.problem.reels import ReelProfile
 from planner.simulation import contact
 from planner.simulation.dense import DenseState, pack_state, unpack_states
 from planner.simulation.rhs import CmBurns, CmFeedback, Evaluator, UskFn, WFn, mapped_systems
-from planner.simulation.stepping import integrate_to_event
+from planner.simulation.stepping import BatchEvents, integrate_to_event
 from planner.simulation.trajectory import (
     FINE_PER_STEP,
     CmBurn,
@@ -111,8 +111,9 @@ class _Run:
         if taut.all():
             return ev.solve(A, b, t)
         T = np.zeros(ev.K)
-        if taut.any():
-            T[taut] = ev.solve(A[np.ix_(taut, taut)], b[taut], t)
+        idx = np.flatnonzero(taut)
+        if idx.size:
+            T[idx] = ev.solve(A[idx[:, None], idx], b[idx], t)
         return T
 
     def rhs(self, t: float, y: np.ndarray, t_reel: float, taut: np.ndarray) -> np.ndarray:
@@ -146,6 +147,23 @@ class _Run:
 
         return [make(k) for k in range(self.ev.K)]
 
+    def event_batch(self, taut: np.ndarray, reel_end: float) -> BatchEvents:
+        """:meth:`events` at many points at once (:data:`~planner.simulation.stepping.BatchEvents`):
+        one mapped evaluation of the tension systems, each taut subsystem solved as in :meth:`tensions`."""
+        left = _left(reel_end)
+        idx = np.flatnonzero(taut)
+
+        def values(ts: np.ndarray, ys: np.ndarray) -> np.ndarray:
+            tr = np.where(ts < reel_end, ts, left)
+            A, b, dist, length = self.ev.systems_on(ts, ys, tr)
+            T = np.zeros((ts.size, self.ev.K))
+            if idx.size:
+                for j in range(ts.size):
+                    T[j, idx] = self.ev.solve(A[j][idx[:, None], idx], b[j, idx], float(ts[j]))
+            return np.where(taut, T + self.tol_T, dist - (1.0 + self.band) * length).T
+
+        return values
+
     def settle(self, t: float, y: np.ndarray, t_reel: float, preferred: np.ndarray
                ) -> tuple[np.ndarray, np.ndarray]:
         """Apply any impact at ``(t, y)`` and choose the taut set; returns ``(y, J)``."""
@@ -153,7 +171,7 @@ class _Run:
         y = self._correct_drift(t, y, t_reel)
         A, b, B = ev.matrices()
         dist, rates = ev.lengths_and_rates()
-        length, ldot, _ = ev.reel.profile(t_reel)
+        length, ldot, _ = ev.profile(t_reel)
         gap, u = dist - length, rates - ldot
         at = self.taut | (gap >= -0.5 * self.band * length)
         J = np.zeros(ev.K)
@@ -191,7 +209,7 @@ class _Run:
         ev.evaluate(t, y, t_reel)
         A, _, B = ev.matrices()
         dist, rates = ev.lengths_and_rates()
-        u = rates - ev.reel.profile(t_reel)[1]
+        u = rates - ev.profile(t_reel)[1]
         fix = self.taut & (np.abs(u) < self.v_drift) & (u != 0.0)
         if not fix.any():
             return y
@@ -244,6 +262,15 @@ def _start(run: _Run, y: np.ndarray) -> None:
     run.switch(0.0, dist - length >= -0.5 * run.band * length)
 
 
+def _with_user_events(batch: BatchEvents, user: Sequence[EventFn]) -> BatchEvents:
+    """The tethers' batched events followed by the user's, evaluated one point at a time."""
+    def values(ts: np.ndarray, ys: np.ndarray) -> np.ndarray:
+        rows = [[float(e(float(t), ys[:, j])) for j, t in enumerate(ts)] for e in user]
+        return np.vstack([batch(ts, ys), np.array(rows)])
+
+    return values
+
+
 def _integrate_segment(run: _Run, seg: tuple[float, float], y: np.ndarray, opts: dict[str, Any],
                        user: Sequence[EventFn], pieces: list[_Piece], max_switches: int
                        ) -> tuple[np.ndarray, bool]:
@@ -255,8 +282,11 @@ def _integrate_segment(run: _Run, seg: tuple[float, float], y: np.ndarray, opts:
         taut = run.taut.copy()
         left = _left(b)
         try:
+            batch = run.event_batch(taut, b)
+            if user:
+                batch = _with_user_events(batch, user)
             sol = integrate_to_event(_piece_rhs(run, taut, b), t0, b, y, [*run.events(taut, b), *user],
-                                     FINE_PER_STEP, **opts)
+                                     FINE_PER_STEP, batch=batch, **opts)
         except RuntimeError as exc:
             raise SolveError(f"simulation failed after t = {t0:.6g} (Hill time): {exc}") from exc
         t_e, y = float(sol.t[-1]), sol.y[:, -1]

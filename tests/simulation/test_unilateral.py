@@ -322,3 +322,26 @@ def test_committed_plans_replay_unchanged_with_unilateral_tethers(name: str) -> 
     assert uni.min_tension_N > 0.0
     assert np.abs(uni.r - rigid.r).max() < 1e-7 * rigid.l.max()
     assert uni.T_N == pytest.approx(rigid.T_N, rel=1e-6)
+
+
+def test_batched_events_are_the_events_point_by_point() -> None:
+    # The unilateral events at several points of a spinning triangle with one tether slack and two
+    # taut, through the mapped evaluation and one point at a time: the same values to rounding.
+    from planner.simulation.dense import pack_state
+    from planner.simulation.rhs import Evaluator
+    from planner.simulation.unilateral import _Run
+
+    s0 = _state(3.0)
+    ev = Evaluator(TRI, _hold(1000.0), None, None, 1e10)
+    run = _Run(ev, 0.0, 1e-10, 1.0)
+    run.tol_T = 1e-6
+    y0 = pack_state(s0.R, s0.V, s0.r, s0.v)
+    rng = np.random.default_rng(5)
+    ys = y0[:, None] * (1.0 + 1e-3 * rng.standard_normal((y0.size, 8)))
+    ts = np.linspace(0.1, 0.2, 8)
+    taut = np.array([True, False, True])
+    events = run.events(taut, 0.15)
+    batched = run.event_batch(taut, 0.15)(ts, ys)
+    one_by_one = np.array([[e(float(t), ys[:, j]) for j, t in enumerate(ts)] for e in events])
+    assert batched.shape == (3, 8)
+    np.testing.assert_allclose(batched, one_by_one, rtol=1e-12, atol=1e-12 * np.max(np.abs(one_by_one)))
