@@ -92,17 +92,29 @@ class CmHold:
 def scalar_profile(reel: ReelProfile) -> Callable[[float], ReelValues]:
     """``reel.profile`` at one time, by :class:`~planner.simulation.polyeval.IndexedPoly` for a
     :class:`~planner.problem.reels.PiecewisePolynomialReel` (the same values to rounding)."""
-    if not isinstance(reel, PiecewisePolynomialReel):
-        return reel.profile
-    fast = IndexedPoly(reel.polynomial, exact=False)
-    t_end = reel.t_end
-    hold = reel.profile(t_end)
+    flat = flat_profile(reel)
+    K = reel.n_tethers
 
     def profile(t: float) -> ReelValues:
+        v = flat(t)
+        return v[0:K], v[K:2 * K], v[2 * K:3 * K]
+
+    return profile
+
+
+def flat_profile(reel: ReelProfile) -> Callable[[float], np.ndarray]:
+    """:func:`scalar_profile` as one vector ``(l, ldot, lddot)`` ``(3 K,)``, a fresh array per call
+    (the layout of the right-hand side's inputs)."""
+    if not isinstance(reel, PiecewisePolynomialReel):
+        return lambda t: np.concatenate([np.ravel(x) for x in reel.profile(t)])
+    fast = IndexedPoly(reel.polynomial, exact=False)
+    t_end = reel.t_end
+    hold = np.concatenate([np.ravel(x) for x in reel.profile(t_end)])
+
+    def profile(t: float) -> np.ndarray:
         if t >= t_end:
-            return hold[0].copy(), hold[1].copy(), hold[2].copy()
-        v = fast(max(t, 0.0))
-        return v[0], v[1], v[2]
+            return hold.copy()
+        return fast(max(t, 0.0)).ravel()
 
     return profile
 
@@ -129,8 +141,13 @@ class Evaluator:
         self._iA, self._ib = n, n + K * K
         self._iB = self._ib + K
         self._id = self._iB + 3 * S * K
+        # Views of the output buffer, filled in place by every evaluation.
+        self._A = self.out[self._iA:self._ib].reshape(K, K, order="F")
+        self._b = self.out[self._ib:self._iB]
+        self._B = self.out[self._iB:self._id].reshape(3 * S, K, order="F")
         self.calls = 0
         self._profile = scalar_profile(reel)
+        self._flat = flat_profile(reel)
         self._maps: dict[int, tuple[Any, Callable[[], None], np.ndarray, np.ndarray]] = {}
 
     def profile(self, t_reel: float) -> ReelValues:
@@ -140,18 +157,16 @@ class Evaluator:
     def evaluate(self, t: float, y: np.ndarray, t_reel: float) -> None:
         """Fill ``self.out`` for state ``y`` at time ``t`` with the reel and thrust sampled at ``t_reel``."""
         n, K = self.n_state, self.K
-        length, ldot, lddot = self._profile(t_reel)
+        o = n + 3 * K
         inp = self.inp
         inp[0:n] = y
-        inp[n:n + K] = length
-        inp[n + K:n + 2 * K] = ldot
-        inp[n + 2 * K:n + 3 * K] = lddot
+        inp[n:o] = self._flat(t_reel)
         # The thrust inputs are sampled on the same side of a breakpoint as the reel.
-        if self.usk is not None:
-            inp[n + 3 * K:n + 3 * K + 3] = np.ravel(self.usk(t_reel))
         if self.cm_hold is not None:
-            base = inp[n + 3 * K:n + 3 * K + 3] if self.usk is not None else 0.0
-            inp[n + 3 * K:n + 3 * K + 3] = base + self.cm_hold.feedback(t, y[0:3], y[3:6])
+            fb = self.cm_hold.feedback(t, y[0:3], y[3:6])
+            inp[o:o + 3] = fb if self.usk is None else np.ravel(self.usk(t_reel)) + fb
+        elif self.usk is not None:
+            inp[o:o + 3] = np.ravel(self.usk(t_reel))
         if self.w is not None:
             inp[n + 3 * K + 3:n + 3 * K + 3 + 3 * self.S] = np.asarray(self.w(t_reel), float).reshape(
                 3, self.S).ravel(order="F")
@@ -195,11 +210,8 @@ class Evaluator:
                 inp[:, n:n + K].copy())
 
     def matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(A, b, B)`` of the last evaluation."""
-        K = self.K
-        A = self.out[self._iA:self._ib].reshape(K, K, order="F")
-        B = self.out[self._iB:self._id].reshape(3 * self.S, K, order="F")
-        return A, self.out[self._ib:self._iB], B
+        """``(A, b, B)`` of the last evaluation (views of the output buffer)."""
+        return self._A, self._b, self._B
 
     def lengths_and_rates(self) -> tuple[np.ndarray, np.ndarray]:
         """Current tether distances (m) and their rates (m per Hill time) of the last evaluation."""

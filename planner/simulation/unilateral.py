@@ -103,20 +103,22 @@ class _Run:
     def solve(self, t: float) -> Any:
         return lambda A, rhs: self.ev.solve(A, rhs, t)
 
-    def tensions(self, t: float, y: np.ndarray, t_reel: float, taut: np.ndarray) -> np.ndarray:
-        """Tensions (kg m n^2) of the taut subsystem, zero for the slack tethers (evaluates ``y``)."""
+    def tensions(self, t: float, y: np.ndarray, t_reel: float, taut: np.ndarray | None) -> np.ndarray:
+        """Tensions (kg m n^2) of the taut subsystem, zero for the slack tethers (evaluates ``y``).
+
+        ``taut`` holds the indices of the taut tethers, ``None`` when all are taut."""
         ev = self.ev
         ev.evaluate(t, y, t_reel)
         A, b, _ = ev.matrices()
-        if taut.all():
+        if taut is None:
             return ev.solve(A, b, t)
         T = np.zeros(ev.K)
-        idx = np.flatnonzero(taut)
-        if idx.size:
-            T[idx] = ev.solve(A[idx[:, None], idx], b[idx], t)
+        if taut.size:
+            T[taut] = ev.solve(A[taut[:, None], taut], b[taut], t)
         return T
 
-    def rhs(self, t: float, y: np.ndarray, t_reel: float, taut: np.ndarray) -> np.ndarray:
+    def rhs(self, t: float, y: np.ndarray, t_reel: float, taut: np.ndarray | None) -> np.ndarray:
+        """``y'`` with the tensions of the taut tethers (:meth:`tensions`)."""
         T = self.tensions(t, y, t_reel, taut)
         ydot = self.ev.out[0:self.ev.n_state].copy()
         ydot[6 + 3 * self.ev.S:] += self.ev.matrices()[2] @ T
@@ -126,12 +128,13 @@ class _Run:
         """Terminal events of one piece: taut tensions through ``-tau``, slack gaps to ``(1 + band) l``."""
         cache: dict[str, Any] = {}
         left = _left(reel_end)
+        idx = _taut_indices(taut)
 
         def values(t: float, y: np.ndarray) -> np.ndarray:
             key = (t, y.tobytes())
             if cache.get("key") != key:
                 tr = t if t < reel_end else left
-                T = self.tensions(t, y, tr, taut)
+                T = self.tensions(t, y, tr, idx)
                 length = self.ev.profile(tr)[0]
                 gap = self.ev.lengths_and_rates()[0] - (1.0 + self.band) * length
                 cache["key"], cache["g"] = key, np.where(taut, T + self.tol_T, gap)
@@ -245,9 +248,15 @@ def _tension_scale(ev: Evaluator, y: np.ndarray) -> float:
     return scale if scale > 0.0 else 1.0
 
 
+def _taut_indices(taut: np.ndarray) -> np.ndarray | None:
+    """The indices of the taut tethers, ``None`` when all are (the form :meth:`_Run.tensions` takes)."""
+    return None if taut.all() else np.flatnonzero(taut)
+
+
 def _piece_rhs(run: _Run, taut: np.ndarray, reel_end: float) -> Any:
     left = _left(reel_end)
-    return lambda t, x: run.rhs(t, x, t if t < reel_end else left, taut)
+    idx = _taut_indices(taut)
+    return lambda t, x: run.rhs(t, x, t if t < reel_end else left, idx)
 
 
 def _start(run: _Run, y: np.ndarray) -> None:
