@@ -40,10 +40,12 @@ class IndexedPoly:
     _c: list[list[list[float]]] = field(init=False, repr=False)
     _a: np.ndarray = field(init=False, repr=False)
     _shape: tuple[int, ...] = field(init=False, repr=False)
+    _last: int = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         c = np.asarray(self.poly.c, float)
         object.__setattr__(self, "_x", [float(x) for x in self.poly.x])
+        object.__setattr__(self, "_last", len(self.poly.x) - 2)
         # Lowest power first: [i][m] holds the coefficients of s^m on interval i.
         flat = np.ascontiguousarray(c[::-1].reshape(c.shape[0], c.shape[1], -1).transpose(1, 0, 2))
         object.__setattr__(self, "_a", flat)
@@ -52,13 +54,15 @@ class IndexedPoly:
 
     def __call__(self, t: float) -> np.ndarray:
         x = self._x
-        i = min(max(bisect.bisect_right(x, t) - 1, 0), len(x) - 2)
+        i = bisect.bisect_right(x, t) - 1
+        i = 0 if i < 0 else self._last if i > self._last else i
         s = t - x[i]
         if not self.exact:
+            a = self._a[i]
             z = [1.0]
-            for _ in range(self._a.shape[1] - 1):
+            for _ in range(a.shape[0] - 1):
                 z.append(z[-1] * s)
-            return (np.array(z) @ self._a[i]).reshape(self._shape)
+            return (np.array(z) @ a).reshape(self._shape)
         c = self._c[i]
         res = c[0]
         zz = 1.0
@@ -86,7 +90,8 @@ class ClampedPoly:
         object.__setattr__(self, "_hi", float(self.poly.x[-1]))
 
     def __call__(self, t: float) -> np.ndarray:
-        return self._fast(min(max(float(t), self._lo), self._hi))
+        t = float(t)
+        return self._fast(self._lo if t < self._lo else self._hi if t > self._hi else t)
 
     def on(self, t: np.ndarray) -> np.ndarray:
         """Values ``(N, n)`` at the times ``t`` ``(N,)``."""
