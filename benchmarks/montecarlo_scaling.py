@@ -22,7 +22,7 @@ own model for the planned CM path).
 process (after the one-off preparation): the median CPU time (``time.process_time``, what a sample
 costs on a shared machine) and wall time of :func:`~planner.studies.montecarlo.run_sample`, split
 into the flight (the closed-loop simulation, :func:`~planner.studies.montecarlo.fly`, timed on its
-own, with the compilation of the sample's right-hand side) and the outcomes (the rest: fine-grid
+own, with the compilation of the sample's right-hand side and its maps) and the outcomes (the rest: fine-grid
 tensions, CM deviation, delta-v, tension bands), with each sample's status, right-hand-side calls
 and integration segments. ``--rigid`` makes the truth
 model's tethers rigid, so a sample whose unilateral tethers would chatter and fail still runs its
@@ -47,7 +47,7 @@ import numpy as np
 from machine_info import machine_summary
 
 from planner.problem.uncertainty import load_uncertainty
-from planner.simulation.rhs import rhs_function
+from planner.simulation.rhs import mapped_function, rhs_function
 from planner.studies.montecarlo import MonteCarloStudy, _prepared, fly, run_sample
 from planner.surfaces.montecarlo import run_montecarlo
 
@@ -94,16 +94,21 @@ def _cpu_wall(fn: Any) -> tuple[float, float, Any]:
     return time.process_time() - c0, time.perf_counter() - w0, value
 
 
+def _clear_compiled() -> None:
+    rhs_function.cache_clear()
+    mapped_function.cache_clear()
+
+
 def sample_timing(study: MonteCarloStudy, label: str, first: int = 0) -> str:
     """Median CPU and wall time of :data:`TIMED_SAMPLES` single samples with their breakdown (markdown)."""
     prep_cpu, _, _ = _cpu_wall(lambda: _prepared(study))
     rows = []
     for i in range(first, first + TIMED_SAMPLES):
-        # Each sample's formation (its drawn masses and areas) compiles its own right-hand side; the
-        # cache is cleared before both timings, so that the flight includes that compilation.
-        rhs_function.cache_clear()
+        # Each sample's formation (its drawn masses and areas) compiles its own right-hand side and
+        # its maps; the caches are cleared before both timings, so that the flight includes that.
+        _clear_compiled()
         cpu, wall, record = _cpu_wall(lambda i=i: run_sample(study, i))
-        rhs_function.cache_clear()
+        _clear_compiled()
         try:
             fly_cpu, _, (_, traj, _, _) = _cpu_wall(lambda i=i: fly(study, i))
             calls, segments = traj.rhs_calls, len(traj.dense.solutions)

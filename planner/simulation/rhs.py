@@ -186,7 +186,7 @@ class Evaluator:
         m, n, K = t.size, self.n_state, self.K
         if m not in self._maps:
             fn = rhs_function(self.formation)
-            buf, evaluate = fn.map(m).buffer()
+            buf, evaluate = mapped_function(self.formation, m).buffer()
             inp = np.zeros((m, fn.size1_in(0)))  # C order (m, n) is CasADi's column-major (n, m)
             res = np.zeros((m, fn.size1_out(0)))
             buf.set_arg(0, inp.data)
@@ -274,12 +274,20 @@ MAP_CHUNK = 512
 """Samples per call of the mapped right-hand side in :func:`mapped_systems`."""
 
 
-def _mapped(fn: ca.Function, p: np.ndarray) -> np.ndarray:
-    """``fn`` at every row of ``p`` ``(N, n)``: ``(N, n_out)``, by a map of :data:`MAP_CHUNK` samples
-    evaluated in place on NumPy buffers (no conversion of large matrices to and from CasADi's)."""
+@functools.lru_cache(maxsize=32)
+def mapped_function(formation: fm.Formation, m: int) -> ca.Function:
+    """:func:`rhs_function` mapped over ``m`` samples (built once per formation and size)."""
+    return rhs_function(formation).map(m)
+
+
+def _mapped(formation: fm.Formation, p: np.ndarray) -> np.ndarray:
+    """:func:`rhs_function` at every row of ``p`` ``(N, n)``: ``(N, n_out)``, by a map of
+    :data:`MAP_CHUNK` samples evaluated in place on NumPy buffers (no conversion of large matrices to
+    and from CasADi's)."""
+    fn = rhs_function(formation)
     N = p.shape[0]
     M = min(MAP_CHUNK, max(N, 1))
-    buf, evaluate = fn.map(M).buffer()
+    buf, evaluate = mapped_function(formation, M).buffer()
     inp = np.zeros((M, fn.size1_in(0)))  # C order (M, n) is CasADi's column-major (n, M)
     res = np.zeros((M, fn.size1_out(0)))
     buf.set_arg(0, inp.data)
@@ -318,7 +326,7 @@ def mapped_systems(formation: fm.Formation, y: np.ndarray, length: np.ndarray, l
             raise ValueError("a time-dependent force model needs the sample times")
         t = np.zeros(N)
     p = np.hstack([y, length, ldot, lddot, usk, w, np.reshape(t, (N, 1))])
-    out = _mapped(rhs_function(formation), p)
+    out = _mapped(formation, p)
     i0 = y.shape[1]
     A = out[:, i0:i0 + K * K].reshape(N, K, K).transpose(0, 2, 1)
     return A, out[:, i0 + K * K:i0 + K * K + K]
