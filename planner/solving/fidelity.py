@@ -181,20 +181,20 @@ def _spans(t_days: np.ndarray, mask: np.ndarray) -> list[list[float]]:
 
 def fine_tensions(traj: Trajectory, breaks_hill: np.ndarray,
                   grid: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Sorted times (Hill) and tensions (N) of the verification's fine grid and around its minima.
+    """Sorted times (Hill) and tensions (N) of the verification's fine grid and around its extremes.
 
     The grid is :func:`~planner.solving.verify.fine_grid` within the run; around each tether's local
-    minima on it :func:`~planner.solving.verify.near_extremes` samples densely (``minima_only``: a
-    replay judges the floor and the first slack, and no ceiling). ``grid`` is ``(t, T)`` of that grid
-    where the caller has evaluated it already (as :func:`grid_times` and
-    :func:`~planner.simulation.simulator.tension_on_grid` give it).
+    extremes on it :func:`~planner.solving.verify.near_extremes` samples densely, of a run of equal
+    values (a slack unilateral tether's zero tension) around its two ends only (``flat_ends_only``).
+    ``grid`` is ``(t, T)`` of that grid where the caller has evaluated it already (as
+    :func:`grid_times` and :func:`~planner.simulation.simulator.tension_on_grid` give it).
     """
     if grid is None:
         t = grid_times(traj, breaks_hill)
         T = tension_on_grid(traj, t)
     else:
         t, T = grid
-    tn, Tn = near_extremes(traj, breaks_hill, t, T, minima_only=True)
+    tn, Tn = near_extremes(traj, breaks_hill, t, T, flat_ends_only=True)
     keep = tn <= traj.t[-1]
     t_all = np.concatenate([t, tn[keep]])
     T_all = np.vstack([T, Tn[keep]])

@@ -233,31 +233,32 @@ NEAR_SAMPLES = 33
 """Samples across the two grid cells around each local extreme of the grid (:func:`near_extremes`)."""
 
 
-def extreme_picks(t: np.ndarray, T: np.ndarray, minima_only: bool = False) -> np.ndarray:
+def extreme_picks(t: np.ndarray, T: np.ndarray, flat_ends_only: bool = False) -> np.ndarray:
     """Times of every local minimum and maximum of each tether's tension on the grid ``t``.
 
     ``t`` (any order, duplicates allowed) and ``T`` ``(len(t), K)``; in time order, a point is a
     local minimum of tether ``k`` when no neighbour is lower (the first and last points compare
     with their one neighbour), and likewise for maxima. Returns the sorted unique times.
 
-    With ``minima_only`` only the local minima are picked, and of a run of equal values (a slack
-    unilateral tether's zero tension) only its two ends: a point with both neighbours equal to it
-    shows no dip on the grid, while each end of the run borders the change (a slack event, a
-    re-tautening) that the cells around it contain.
+    With ``flat_ends_only``, of a run of equal values (a slack unilateral tether's zero tension)
+    only its two ends are picked: a point with both neighbours equal to it shows no extreme on the
+    grid, while each end of the run borders the change (a slack event, a re-tautening) that the
+    cells around it contain.
     """
     order = np.argsort(t, kind="stable")
     ts, Ts = t[order], T[order]
     prev, after = np.vstack([Ts[:1], Ts[:-1]]), np.vstack([Ts[1:], Ts[-1:]])  # the ends: themselves
     lows = (Ts <= prev) & (Ts <= after)
-    if minima_only:
-        return np.unique(ts[(lows & ~((Ts == prev) & (Ts == after))).any(axis=1)])
     highs = (Ts >= prev) & (Ts >= after)
-    return np.unique(ts[(lows | highs).any(axis=1)])
+    picked = lows | highs
+    if flat_ends_only:
+        picked &= ~((Ts == prev) & (Ts == after))
+    return np.unique(ts[picked.any(axis=1)])
 
 
 def near_extremes(traj: Trajectory, breaks_hill: np.ndarray, t: np.ndarray, T: np.ndarray,
                   per_interval: int = FINE_PER_INTERVAL,
-                  minima_only: bool = False) -> tuple[np.ndarray, np.ndarray]:
+                  flat_ends_only: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Times and tensions ``(M,), (M, K)`` sampled densely around the grid's local extremes.
 
     The minimum of a smooth tension between grid points can lie below every grid value (by
@@ -267,11 +268,11 @@ def near_extremes(traj: Trajectory, breaks_hill: np.ndarray, t: np.ndarray, T: n
     mesh interval) are sampled at :data:`NEAR_SAMPLES` points. (Sampling only around the four
     lowest grid values per tether missed a dip to 0.986 of the floor in robustness case 44, a
     plan riding the floor in several intervals: the dip's grid values, 1.0015 of the floor,
-    were the sixth lowest.) With ``minima_only`` only around the minima, as
-    :func:`extreme_picks` picks them (where no ceiling is checked: the least tension and the first
-    slack).
+    were the sixth lowest; and around the maxima too, since on a grid too coarse for the tension's
+    oscillation the cells around a maximum can hold the lowest dip.) ``flat_ends_only`` as in
+    :func:`extreme_picks`.
     """
-    picks = extreme_picks(t, T, minima_only)
+    picks = extreme_picks(t, T, flat_ends_only)
     n = breaks_hill.size - 1
     i = np.clip(np.searchsorted(breaks_hill, picks, side="right") - 1, 0, n - 1)
     a, b = breaks_hill[i], np.nextafter(breaks_hill[i + 1], -np.inf)

@@ -205,15 +205,17 @@ def test_extreme_picks_find_every_local_extreme_not_only_the_lowest() -> None:
     np.testing.assert_array_equal(picks, [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 11])
 
 
-def test_minima_picks_skip_the_maxima_and_the_inside_of_a_flat_run() -> None:
-    """With ``minima_only`` the same dips are picked, no maximum, and of a run of equal values (a
-    slack unilateral tether's zero tension) only its ends, which border the slack event and the
-    re-tautening."""
+def test_flat_ends_only_skips_the_inside_of_a_run_of_equal_values() -> None:
+    """Of a run of equal values (a slack unilateral tether's zero tension) only its ends are picked,
+    which border the slack event and the re-tautening; the other extremes are those of the plain
+    picks."""
     t = np.arange(12.0)
     low = np.array([1.2, 1.0008, 1.2, 1.0008, 1.2, 1.0009, 1.2, 1.0009, 1.2, 1.0015, 1.0016, 1.3])
     slack = np.array([3.0, 2.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.5, 2.5, 2.0, 2.2])
     perm = np.random.default_rng(3).permutation(t.size)
-    for T, picks in ((low, [1, 3, 5, 7, 9]), (slack, [3, 7, 10])):
-        np.testing.assert_array_equal(vf.extreme_picks(t[perm], T[perm, None], minima_only=True), picks)
+    plain = vf.extreme_picks(t[perm], low[perm, None])
+    np.testing.assert_array_equal(vf.extreme_picks(t[perm], low[perm, None], flat_ends_only=True), plain)
+    np.testing.assert_array_equal(vf.extreme_picks(t[perm], slack[perm, None], flat_ends_only=True),
+                                  [0, 3, 7, 9, 10, 11])
     # Without it every point of the flat run is both a minimum and a maximum.
     assert set(range(3, 8)) <= set(vf.extreme_picks(t, slack[:, None]).tolist())
