@@ -16,7 +16,7 @@ from __future__ import annotations
 import functools
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 import casadi as ca
 import numpy as np
@@ -92,17 +92,29 @@ class CmHold:
 def scalar_profile(reel: ReelProfile) -> Callable[[float], ReelValues]:
     """``reel.profile`` at one time, by :class:`~planner.simulation.polyeval.IndexedPoly` for a
     :class:`~planner.problem.reels.PiecewisePolynomialReel` (the same values to rounding)."""
-    if not isinstance(reel, PiecewisePolynomialReel):
-        return reel.profile
-    fast = IndexedPoly(reel.polynomial, exact=False)
-    t_end = reel.t_end
-    hold = reel.profile(t_end)
+    flat = flat_profile(reel)
+    K = reel.n_tethers
 
     def profile(t: float) -> ReelValues:
+        v = flat(t)
+        return v[0:K], v[K:2 * K], v[2 * K:3 * K]
+
+    return profile
+
+
+def flat_profile(reel: ReelProfile) -> Callable[[float], np.ndarray]:
+    """:func:`scalar_profile` as one vector ``(l, ldot, lddot)`` ``(3 K,)``, a fresh array per call
+    (the layout of the right-hand side's inputs)."""
+    if not isinstance(reel, PiecewisePolynomialReel):
+        return lambda t: np.concatenate([np.ravel(x) for x in reel.profile(t)])
+    fast = IndexedPoly(reel.polynomial, exact=False)
+    t_end = reel.t_end
+    hold = np.concatenate([np.ravel(x) for x in reel.profile(t_end)])
+
+    def profile(t: float) -> np.ndarray:
         if t >= t_end:
-            return hold[0].copy(), hold[1].copy(), hold[2].copy()
-        v = fast(max(t, 0.0))
-        return v[0], v[1], v[2]
+            return hold.copy()
+        return fast(max(t, 0.0)).ravel()
 
     return profile
 
@@ -129,8 +141,14 @@ class Evaluator:
         self._iA, self._ib = n, n + K * K
         self._iB = self._ib + K
         self._id = self._iB + 3 * S * K
+        # Views of the output buffer, filled in place by every evaluation.
+        self._A = self.out[self._iA:self._ib].reshape(K, K, order="F")
+        self._b = self.out[self._ib:self._iB]
+        self._B = self.out[self._iB:self._id].reshape(3 * S, K, order="F")
         self.calls = 0
         self._profile = scalar_profile(reel)
+        self._flat = flat_profile(reel)
+        self._maps: dict[int, tuple[Any, Callable[[], None], np.ndarray, np.ndarray]] = {}
 
     def profile(self, t_reel: float) -> ReelValues:
         """The reel's ``(l, ldot, lddot)`` at one time (:func:`scalar_profile`)."""
@@ -139,18 +157,16 @@ class Evaluator:
     def evaluate(self, t: float, y: np.ndarray, t_reel: float) -> None:
         """Fill ``self.out`` for state ``y`` at time ``t`` with the reel and thrust sampled at ``t_reel``."""
         n, K = self.n_state, self.K
-        length, ldot, lddot = self._profile(t_reel)
+        o = n + 3 * K
         inp = self.inp
         inp[0:n] = y
-        inp[n:n + K] = length
-        inp[n + K:n + 2 * K] = ldot
-        inp[n + 2 * K:n + 3 * K] = lddot
+        inp[n:o] = self._flat(t_reel)
         # The thrust inputs are sampled on the same side of a breakpoint as the reel.
-        if self.usk is not None:
-            inp[n + 3 * K:n + 3 * K + 3] = np.ravel(self.usk(t_reel))
         if self.cm_hold is not None:
-            base = inp[n + 3 * K:n + 3 * K + 3] if self.usk is not None else 0.0
-            inp[n + 3 * K:n + 3 * K + 3] = base + self.cm_hold.feedback(t, y[0:3], y[3:6])
+            fb = self.cm_hold.feedback(t, y[0:3], y[3:6])
+            inp[o:o + 3] = fb if self.usk is None else np.ravel(self.usk(t_reel)) + fb
+        elif self.usk is not None:
+            inp[o:o + 3] = np.ravel(self.usk(t_reel))
         if self.w is not None:
             inp[n + 3 * K + 3:n + 3 * K + 3 + 3 * self.S] = np.asarray(self.w(t_reel), float).reshape(
                 3, self.S).ravel(order="F")
@@ -158,12 +174,44 @@ class Evaluator:
         self._eval()
         self.calls += 1
 
+    def systems_on(self, t: np.ndarray, y: np.ndarray, t_reel: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The tension systems at ``m`` points at once, one mapped call of :func:`rhs_function`.
+
+        ``t``, ``t_reel`` ``(m,)`` and the states ``y`` ``(n, m)`` (as a dense output gives them);
+        returns ``A`` ``(m, K, K)``, ``b`` ``(m, K)``, the tether distances ``(m, K)`` and the reel
+        lengths ``(m, K)``, with the reel sampled as :meth:`evaluate` samples it. The station-keeping
+        inputs are left at zero: the tension system and the distances do not depend on them.
+        """
+        m, n, K = t.size, self.n_state, self.K
+        if m not in self._maps:
+            fn = rhs_function(self.formation)
+            buf, evaluate = mapped_function(self.formation, m).buffer()
+            inp = np.zeros((m, fn.size1_in(0)))  # C order (m, n) is CasADi's column-major (n, m)
+            res = np.zeros((m, fn.size1_out(0)))
+            buf.set_arg(0, inp.data)
+            buf.set_res(0, res.data)
+            self._maps[m] = (buf, evaluate, inp, res)
+        _, evaluate, inp, res = self._maps[m]
+        inp[:, 0:n] = y.T
+        for j in range(m):
+            length, ldot, lddot = self._profile(float(t_reel[j]))
+            inp[j, n:n + K] = length
+            inp[j, n + K:n + 2 * K] = ldot
+            inp[j, n + 2 * K:n + 3 * K] = lddot
+            if self.w is not None:
+                inp[j, n + 3 * K + 3:n + 3 * K + 3 + 3 * self.S] = np.asarray(
+                    self.w(float(t_reel[j])), float).reshape(3, self.S).ravel(order="F")
+        inp[:, -1] = t
+        evaluate()
+        self.calls += m
+        A = res[:, self._iA:self._ib].reshape(m, K, K).transpose(0, 2, 1)
+        return (A, res[:, self._ib:self._iB].copy(), res[:, self._id:self._id + K].copy(),
+                inp[:, n:n + K].copy())
+
     def matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(A, b, B)`` of the last evaluation."""
-        K = self.K
-        A = self.out[self._iA:self._ib].reshape(K, K, order="F")
-        B = self.out[self._iB:self._id].reshape(3 * self.S, K, order="F")
-        return A, self.out[self._ib:self._iB], B
+        """``(A, b, B)`` of the last evaluation (views of the output buffer)."""
+        return self._A, self._b, self._B
 
     def lengths_and_rates(self) -> tuple[np.ndarray, np.ndarray]:
         """Current tether distances (m) and their rates (m per Hill time) of the last evaluation."""
@@ -226,12 +274,20 @@ MAP_CHUNK = 512
 """Samples per call of the mapped right-hand side in :func:`mapped_systems`."""
 
 
-def _mapped(fn: ca.Function, p: np.ndarray) -> np.ndarray:
-    """``fn`` at every row of ``p`` ``(N, n)``: ``(N, n_out)``, by a map of :data:`MAP_CHUNK` samples
-    evaluated in place on NumPy buffers (no conversion of large matrices to and from CasADi's)."""
+@functools.lru_cache(maxsize=32)
+def mapped_function(formation: fm.Formation, m: int) -> ca.Function:
+    """:func:`rhs_function` mapped over ``m`` samples (built once per formation and size)."""
+    return rhs_function(formation).map(m)
+
+
+def _mapped(formation: fm.Formation, p: np.ndarray) -> np.ndarray:
+    """:func:`rhs_function` at every row of ``p`` ``(N, n)``: ``(N, n_out)``, by a map of
+    :data:`MAP_CHUNK` samples evaluated in place on NumPy buffers (no conversion of large matrices to
+    and from CasADi's)."""
+    fn = rhs_function(formation)
     N = p.shape[0]
     M = min(MAP_CHUNK, max(N, 1))
-    buf, evaluate = fn.map(M).buffer()
+    buf, evaluate = mapped_function(formation, M).buffer()
     inp = np.zeros((M, fn.size1_in(0)))  # C order (M, n) is CasADi's column-major (n, M)
     res = np.zeros((M, fn.size1_out(0)))
     buf.set_arg(0, inp.data)
@@ -270,7 +326,7 @@ def mapped_systems(formation: fm.Formation, y: np.ndarray, length: np.ndarray, l
             raise ValueError("a time-dependent force model needs the sample times")
         t = np.zeros(N)
     p = np.hstack([y, length, ldot, lddot, usk, w, np.reshape(t, (N, 1))])
-    out = _mapped(rhs_function(formation), p)
+    out = _mapped(formation, p)
     i0 = y.shape[1]
     A = out[:, i0:i0 + K * K].reshape(N, K, K).transpose(0, 2, 1)
     return A, out[:, i0 + K * K:i0 + K * K + K]

@@ -40,7 +40,7 @@ from planner.problem.reels import ReelProfile
 from planner.simulation import contact
 from planner.simulation.dense import DenseState, pack_state, unpack_states
 from planner.simulation.rhs import CmBurns, CmFeedback, Evaluator, UskFn, WFn, mapped_systems
-from planner.simulation.stepping import integrate_to_event
+from planner.simulation.stepping import BatchEvents, integrate_to_event
 from planner.simulation.trajectory import (
     FINE_PER_STEP,
     CmBurn,
@@ -103,19 +103,22 @@ class _Run:
     def solve(self, t: float) -> Any:
         return lambda A, rhs: self.ev.solve(A, rhs, t)
 
-    def tensions(self, t: float, y: np.ndarray, t_reel: float, taut: np.ndarray) -> np.ndarray:
-        """Tensions (kg m n^2) of the taut subsystem, zero for the slack tethers (evaluates ``y``)."""
+    def tensions(self, t: float, y: np.ndarray, t_reel: float, taut: np.ndarray | None) -> np.ndarray:
+        """Tensions (kg m n^2) of the taut subsystem, zero for the slack tethers (evaluates ``y``).
+
+        ``taut`` holds the indices of the taut tethers, ``None`` when all are taut."""
         ev = self.ev
         ev.evaluate(t, y, t_reel)
         A, b, _ = ev.matrices()
-        if taut.all():
+        if taut is None:
             return ev.solve(A, b, t)
         T = np.zeros(ev.K)
-        if taut.any():
-            T[taut] = ev.solve(A[np.ix_(taut, taut)], b[taut], t)
+        if taut.size:
+            T[taut] = ev.solve(A[taut[:, None], taut], b[taut], t)
         return T
 
-    def rhs(self, t: float, y: np.ndarray, t_reel: float, taut: np.ndarray) -> np.ndarray:
+    def rhs(self, t: float, y: np.ndarray, t_reel: float, taut: np.ndarray | None) -> np.ndarray:
+        """``y'`` with the tensions of the taut tethers (:meth:`tensions`)."""
         T = self.tensions(t, y, t_reel, taut)
         ydot = self.ev.out[0:self.ev.n_state].copy()
         ydot[6 + 3 * self.ev.S:] += self.ev.matrices()[2] @ T
@@ -125,12 +128,13 @@ class _Run:
         """Terminal events of one piece: taut tensions through ``-tau``, slack gaps to ``(1 + band) l``."""
         cache: dict[str, Any] = {}
         left = _left(reel_end)
+        idx = _taut_indices(taut)
 
         def values(t: float, y: np.ndarray) -> np.ndarray:
             key = (t, y.tobytes())
             if cache.get("key") != key:
                 tr = t if t < reel_end else left
-                T = self.tensions(t, y, tr, taut)
+                T = self.tensions(t, y, tr, idx)
                 length = self.ev.profile(tr)[0]
                 gap = self.ev.lengths_and_rates()[0] - (1.0 + self.band) * length
                 cache["key"], cache["g"] = key, np.where(taut, T + self.tol_T, gap)
@@ -146,6 +150,23 @@ class _Run:
 
         return [make(k) for k in range(self.ev.K)]
 
+    def event_batch(self, taut: np.ndarray, reel_end: float) -> BatchEvents:
+        """:meth:`events` at many points at once (:data:`~planner.simulation.stepping.BatchEvents`):
+        one mapped evaluation of the tension systems, each taut subsystem solved as in :meth:`tensions`."""
+        left = _left(reel_end)
+        idx = np.flatnonzero(taut)
+
+        def values(ts: np.ndarray, ys: np.ndarray) -> np.ndarray:
+            tr = np.where(ts < reel_end, ts, left)
+            A, b, dist, length = self.ev.systems_on(ts, ys, tr)
+            T = np.zeros((ts.size, self.ev.K))
+            if idx.size:
+                for j in range(ts.size):
+                    T[j, idx] = self.ev.solve(A[j][idx[:, None], idx], b[j, idx], float(ts[j]))
+            return np.where(taut, T + self.tol_T, dist - (1.0 + self.band) * length).T
+
+        return values
+
     def settle(self, t: float, y: np.ndarray, t_reel: float, preferred: np.ndarray
                ) -> tuple[np.ndarray, np.ndarray]:
         """Apply any impact at ``(t, y)`` and choose the taut set; returns ``(y, J)``."""
@@ -153,7 +174,7 @@ class _Run:
         y = self._correct_drift(t, y, t_reel)
         A, b, B = ev.matrices()
         dist, rates = ev.lengths_and_rates()
-        length, ldot, _ = ev.reel.profile(t_reel)
+        length, ldot, _ = ev.profile(t_reel)
         gap, u = dist - length, rates - ldot
         at = self.taut | (gap >= -0.5 * self.band * length)
         J = np.zeros(ev.K)
@@ -191,7 +212,7 @@ class _Run:
         ev.evaluate(t, y, t_reel)
         A, _, B = ev.matrices()
         dist, rates = ev.lengths_and_rates()
-        u = rates - ev.reel.profile(t_reel)[1]
+        u = rates - ev.profile(t_reel)[1]
         fix = self.taut & (np.abs(u) < self.v_drift) & (u != 0.0)
         if not fix.any():
             return y
@@ -227,9 +248,15 @@ def _tension_scale(ev: Evaluator, y: np.ndarray) -> float:
     return scale if scale > 0.0 else 1.0
 
 
+def _taut_indices(taut: np.ndarray) -> np.ndarray | None:
+    """The indices of the taut tethers, ``None`` when all are (the form :meth:`_Run.tensions` takes)."""
+    return None if taut.all() else np.flatnonzero(taut)
+
+
 def _piece_rhs(run: _Run, taut: np.ndarray, reel_end: float) -> Any:
     left = _left(reel_end)
-    return lambda t, x: run.rhs(t, x, t if t < reel_end else left, taut)
+    idx = _taut_indices(taut)
+    return lambda t, x: run.rhs(t, x, t if t < reel_end else left, idx)
 
 
 def _start(run: _Run, y: np.ndarray) -> None:
@@ -244,6 +271,15 @@ def _start(run: _Run, y: np.ndarray) -> None:
     run.switch(0.0, dist - length >= -0.5 * run.band * length)
 
 
+def _with_user_events(batch: BatchEvents, user: Sequence[EventFn]) -> BatchEvents:
+    """The tethers' batched events followed by the user's, evaluated one point at a time."""
+    def values(ts: np.ndarray, ys: np.ndarray) -> np.ndarray:
+        rows = [[float(e(float(t), ys[:, j])) for j, t in enumerate(ts)] for e in user]
+        return np.vstack([batch(ts, ys), np.array(rows)])
+
+    return values
+
+
 def _integrate_segment(run: _Run, seg: tuple[float, float], y: np.ndarray, opts: dict[str, Any],
                        user: Sequence[EventFn], pieces: list[_Piece], max_switches: int
                        ) -> tuple[np.ndarray, bool]:
@@ -255,8 +291,11 @@ def _integrate_segment(run: _Run, seg: tuple[float, float], y: np.ndarray, opts:
         taut = run.taut.copy()
         left = _left(b)
         try:
+            batch = run.event_batch(taut, b)
+            if user:
+                batch = _with_user_events(batch, user)
             sol = integrate_to_event(_piece_rhs(run, taut, b), t0, b, y, [*run.events(taut, b), *user],
-                                     FINE_PER_STEP, **opts)
+                                     FINE_PER_STEP, batch=batch, **opts)
         except RuntimeError as exc:
             raise SolveError(f"simulation failed after t = {t0:.6g} (Hill time): {exc}") from exc
         t_e, y = float(sol.t[-1]), sol.y[:, -1]
@@ -441,9 +480,11 @@ def _assemble(run: _Run, pieces: list[_Piece], t_eval: np.ndarray | None, n_ref0
         reel=ev.reel, usk_fn=ev.usk, w_fn=ev.w, dense=dense, unilateral=record, burns=tuple(run.burns))
 
 
-def unilateral_tension_on_grid(trajectory: Trajectory, t_grid: np.ndarray) -> np.ndarray:
+def unilateral_tension_on_grid(trajectory: Trajectory, t_grid: np.ndarray,
+                               states: np.ndarray | None = None) -> np.ndarray:
     """Tensions (N) ``(N, K)`` of a unilateral run at arbitrary times: each time's taut subsystem
-    (the right limit at an event), zero for the slack tethers."""
+    (the right limit at an event), zero for the slack tethers. ``states``: the dense state at
+    ``t_grid`` if already evaluated."""
     record = trajectory.unilateral
     if record is None:
         raise ValueError("not a unilateral trajectory")
@@ -454,4 +495,5 @@ def unilateral_tension_on_grid(trajectory: Trajectory, t_grid: np.ndarray) -> np
     ev = Evaluator(trajectory.formation, trajectory.reel, trajectory.usk_fn, trajectory.w_fn,
                    record.max_condition)
     run = _Run(ev, record.restitution, 1e-10, 1.0)
-    return _tensions_at(run, t, trajectory.dense.y(t), t_reel, record.taut[idx])
+    ys = trajectory.dense.y(t) if states is None else states
+    return _tensions_at(run, t, ys, t_reel, record.taut[idx])
