@@ -17,10 +17,11 @@ The results are written as a set (:func:`planner.surfaces.output_set.write_set`)
 temporary folder inside ``out_dir``, then moved into place, ``summary.json`` last (an earlier run's
 summary and plan are removed first, so an interrupted export leaves no summary rather than a
 mismatched one); a failure while writing leaves none of the new files. The figures are drawn
-after that, into ``out_dir/figures`` (with matplotlib's non-interactive Agg backend), and
-``summary.json`` is then written again with them in its ``files`` and ``timings``: a figure that
-cannot be drawn leaves the results in place, says so and how to redraw them
-(:class:`FiguresError`). A solve that is not optimal writes ``summary.json`` (status
+after that, into ``out_dir/figures`` (with matplotlib's non-interactive Agg backend), in this
+process or by the figure process the command started before its solve
+(:mod:`planner.surfaces.figure_process`), and ``summary.json`` is then written again with them in
+its ``files`` and ``timings``: a figure that cannot be drawn leaves the results in place, says so
+and how to redraw them (:class:`FiguresError`). A solve that is not optimal writes ``summary.json`` (status
 ``infeasible`` or ``failed``), ``solution.npz`` and the figures but no ``profile.csv``, which
 cannot then pass for a plan.
 
@@ -32,7 +33,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -46,8 +47,13 @@ from planner.solving.verified_solve import is_verified
 from planner.solving.verify import Verification, control_ppoly
 from planner.surfaces.atomic import write_text_atomic
 from planner.surfaces.export_json import summary, to_json
+from planner.surfaces.figure_files import FIGURES
+from planner.surfaces.figure_process import failure_cause
 from planner.surfaces.output_set import OutputError, write_set
 from planner.surfaces.trajectory_csv import write_trajectory_csv
+
+if TYPE_CHECKING:
+    from planner.surfaces.figure_process import FigureProcess
 
 ROWS_PER_INTERVAL = 10
 """Evenly spaced in-between rows inside each mesh interval (at least 10, so that a quintic Hermite
@@ -114,7 +120,8 @@ def write_results(out_dir: str | Path, problem: Problem, solution: Solution,
                   verification: Verification | None, kkt: KKTReport | None, *, wall_time_s: float,
                   warm_start: str | None = None,
                   figures: bool = True, timings: dict[str, Any] | None = None,
-                  started: float | None = None, robust: dict[str, Any] | None = None) -> list[Path]:
+                  started: float | None = None, robust: dict[str, Any] | None = None,
+                  painter: FigureProcess | None = None) -> list[Path]:
     """Write every export of one solve into ``out_dir``; returns the written paths.
 
     Parameters
@@ -138,6 +145,9 @@ def write_results(out_dir: str | Path, problem: Problem, solution: Solution,
         ``time.perf_counter()`` at the start of what ``total_s`` measures.
     robust
         ``summary.json``'s ``robust`` object (:func:`planner.surfaces.robust.robust_record`), else ``null``.
+    painter
+        The figure process started earlier (:func:`planner.surfaces.figure_process.started`) to draw
+        the figures; ``None`` draws them in this process.
     """
     began = time.perf_counter()
     out = Path(out_dir)
@@ -162,28 +172,35 @@ def write_results(out_dir: str | Path, problem: Problem, solution: Solution,
     paths = write_set(out, write)
     if not figures:
         return paths
-    return paths + _draw_figures(out, solution, summaries[0], began if started is None else started)
+    return paths + _draw_figures(out, solution, summaries[0], began if started is None else started, painter)
 
 
-def _draw_figures(out: Path, solution: Solution, data: dict[str, Any], started: float) -> list[Path]:
+def _draw_figures(out: Path, solution: Solution, data: dict[str, Any], started: float,
+                  painter: FigureProcess | None) -> list[Path]:
     """Draw ``out/figures/*.png`` after the results are in place, then list them in ``summary.json``.
 
-    A figure that cannot be drawn leaves the results as written (``summary.json`` without the
-    figures: the earlier run's are removed first) and raises :class:`FiguresError`.
+    ``timings.figures_s`` is the wall time from here to the last figure (with ``painter``, the
+    wait for its answer). A figure that cannot be drawn leaves the results as written
+    (``summary.json`` without the figures: the earlier run's are removed first, and the ones drawn
+    by this run once every drawer has finished) and raises :class:`FiguresError`.
     """
     drawn = time.perf_counter()
-    from planner.surfaces import plots  # matplotlib: imported when the figures are drawn, not before
 
     def remove_figures() -> None:
-        for name in plots.FIGURES:
+        for name in FIGURES:
             (out / "figures" / name).unlink(missing_ok=True)
 
     remove_figures()  # an earlier run's: the summary lists only figures of this one
     try:
-        fig_paths = plots.draw_all(out / "figures", solution, data)
+        if painter is None:
+            from planner.surfaces import plots  # matplotlib: imported when the figures are drawn, not before
+
+            fig_paths = plots.draw_all(out / "figures", solution, data)
+        else:
+            fig_paths = painter.draw(out, data)
     except Exception as exc:  # any failure of the drawing: the results written above stay
         remove_figures()
-        cause = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc) or type(exc).__name__
+        cause = failure_cause(exc)
         raise FiguresError(f"the results are written to {out}, but the figures could not be drawn ({cause}); "
                            f"redraw them with: tetherplan plot {out}") from None
     data["files"] += [str(p.relative_to(out)) for p in fig_paths]

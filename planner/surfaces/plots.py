@@ -13,11 +13,14 @@ over the floor: the replay's, else the plotted collocation polynomials').
 The curves are the collocation polynomials of the solution on a grid of
 :data:`SAMPLES_PER_INTERVAL` points per mesh interval; the derived quantities come from
 :mod:`planner.physics.derived`. Matplotlib runs on the Agg backend; each PNG is written
-atomically.
+atomically. :func:`warm_up` pays matplotlib's first-figure costs in advance (a figure process
+calls it while the solve runs, :mod:`planner.surfaces.figure_process`).
 """
 
 from __future__ import annotations
 
+import io
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -36,6 +39,7 @@ from planner.solving.solution import Solution  # noqa: E402
 from planner.solving.verify import fine_grid  # noqa: E402
 from planner.surfaces.atomic import atomic_path  # noqa: E402
 from planner.surfaces.captions import add_spin_axis, caption  # noqa: E402
+from planner.surfaces.figure_files import FIGURES  # noqa: E402
 
 SAMPLES_PER_INTERVAL = 10
 """Plot samples per mesh interval: eleven points on each cubic piece, both ends included (the curves
@@ -45,7 +49,7 @@ TITLE_HEIGHT_IN = 0.75
 """Room above the axes for the two-line title, inches."""
 
 
-class _Curves:
+class Curves:
     """The solution's polynomials sampled for plotting (SI and named units)."""
 
     def __init__(self, solution: Solution, data: dict[str, Any]) -> None:
@@ -87,13 +91,13 @@ def _save(fig: plt.Figure, path: Path) -> Path:
     return path
 
 
-def _title(fig: plt.Figure, c: _Curves, data: dict[str, Any], what: str) -> None:
+def _title(fig: plt.Figure, c: Curves, data: dict[str, Any], what: str) -> None:
     tensions = c.tension[np.isfinite(c.tension)]
     fallback = float(np.min(tensions)) if tensions.size else None
     fig.suptitle(f"{data['problem']}: {what} ({data['status']})\n{caption(data, fallback)}", fontsize=9.5)
 
 
-def reels_figure(c: _Curves, data: dict[str, Any], path: Path) -> Path:
+def reels_figure(c: Curves, data: dict[str, Any], path: Path) -> Path:
     """Length, length rate and reel acceleration of every tether."""
     fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8, 8))
     for k in range(c.length.shape[1]):
@@ -118,7 +122,7 @@ def reels_figure(c: _Curves, data: dict[str, Any], path: Path) -> Path:
     return _save(fig, path)
 
 
-def tensions_figure(c: _Curves, data: dict[str, Any], path: Path) -> Path:
+def tensions_figure(c: Curves, data: dict[str, Any], path: Path) -> Path:
     """Tensions with the floor (and ceiling); log scale when they span more than a decade above it."""
     fig, ax = plt.subplots(figsize=(8, 5))
     for k in range(c.tension.shape[1]):
@@ -140,7 +144,7 @@ def tensions_figure(c: _Curves, data: dict[str, Any], path: Path) -> Path:
     return _save(fig, path)
 
 
-def attitude_figure(c: _Curves, data: dict[str, Any], path: Path) -> Path:
+def attitude_figure(c: Curves, data: dict[str, Any], path: Path) -> Path:
     """Libration about the inertial reference normal, tilt from +z, and the inertial spin rate."""
     fig, axes = plt.subplots(2, 1, sharex=True, figsize=(8, 6))
     axes[0].plot(c.times, c.derived.libration_deg, label="libration (from the initial normal, inertial)")
@@ -157,7 +161,7 @@ def attitude_figure(c: _Curves, data: dict[str, Any], path: Path) -> Path:
     return _save(fig, path)
 
 
-def cm_figure(c: _Curves, data: dict[str, Any], path: Path) -> Path:
+def cm_figure(c: Curves, data: dict[str, Any], path: Path) -> Path:
     """The CM path about L2 in the three coordinate planes of the Hill frame."""
     fig, axes = plt.subplots(1, 3, figsize=(13, 4.5))
     big = float(np.max(np.abs(c.cm_km), initial=0.0)) > 2e4
@@ -179,15 +183,47 @@ def cm_figure(c: _Curves, data: dict[str, Any], path: Path) -> Path:
     return _save(fig, path)
 
 
+def warm_up() -> None:
+    """Draw and encode a small throw-away figure with the elements of the real ones.
+
+    The first figure of a process pays once for what later figures reuse: loading the font,
+    building the mathtext parser, the legend, log-scale and secondary-axis machinery and the PNG
+    encoder (about 0.05 s of CPU of the ~0.55 s the four figures of a small solve cost). Nothing is
+    written and nothing drawn later changes: the figures come out byte for byte the same.
+    """
+    fig, axes = plt.subplots(2, 1, sharex=True, figsize=(2.0, 2.0))
+    axes[0].plot([0.0, 1.0], [1.0, 10.0], label="a")
+    axes[0].plot([0.5], [2.0], ".", ms=3)
+    axes[0].axhline(1.0, color="k", ls=":", lw=1, label="b")
+    axes[0].set_yscale("log")
+    axes[0].set_ylabel("m/s$^2$")
+    axes[0].legend(loc="best", fontsize=8)
+    axes[0].grid(alpha=0.3, which="both")
+    axes[1].plot([0.0, 1.0], [0.0, 1.0])
+    add_spin_axis(axes[1], 1.0)
+    axes[1].set_aspect("equal", adjustable="datalim")
+    fig.suptitle("a\nb", fontsize=9.5)
+    fig.savefig(io.BytesIO(), format="png", dpi=20)
+    plt.close(fig)
+
+
 def draw_all(folder: str | Path, solution: Solution, data: dict[str, Any]) -> list[Path]:
     """Draw every figure into ``folder`` from a solution and its summary; returns the paths."""
+    return draw(folder, Curves(solution, data), data)
+
+
+def draw(folder: str | Path, curves: Curves, data: dict[str, Any],
+         names: Sequence[str] = FIGURES) -> list[Path]:
+    """Draw the figures ``names`` (every one by default) of the sampled ``curves`` into ``folder``;
+    returns the paths, in the order of :data:`FIGURES`."""
+    unknown = sorted(set(names) - set(FIGURES))
+    if unknown:
+        raise ValueError(f"no such figure: {', '.join(unknown)} (the figures are {', '.join(FIGURES)})")
     out = Path(folder)
     out.mkdir(parents=True, exist_ok=True)
-    curves = _Curves(solution, data)
-    return [draw(curves, data, out / name) for name, draw in zip(FIGURES, _DRAWERS, strict=True)]
+    return [_DRAWERS[name](curves, data, out / name) for name in FIGURES if name in names]
 
 
-FIGURES = ("reels.png", "tensions.png", "attitude.png", "cm_path.png")
-"""The files :func:`draw_all` writes, in its order."""
-
-_DRAWERS = (reels_figure, tensions_figure, attitude_figure, cm_figure)
+_DRAWERS: dict[str, Callable[[Curves, dict[str, Any], Path], Path]] = dict(zip(
+    FIGURES, (reels_figure, tensions_figure, attitude_figure, cm_figure), strict=True))
+"""The function that draws each of :data:`FIGURES`."""

@@ -41,8 +41,7 @@ from planner.solving.solve import BACKENDS
 from planner.solving.verified_solve import KKT_TOL, MAX_REFINEMENTS, is_verified, solve_verified
 from planner.solving.verify import TENSION_MARGIN, Verification
 from planner.solving.warm_start import read_warm_start
-from planner.surfaces import output_set, signals
-from planner.surfaces.cli import solve_robust, solve_scenarios
+from planner.surfaces import figure_process, output_set, signals
 from planner.surfaces.export import write_results
 from planner.surfaces.export_json import unverified_message
 from planner.surfaces.progress import IterationProgress, StageLines
@@ -184,7 +183,12 @@ def run(args: argparse.Namespace) -> int:
         spec = load_robust(args.robust)
         check_robust(spec, problem.bounds.tension_min_N, args.robust)
         problem = dataclasses.replace(problem, robust=spec)
-    robust = solve_robust.prepare(args, problem) if problem.robust is not None else None
+    robust = None
+    if problem.robust is not None:
+        # The Monte Carlo and scenario machinery, imported for robust plans only.
+        from planner.surfaces.cli import solve_robust, solve_scenarios
+
+        robust = solve_robust.prepare(args, problem)
     presolve_checks(problem)  # bad input is refused before --out is touched (infeasibility is reported)
     loaded = time.perf_counter()
     if args.codegen:
@@ -200,13 +204,16 @@ def run(args: argparse.Namespace) -> int:
     created = not out.exists()
     output_set.probe(out)
     try:
-        with output_set.locked(out):
-            if robust is not None:
+        if robust is not None:
+            with output_set.locked(out):
                 timings = {"startup_s": age, "problem_load_s": loaded - start}
                 if robust[0].method == "scenarios":
                     return solve_scenarios.run_scenarios(args, problem, out, start, timings, robust)
                 return solve_robust.run_robust(args, problem, out, start, timings, robust)
-            return _solve_and_write(args, problem, warm, out, start, age, loaded)
+        # The figure processes start before the lock is taken (they must not hold it) and import
+        # matplotlib while this process builds and solves.
+        with figure_process.started() as painter, output_set.locked(out):
+            return _solve_and_write(args, problem, warm, out, start, age, loaded, painter)
     except InputError:
         if created:  # bad input found only by the solver: leave no empty folder behind
             with contextlib.suppress(OSError):
@@ -215,7 +222,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _solve_and_write(args: argparse.Namespace, problem: Problem, warm: Solution | None, out: Path,
-                     start: float, age: float | None, loaded: float) -> int:
+                     start: float, age: float | None, loaded: float,
+                     painter: figure_process.FigureProcess | None) -> int:
     progress = IterationProgress(sys.stderr, enabled=False if args.quiet else None, label=problem.name)
     stage = StageLines(sys.stderr, enabled=not args.quiet and not progress.enabled, label=problem.name)
     progress.show(f"{problem.name}: building the transcription and the solver ...")
@@ -256,7 +264,8 @@ def _solve_and_write(args: argparse.Namespace, problem: Problem, warm: Solution 
     stage(f"writing the results to {out}")
     with signals.deferred(f"after writing the results of {problem.name} to {out}"):
         write_results(out, problem, sol, verification, kkt, wall_time_s=time.perf_counter() - start,
-                      warm_start=args.warm_start, timings=timings, started=start - (age or 0.0))
+                      warm_start=args.warm_start, timings=timings, started=start - (age or 0.0),
+                      painter=painter)
     if args.json:  # the summary.json just written, on stdout
         print(json.dumps(load_summary(out), indent=2, allow_nan=False))
         return 0 if is_verified(sol, verification, kkt) else 1
