@@ -184,7 +184,7 @@ def _serve(connection: Connection, command_end: Connection, groups: tuple[tuple[
     helpers = []
     for names in groups[1:]:  # copies of this process, the curves sampled, matplotlib loaded and warm
         ours, theirs = context.Pipe(duplex=False)
-        helper = context.Process(target=_draw, args=(theirs, [connection, ours], out, curves, data, names),
+        helper = context.Process(target=_draw, args=(theirs, ours, out, curves, data, names),
                                  name="tetherplan-figures", daemon=True)
         helper.start()
         theirs.close()
@@ -212,10 +212,14 @@ def _drawn(out: Path, curves: Curves, data: dict[str, Any], names: Sequence[str]
     return "drawn", [str(p) for p in paths]
 
 
-def _draw(connection: Connection, inherited: list[Connection], out: Path, curves: Curves,
-          data: dict[str, Any], names: Sequence[str]) -> None:
-    """The body of a helper: draw ``names`` and send the answer."""
-    for other in inherited:
-        if other is not connection:
-            other.close()
-    connection.send(_drawn(out, curves, data, names))
+def _draw(connection: Connection, worker_end: Connection, out: Path, curves: Curves, data: dict[str, Any],
+          names: Sequence[str]) -> None:
+    """The body of a helper: draw ``names`` and send the answer to the figure process.
+
+    It keeps its copy of the command's pipe open (unused) until it ends, so that the command sees
+    that pipe close only once every drawer is gone, even when the figure process dies first.
+    """
+    worker_end.close()
+    answer = _drawn(out, curves, data, names)
+    with contextlib.suppress(OSError):  # the figure process is gone: the command says so
+        connection.send(answer)

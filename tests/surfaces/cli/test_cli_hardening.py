@@ -226,7 +226,7 @@ def test_a_write_failure_leaves_no_partial_set(tmp_path: Path, monkeypatch: pyte
 def test_a_figure_failure_leaves_the_results_written(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     from planner.surfaces import plots
 
-    real = plots.draw_all
+    real = plots.draw  # what every drawer calls, in this process or in the figure process forked from it
 
     def draw_then_fail(folder: Path, *args: object, **kwargs: object) -> list[Path]:
         real(folder, *args, **kwargs)  # type: ignore[arg-type]
@@ -236,7 +236,7 @@ def test_a_figure_failure_leaves_the_results_written(tmp_path: Path, monkeypatch
     out.mkdir()
     (out / "figures").mkdir()
     (out / "figures" / "reels.png").write_bytes(b"an earlier run's figure")
-    monkeypatch.setattr(plots, "draw_all", draw_then_fail)
+    monkeypatch.setattr(plots, "draw", draw_then_fail)
     code, _, err = run(solve_argv(out))
     one_line_refusal(code, err, f"the results are written to {out}", "figures could not be drawn",
                      "No space left on device", f"tetherplan plot {out}", exit_code=1)
@@ -246,7 +246,7 @@ def test_a_figure_failure_leaves_the_results_written(tmp_path: Path, monkeypatch
     assert summary["problem"] == "minimal" and not any(f.startswith("figures/") for f in summary["files"])
     assert sorted(summary["files"]) == sorted(p.name for p in out.iterdir() if p.is_file())
     assert list((out / "figures").iterdir()) == [] and leftovers(out) == []
-    monkeypatch.setattr(plots, "draw_all", real)
+    monkeypatch.setattr(plots, "draw", real)
     assert main(["plot", str(out)]) == 0  # the results written are enough to draw the figures
     assert sorted(p.name for p in (out / "figures").iterdir()) == sorted(plots.FIGURES)
 
