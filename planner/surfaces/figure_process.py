@@ -22,8 +22,8 @@ waits for), exit once they have answered, and are stopped when the command leave
 file stays behind), so none outlives it; if the command itself is killed, an idle figure
 process sees its pipe close and exits. A failure of any drawer is one :class:`FigureFailure`
 naming the cause, once every drawer has finished. Where ``fork`` is not available, in a daemonic
-process (which may not start others) or with a single CPU, :func:`started` gives ``None`` and
-the figures are drawn in the command's process.
+process (which may not start others), with a single CPU or when the fork fails, :func:`started`
+gives ``None`` and the figures are drawn in the command's process.
 """
 
 from __future__ import annotations
@@ -66,12 +66,12 @@ def failure_cause(exc: BaseException) -> str:
     return str(exc) or type(exc).__name__
 
 
-def _ended(process: multiprocessing.process.BaseProcess, names: Sequence[str]) -> str:
-    """The cause for a drawer that ended without answering."""
+def _ended(process: multiprocessing.process.BaseProcess, which: str) -> str:
+    """The cause for a drawer (``which``: what it is) that ended without answering."""
     process.join(timeout=FINISH_S)
     code = process.exitcode
     how = f"signal {-code}" if code is not None and code < 0 else f"exit code {code}"
-    return f"the process drawing {', '.join(names)} ended ({how})"
+    return f"{which} ended ({how})"
 
 
 class FigureProcess:
@@ -104,15 +104,14 @@ class FigureProcess:
         FigureFailure
             With the first cause, once every drawer has finished.
         """
-        everything = [name for names in self._groups for name in names]
         try:
             self._connection.send((str(out), data))
-            self._drawing = True
+            self._drawing = True  # until it answers: an interrupted command waits for the figures
             kind, value = self._connection.recv()
         except (EOFError, OSError):
-            raise FigureFailure(_ended(self._process, everything)) from None
-        finally:
             self._drawing = False
+            raise FigureFailure(_ended(self._process, "the figure process")) from None
+        self._drawing = False
         self.close()
         if kind != "drawn":
             raise FigureFailure(str(value))
@@ -141,11 +140,14 @@ def available() -> bool:
 @contextlib.contextmanager
 def started() -> Iterator[FigureProcess | None]:
     """Start the figure process for the block and stop it when the block ends (``None`` where it
-    is not :func:`available`)."""
-    if not available():
+    is not :func:`available` or cannot be started)."""
+    try:
+        process = FigureProcess() if available() else None
+    except OSError:  # no process to be had (a limit on processes, no memory): drawn here
+        process = None
+    if process is None:
         yield None
         return
-    process = FigureProcess()
     try:
         yield process
     finally:
@@ -182,23 +184,32 @@ def _serve(connection: Connection, command_end: Connection, groups: tuple[tuple[
         return
     context = multiprocessing.get_context("fork")
     helpers = []
+    here = [groups[0]]
     for names in groups[1:]:  # copies of this process, the curves sampled, matplotlib loaded and warm
         ours, theirs = context.Pipe(duplex=False)
         helper = context.Process(target=_draw, args=(theirs, ours, out, curves, data, names),
                                  name="tetherplan-figures", daemon=True)
-        helper.start()
-        theirs.close()
+        try:
+            helper.start()
+        except OSError:  # no second process to be had: this one draws the group too
+            ours.close()
+            here.append(names)
+            continue
+        finally:
+            theirs.close()
         helpers.append((names, helper, ours))
-    answers = [_drawn(out, curves, data, groups[0])]
+    answers = [_drawn(out, curves, data, names) for names in here]
     for names, helper, ours in helpers:
         try:
             answers.append(ours.recv())
         except (EOFError, OSError):
-            answers.append(("failed", _ended(helper, names)))
+            answers.append(("failed", _ended(helper, f"the process drawing {', '.join(names)}")))
         helper.join()
     causes = [value for kind, value in answers if kind != "drawn"]
-    paths = [p for _, value in answers for p in value]
-    connection.send(("failed", causes[0]) if causes else ("drawn", paths))
+    if causes:
+        connection.send(("failed", causes[0]))
+    else:
+        connection.send(("drawn", [path for _, value in answers for path in value]))
 
 
 def _drawn(out: Path, curves: Curves, data: dict[str, Any], names: Sequence[str]) -> tuple[str, Any]:

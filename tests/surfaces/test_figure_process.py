@@ -110,9 +110,9 @@ def test_a_drawer_that_dies_is_one_line_and_leaves_the_results_without_figures(
     code, err = _solve(out)
     assert code == 1 and err.count("\n") == 1 and "Traceback" not in err, err
     assert f"the results are written to {out}, but the figures could not be drawn" in err
-    assert "(exit code 3)" in err and f"tetherplan plot {out}" in err
-    if dies == "helper":
-        assert f"the process drawing {', '.join(doomed)} ended" in err
+    assert f"tetherplan plot {out}" in err
+    which = f"the process drawing {', '.join(doomed)}" if dies == "helper" else "the figure process"
+    assert f"({which} ended (exit code 3))" in err
     summary = json.loads((out / "summary.json").read_text("utf-8"))
     assert not any(f.startswith("figures/") for f in summary["files"])
     assert "solution.npz" in summary["files"] and (out / "solution.npz").is_file()
