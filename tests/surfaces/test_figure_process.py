@@ -181,3 +181,13 @@ def test_a_figure_process_outlives_no_command_that_dies() -> None:
     while not _gone(pid) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert _gone(pid)
+
+
+@needs_fork
+def test_the_command_itself_never_imports_matplotlib(tmp_path: Path) -> None:
+    code = ("import sys\nfrom planner.surfaces.cli.main import main\n"
+            f"code = main(['solve', {str(MINIMAL)!r}, '--out', {str(tmp_path / 'out')!r}, *{SOLVE_FAST!r}])\n"
+            "print(code, 'matplotlib' in sys.modules)\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert proc.stdout.split()[-2:] in (["0", "False"], ["1", "False"]), proc.stdout + proc.stderr
+    assert sorted(p.name for p in (tmp_path / "out" / "figures").iterdir()) == sorted(FIGURES)
