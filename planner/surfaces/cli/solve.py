@@ -8,7 +8,9 @@ simulator replay, :mod:`planner.solving.verify`), repairs what the checks reject
 mesh where the states disagree, at most ``--max-refinements`` doublings; a second barrier
 strategy where IPOPT does not converge) and writes the exports (``profile.csv``,
 ``summary.json``, ``solution.npz``, figures) into ``--out`` (default ``tetherplan-out/NAME/``
-under the current directory: :func:`~planner.surfaces.results_folder.default_out_dir`). On a
+under the current directory: :func:`~planner.surfaces.results_folder.default_out_dir`); the
+figures are drawn by a process forked before the solve, which loads matplotlib meanwhile
+(:mod:`planner.surfaces.figure_process`). On a
 terminal a one-line progress display follows IPOPT's iterations. Every stage is timed into
 ``summary.json``'s ``timings`` (:mod:`planner.surfaces.timings`); ``--timings`` also prints them.
 Exit code 0 for a verified
