@@ -11,6 +11,7 @@ import os
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -34,14 +35,22 @@ def _solve(out: Path) -> tuple[int, str]:
     return code, err.getvalue()
 
 
-def _children() -> list[int]:
-    """Processes whose parent is this one (none once a command has returned)."""
-    found = []
+def _children() -> set[int]:
+    """Processes whose parent is this one (a command leaves none it started)."""
+    found = set()
     for stat in Path("/proc").glob("[0-9]*/stat"):
         with contextlib.suppress(OSError, IndexError, ValueError):
             if int(stat.read_text().rsplit(")", 1)[1].split()[1]) == os.getpid():
-                found.append(int(stat.parent.name))
+                found.add(int(stat.parent.name))
     return found
+
+
+@pytest.fixture
+def no_new_children() -> Iterator[None]:
+    """Fail the test if a process started during it (directly by this one) is still running."""
+    before = _children()
+    yield
+    assert _children() - before == set()
 
 
 def _leftovers(folder: Path) -> list[str]:
@@ -62,6 +71,7 @@ def _record_drawers(monkeypatch: pytest.MonkeyPatch, log: Path) -> None:
 
 
 @needs_fork
+@pytest.mark.usefixtures("no_new_children")
 def test_the_figures_are_drawn_by_two_other_processes_as_this_one_draws_them(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     log = tmp_path / "drawers.log"
@@ -86,10 +96,10 @@ def test_the_figures_are_drawn_by_two_other_processes_as_this_one_draws_them(
     plots.draw_all(here, *load_results(out))
     for name in FIGURES:
         assert (out / "figures" / name).read_bytes() == (here / name).read_bytes(), name
-    assert _children() == []
 
 
 @needs_fork
+@pytest.mark.usefixtures("no_new_children")
 @pytest.mark.parametrize(("dies", "group"), [("helper", 1), ("figure process", 0)])
 def test_a_drawer_that_dies_is_one_line_and_leaves_the_results_without_figures(
         dies: str, group: int, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -117,10 +127,10 @@ def test_a_drawer_that_dies_is_one_line_and_leaves_the_results_without_figures(
     assert not any(f.startswith("figures/") for f in summary["files"])
     assert "solution.npz" in summary["files"] and (out / "solution.npz").is_file()
     assert list((out / "figures").iterdir()) == [] and _leftovers(out) == []
-    assert _children() == []
 
 
 @needs_fork
+@pytest.mark.usefixtures("no_new_children")
 def test_a_drawing_error_in_the_figure_process_is_its_cause(tmp_path: Path,
                                                             monkeypatch: pytest.MonkeyPatch) -> None:
     def no_tensions(*args: object, **kwargs: object) -> list[Path]:
@@ -132,7 +142,6 @@ def test_a_drawing_error_in_the_figure_process_is_its_cause(tmp_path: Path,
     assert code == 1 and err.count("\n") == 1, err
     assert "the figures could not be drawn (tensions not finite)" in err
     assert not (out / "figures").exists() or list((out / "figures").iterdir()) == []
-    assert _children() == []
 
 
 def test_without_a_second_cpu_the_command_draws_the_figures_itself(tmp_path: Path,
@@ -151,13 +160,14 @@ def test_without_a_second_cpu_the_command_draws_the_figures_itself(tmp_path: Pat
 
 @needs_fork
 def test_an_unused_figure_process_is_stopped_at_once() -> None:
+    before = _children()
     start = time.perf_counter()
     with figure_process.started() as process:
-        assert process is not None and len(_children()) == 1
-    assert _children() == [] and time.perf_counter() - start < 5.0
+        assert process is not None and len(_children() - before) == 1
+    assert _children() - before == set() and time.perf_counter() - start < 5.0
     with pytest.raises(RuntimeError), figure_process.started():
         raise RuntimeError("the solve failed")
-    assert _children() == []
+    assert _children() - before == set()
 
 
 def _gone(pid: int) -> bool:
