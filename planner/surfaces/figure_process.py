@@ -12,8 +12,8 @@ results are written, :meth:`FigureProcess.draw` sends it the folder and the summ
 :data:`GROUPS` after the first (a copy of itself: matplotlib loaded and warm, the curves
 sampled), draws the first group itself, waits for the helpers and answers with the paths or with
 the cause of a failure. The drawers write into ``figures/``, every PNG atomically and byte for
-byte what the command's own process would draw.
-The command waits for the answer: ``timings.figures_s`` is that wait.
+byte what the command's own process would draw. The command waits for the answer:
+``timings.figures_s`` is that wait.
 
 The processes are the command's: they ignore SIGINT and SIGTERM (a signal to the whole process
 group, a Ctrl-C, reaches the command, which stops them or lets them finish the figures it
@@ -227,8 +227,9 @@ def _draw(connection: Connection, worker_end: Connection, out: Path, curves: Cur
           names: Sequence[str]) -> None:
     """The body of a helper: draw ``names`` and send the answer to the figure process.
 
-    It keeps its copy of the command's pipe open (unused) until it ends, so that the command sees
-    that pipe close only once every drawer is gone, even when the figure process dies first.
+    It keeps open (unused) the copy it inherited of the figure process's end of the command's
+    pipe, so that the command sees that pipe close only once every drawer is gone, even when the
+    figure process dies first.
     """
     worker_end.close()
     answer = _drawn(out, curves, data, names)
