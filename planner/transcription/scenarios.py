@@ -9,21 +9,35 @@ its own rows ``g_k(w_k)`` and bounds (the tension floor among them) and its obje
 
     min_{w_0..w_{K-1}}  (1/K) sum_k J_k(w_k)
     s.t.  lbg_k <= g_k(w_k) <= ubg_k,  lbx_k <= w_k <= ubx_k      (every scenario)
-          U_k = U_0,  tau_f,k = tau_f,0                            (k = 1 .. K-1)
+          w_k[s] = w_0[s]                                          (k = 1 .. K-1)
 
-the controls (reel accelerations, and the planned station-keeping acceleration when the problem
-plans one) and a free final time being one plan for every scenario: the reels are commanded
-once, whichever scenario the formation turns out to be.
+with ``s`` the reel plan (:meth:`ScenarioTranscription.shared_indices`): the controls (reel
+accelerations, and the planned station-keeping acceleration when the problem plans one), a
+free final time, and the reel's own states, the tether lengths ``l`` and rates ``ldot`` at
+every node. The reels are commanded once, whichever scenario the formation turns out to be,
+and the reel states follow from the commands alone (``l' = ldot``, ``ldot' = l''``, from the
+initial lengths and rates every scenario shares), so they are one trajectory too.
 
-The sharing is ``K - 1`` blocks of equality rows ``w_k[iu] - w_0[iu] = 0`` after every scenario's
+Rows on the reel plan alone (the kinematics of ``l`` and ``ldot``, the triangle inequality, the
+reel rate and acceleration limits between the nodes) are then the same function of the same
+entries in every scenario: scenario ``k >= 1``'s copy of such a row is left out
+(:attr:`ScenarioTranscription.kept_rows`), since K copies of one row make the constraint
+Jacobian rank deficient, and IPOPT, regularizing the KKT matrix at every iteration, then creeps
+to the optimum in short steps (deploy-robust-spin, K = 8 at 30 intervals: 35 iterations ending
+at IPOPT's acceptable level, 3e-4 above the optimum, before the rows were left out). A row is
+left out only where it depends on the shared entries alone, its bounds are the nominal's
+and its values equal the nominal's at two test points.
+
+The sharing is ``K - 1`` blocks of equality rows ``w_k[s] - w_0[s] = 0`` after every scenario's
 rows (``sharing="rows"``), or the same decision variables for every scenario (``"variables"``):
-scenario ``k``'s controls are the nominal's entries of the decision vector. Both give the same
+scenario ``k``'s reel plan is the nominal's entries of the decision vector. Both give the same
 optimum in exact arithmetic; :data:`DEFAULT_SHARING` says which is the default and why.
 
 Derivatives: each scenario's Jacobian and Lagrangian Hessian come from its own per-interval
 templates (:func:`planner.transcription.blocks.block_derivatives`) and are assembled here: the
-Jacobian is block diagonal plus the constant tie rows, the Hessian block diagonal with each
-scenario's objective multiplier ``lam_f / K`` (the tie rows are linear). With shared variables a
+Jacobian is block diagonal (each scenario's kept rows) plus the constant tie rows, the Hessian
+block diagonal with each scenario's objective multiplier ``lam_f / K`` and its rows'
+multipliers (zero for a row left out; the tie rows are linear). With shared variables a
 scenario's columns are mapped onto the decision vector (``J_k P_k``, ``P_k^T H_k P_k``). Rows
 and variables are ordered scenario by scenario; IPOPT with MUMPS orders the factorization
 itself, so the stage-wise order inside each scenario is kept and nothing else is needed for the
@@ -37,6 +51,7 @@ from collections.abc import Sequence
 
 import casadi as ca
 import numpy as np
+from scipy import sparse
 
 from planner.errors import InputError
 from planner.problem.spec import Problem
@@ -100,9 +115,18 @@ class ScenarioTranscription:
         return self.transcriptions[0]
 
     def shared_indices(self, k: int) -> np.ndarray:
-        """Scenario ``k``'s shared entries of its own decision vector: its controls, then its final time."""
+        """Scenario ``k``'s shared entries of its own decision vector (the reel plan): its controls, its
+        final time when free, then its reel states ``l`` and ``ldot`` at every node and check-point
+        copy, where the node coordinates carry them whole (:meth:`Transcription.node_slices`)."""
         tr = self.transcriptions[k]
-        return np.concatenate([tr.iu.ravel(), [tr.itf] if tr.free_time else []]).astype(int)
+        slices = tr.node_slices()
+        reel = [np.arange(tr.layout.nx)[0:0]]
+        for name in ("l", "ldot"):
+            if name in slices:
+                reel += [tr.ix[..., slices[name]].ravel()] + [c[:, slices[name]].ravel() for c in tr.ixc
+                                                             if c.shape[1]]
+        states = np.unique(np.concatenate(reel))  # a boundary node is one variable of two intervals
+        return np.concatenate([tr.iu.ravel(), [tr.itf] if tr.free_time else [], states]).astype(int)
 
     def _check_compatible(self) -> None:
         tr0 = self.nominal
@@ -142,8 +166,11 @@ class ScenarioTranscription:
             self.maps.append(m)
             start = int(m.max()) + 1
         self.nw = start
-        self.row_offsets = np.concatenate([[0], np.cumsum([tr.ng for tr in self.transcriptions])]).astype(int)
-        """Scenario ``k``'s rows are ``row_offsets[k]:row_offsets[k + 1]``; the tie rows follow."""
+        self.kept_rows = self._kept_rows()
+        """``kept_rows[k]``: scenario ``k``'s own rows in the NLP (all of the nominal's; a later scenario's
+        without its copies of the nominal's rows on the reel plan alone, module docstring)."""
+        self.row_offsets = np.concatenate([[0], np.cumsum([r.size for r in self.kept_rows])]).astype(int)
+        """Scenario ``k``'s kept rows are ``row_offsets[k]:row_offsets[k + 1]``; the tie rows follow."""
         ties: list[tuple[int, int]] = []
         if self.sharing == "rows":
             for k in range(1, self.K):
@@ -163,9 +190,35 @@ class ScenarioTranscription:
             lbx[self.maps[k]] = np.maximum(lbx[self.maps[k]], tr.lbx)
             ubx[self.maps[k]] = np.minimum(ubx[self.maps[k]], tr.ubx)
         self.lbx, self.ubx = lbx, ubx
-        self.lbg = np.concatenate([tr.lbg for tr in self.transcriptions] + [np.zeros(n)])
-        self.ubg = np.concatenate([tr.ubg for tr in self.transcriptions] + [np.zeros(n)])
+        kept = list(zip(self.transcriptions, self.kept_rows, strict=True))
+        self.lbg = np.concatenate([tr.lbg[r] for tr, r in kept] + [np.zeros(n)])
+        self.ubg = np.concatenate([tr.ubg[r] for tr, r in kept] + [np.zeros(n)])
         self.ng = self.lbg.size
+
+    def _kept_rows(self) -> list[np.ndarray]:
+        """Each scenario's rows but a later scenario's copies of the nominal's rows on the reel plan:
+        a row left out depends on the shared entries alone (its Jacobian's columns, the nominal's
+        row's), has the nominal's bounds and the nominal's values at two test points (random, with
+        the nominal's shared entries)."""
+        tr0 = self.nominal
+        rng = np.random.default_rng(0)
+        tests = [1.0 + 0.1 * rng.standard_normal(tr0.nw) for _ in range(2)]
+        values0 = [tr0.constraint_values(w) for w in tests]
+        pattern0 = _row_columns(tr0)
+        shared = self.shared_indices(0)  # the same entries of every scenario's own vector
+        out = [np.arange(tr0.ng)]
+        for tr in self.transcriptions[1:]:
+            pattern = _row_columns(tr)
+            own = np.ones(tr.nw, bool)
+            own[shared] = False
+            same = ((pattern[:, np.flatnonzero(own)].getnnz(axis=1) == 0)
+                    & ((pattern != pattern0).getnnz(axis=1) == 0) & (tr.lbg == tr0.lbg) & (tr.ubg == tr0.ubg))
+            for w0, g0 in zip(tests, values0, strict=True):
+                w = 1.0 + 0.1 * rng.standard_normal(tr.nw)
+                w[shared] = w0[shared]
+                same &= np.isclose(tr.constraint_values(w), g0, rtol=1e-12, atol=1e-14)
+            out.append(np.flatnonzero(~same))
+        return out
 
     def _assemble(self, codegen: bool) -> None:
         x = ca.MX.sym("x", self.nw)
@@ -175,7 +228,8 @@ class ScenarioTranscription:
         self.objectives = ca.Function("objectives", [x], [ca.vertcat(*each)])
         """``x -> (K,)``: each scenario's own objective ``J_k`` at its slice of ``x``."""
         f = sum(self.objectives(x)[k] for k in range(self.K)) / self.K
-        g = ca.vertcat(*[gk(x[m.tolist()]) for gk, m in zip(gs, self.maps, strict=True)],
+        g = ca.vertcat(*[gk(x[m.tolist()])[r.tolist()] for gk, m, r in zip(gs, self.maps, self.kept_rows,
+                                                                             strict=True)],
                        ca.mtimes(self.tie_matrix, x))
         self.nlp = {"x": x, "f": f, "g": g}
         self.options: dict[str, ca.Function] = {}
@@ -195,11 +249,12 @@ class ScenarioTranscription:
         for k, (b, m) in enumerate(zip(blocks, self.maps, strict=True)):
             xk = x[m.tolist()]
             lk = lam_g[int(self.row_offsets[k]):int(self.row_offsets[k + 1])]
+            rows = self.kept_rows[k].tolist()
             gk, jk = b.jac_g(xk, p)
-            hk = b.hess_lag(xk, p, lam_f / self.K, lk)
+            hk = b.hess_lag(xk, p, lam_f / self.K, ca.mtimes(self._row_selection(k).T, lk))
             P = self._selection(k)
-            g_parts.append(gk)
-            j_parts.append(ca.mtimes(jk, P))
+            g_parts.append(gk[rows])
+            j_parts.append(ca.mtimes(jk[rows, :], P))
             full = hk + hk.T - ca.diag(ca.diag(hk))
             h_sum = h_sum + ca.mtimes(P.T, ca.mtimes(full, P))
         g_parts.append(ca.mtimes(self.tie_matrix, x))
@@ -215,6 +270,12 @@ class ScenarioTranscription:
         m = self.maps[k]
         return ca.DM(ca.Sparsity.triplet(m.size, self.nw, list(range(m.size)), m.tolist()), 1.0)
 
+    def _row_selection(self, k: int) -> ca.DM:
+        """``S_k (kept, ng_k)``: scenario ``k``'s kept rows of its own rows, ``g_k[kept] = S_k g_k``."""
+        r = self.kept_rows[k]
+        ng = self.transcriptions[k].ng
+        return ca.DM(ca.Sparsity.triplet(r.size, ng, list(range(r.size)), r.tolist()), 1.0)
+
     # ------------------------------------------------------------ pack/split
     def pack(self, parts: Sequence[np.ndarray]) -> np.ndarray:
         """The decision vector of each scenario's own vector (shared entries: the nominal's)."""
@@ -229,10 +290,23 @@ class ScenarioTranscription:
         return [x[m] for m in self.maps]
 
     def split_rows(self, lam_g: np.ndarray) -> list[np.ndarray]:
-        """Each scenario's own row values (or multipliers) in a vector over :attr:`ng` rows."""
+        """Each scenario's row multipliers, one per row of its own NLP, from multipliers over :attr:`ng`
+        rows: zero at the rows left out (:attr:`kept_rows`), whose multiplier the nominal's copy carries."""
         lam_g = np.asarray(lam_g, float).ravel()
-        return [lam_g[int(self.row_offsets[k]):int(self.row_offsets[k + 1])] for k in range(self.K)]
+        out = []
+        for k, (tr, rows) in enumerate(zip(self.transcriptions, self.kept_rows, strict=True)):
+            own = np.zeros(tr.ng)
+            own[rows] = lam_g[int(self.row_offsets[k]):int(self.row_offsets[k + 1])]
+            out.append(own)
+        return out
 
     def scenario_objectives(self, x: np.ndarray) -> np.ndarray:
         """``(K,)`` each scenario's objective at ``x``."""
         return np.asarray(self.objectives(np.asarray(x, float))).ravel()
+
+
+def _row_columns(tr: Transcription) -> sparse.csr_matrix:
+    """``(ng, nw)`` the sparsity of the Jacobian of ``tr``'s rows (which entries each row depends on)."""
+    sp = ca.jacobian_sparsity(tr.nlp["g"], tr.nlp["x"])
+    rows, cols = sp.get_triplet()
+    return sparse.csr_matrix((np.ones(len(rows), bool), (rows, cols)), shape=(tr.ng, tr.nw))
