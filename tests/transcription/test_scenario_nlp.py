@@ -45,24 +45,55 @@ def _guesses(st: ScenarioTranscription, inits: list) -> list[np.ndarray]:
     return [simulated_guess(tr, ini).x for tr, ini in zip(st.transcriptions, inits, strict=True)]
 
 
-def test_layout_shares_the_controls(three: tuple[ScenarioTranscription, list]) -> None:
+def test_layout_shares_the_reel_plan(three: tuple[ScenarioTranscription, list]) -> None:
     st, _ = three
     tr0 = st.nominal
-    n_shared = tr0.iu.size
+    slices = tr0.node_slices()
+    reel = np.unique(np.concatenate([tr0.ix[..., slices[name]].ravel() for name in ("l", "ldot")]))
+    np.testing.assert_array_equal(np.sort(st.shared_indices(0)), np.sort(np.concatenate([tr0.iu.ravel(), reel])))
+    n_shared = st.shared_indices(0).size
     assert st.nw == sum(tr.nw for tr in st.transcriptions) - 2 * n_shared
     for k in range(1, 3):
         np.testing.assert_array_equal(st.maps[k][st.shared_indices(k)], st.maps[0][st.shared_indices(0)])
         own = np.setdiff1d(np.arange(st.transcriptions[k].nw), st.shared_indices(k))
         assert np.intersect1d(st.maps[k][own], st.maps[0]).size == 0
-    assert st.ng == sum(tr.ng for tr in st.transcriptions) and st.n_ties == 0
+    assert st.ng == sum(r.size for r in st.kept_rows) and st.n_ties == 0
     # the floor of each scenario is its own bound (its own tension scale)
     for k, tr in enumerate(st.transcriptions):
         np.testing.assert_array_equal(st.lbx[st.maps[k][tr.iz.ravel()]], tr.lbx[tr.iz.ravel()])
 
 
+def test_rows_on_the_reel_plan_once(three: tuple[ScenarioTranscription, list]) -> None:
+    """The nominal keeps all its rows; a later scenario leaves out exactly its rows on the reel alone
+    (the kinematics of the lengths and rates, the triangle inequality, the reel limits between the
+    nodes) and keeps every row on its own states (its dynamics, its tension system)."""
+    st, _ = three
+    np.testing.assert_array_equal(st.kept_rows[0], np.arange(st.nominal.ng))
+    reel = ("dynamics of length", "triangle inequality", "reel rate bound", "reel acceleration bound")
+    for tr, kept in zip(st.transcriptions[1:], st.kept_rows[1:], strict=True):
+        left_out = np.setdiff1d(np.arange(tr.ng), kept)
+        assert left_out.size > 0
+        families = [tr.g_family[r] for r in range(tr.ng)]
+        expected = [r for r, name in enumerate(families) if name.startswith(reel)]
+        np.testing.assert_array_equal(left_out, expected)
+
+
+def test_equality_jacobian_has_full_rank(three: tuple[ScenarioTranscription, list]) -> None:
+    """The equality rows' Jacobian on the free variables (IPOPT removes the fixed ones) has full row
+    rank at the guess: no scenario repeats a row of another on the shared reel plan."""
+    st, inits = three
+    x = st.pack(_guesses(st, inits))
+    jac = np.asarray(ca.densify(st.options["jac_g"](x, ca.DM(0, 1))[1]))
+    eq = st.lbg == st.ubg
+    free = st.lbx < st.ubx
+    J = jac[np.ix_(eq, free)]
+    assert np.linalg.matrix_rank(J) == int(eq.sum())
+
+
 def test_objective_and_rows_are_the_scenarios(three: tuple[ScenarioTranscription, list]) -> None:
     """At the scenarios' own guesses (which share the heuristic reel law) the NLP's objective is the
-    mean of each scenario's own objective and its rows are each scenario's rows."""
+    mean of each scenario's own objective and its rows are each scenario's kept rows; a row left out
+    takes the nominal's value there."""
     st, inits = three
     parts = _guesses(st, inits)
     x = st.pack(parts)
@@ -74,8 +105,13 @@ def test_objective_and_rows_are_the_scenarios(three: tuple[ScenarioTranscription
     assert f == pytest.approx(np.mean(own), rel=1e-14)
     np.testing.assert_allclose(st.scenario_objectives(x), own, rtol=1e-14)
     g = np.asarray(ca.Function("g", [st.nlp["x"]], [st.nlp["g"]])(x)).ravel()
-    for rows, tr, w in zip(st.split_rows(g), st.transcriptions, parts, strict=True):
-        np.testing.assert_allclose(rows, tr.constraint_values(w), rtol=1e-14, atol=1e-14)
+    nominal = st.nominal.constraint_values(parts[0])
+    for k, (tr, w, kept) in enumerate(zip(st.transcriptions, parts, st.kept_rows, strict=True)):
+        own = tr.constraint_values(w)
+        rows = g[st.row_offsets[k]:st.row_offsets[k + 1]]
+        np.testing.assert_allclose(rows, own[kept], rtol=1e-14, atol=1e-14)
+        left_out = np.setdiff1d(np.arange(tr.ng), kept)  # the nominal's rows, met where the nominal's are
+        np.testing.assert_allclose(own[left_out], nominal[left_out], rtol=1e-12, atol=1e-14)
 
 
 @pytest.mark.parametrize("sharing", ["variables", "rows"])
@@ -99,7 +135,7 @@ def test_assembled_derivatives_equal_casadi(bench: Problem, sharing: str) -> Non
     np.testing.assert_allclose(got_j, ref_j, rtol=0, atol=1e-9 * np.abs(ref_j).max())
     np.testing.assert_allclose(got_h, ref_h, rtol=0, atol=1e-9 * np.abs(ref_h).max())
     if sharing == "rows":
-        assert st.n_ties == st.nominal.iu.size
+        assert st.n_ties == st.shared_indices(0).size
         x_tied = st.pack(_guesses(st, inits))  # the guesses share their controls: ties met exactly
         np.testing.assert_array_equal(np.asarray(st.tie_matrix @ x_tied).ravel(), 0.0)
 
