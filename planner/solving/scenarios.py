@@ -57,8 +57,9 @@ class ScenarioResult:
     status: str
     """``optimal``, ``infeasible`` or ``failed`` (the joint solve)."""
     timings: dict[str, object]
-    """Seconds: ``build_s``, ``guess_s``, ``solve_s``, ``kkt_s``, ``verification_s`` (each scenario's
-    list) and ``total_s``."""
+    """Seconds: ``build_s``, ``guess_s``, ``solve_s`` (wall) and ``solve_cpu_s`` (the process's CPU time,
+    ``time.process_time``) of the IPOPT run, ``kkt_s``, ``verification_s`` (each scenario's list) and
+    ``total_s``."""
     iterations: int
     """IPOPT iterations of the joint solve."""
     message: str = ""
@@ -115,10 +116,10 @@ def solve_scenarios(problem: Problem, scenarios: Sequence[Problem], *, intervals
     guesses = [starting_guess(tr, ini).x for tr, ini in zip(st.transcriptions, initials, strict=True)]
     x0 = np.clip(st.pack(guesses), st.lbx, st.ubx)
     guess_s = time.perf_counter() - start
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     res = solver(x0=x0, lbx=st.lbx, ubx=st.ubx, lbg=st.lbg, ubg=st.ubg)
     stats = solver.stats()
-    solve_s = time.perf_counter() - start
+    solve_s, solve_cpu_s = time.perf_counter() - start, time.process_time() - cpu
     x, lam_g, lam_x = (np.asarray(res[key]).ravel() for key in ("x", "lam_g", "lam_x"))
     start = time.perf_counter()
     report = kkt_check(solver_kkt_functions(solver), x, lam_g, lam_x, st.lbx, st.ubx, st.lbg, st.ubg)
@@ -127,7 +128,8 @@ def solve_scenarios(problem: Problem, scenarios: Sequence[Problem], *, intervals
     status = solver_outcome(solver_status, report, lambda: max(
         row_violation(tr, xk) for tr, xk in zip(st.transcriptions, st.split(x), strict=True)))
     objectives = st.scenario_objectives(x)
-    timings: dict[str, object] = {"build_s": build_s, "guess_s": guess_s, "solve_s": solve_s, "kkt_s": kkt_s}
+    timings: dict[str, object] = {"build_s": build_s, "guess_s": guess_s, "solve_s": solve_s,
+                                  "solve_cpu_s": solve_cpu_s, "kkt_s": kkt_s}
     checked = []
     verification_s: list[float] = []
     for k, (p, tr, xk, lk) in enumerate(zip(scenarios, st.transcriptions, st.split(x), st.split_rows(lam_g),
