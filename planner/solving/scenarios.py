@@ -3,7 +3,7 @@
 :func:`solve_scenarios` builds the scenario NLP of :mod:`planner.transcription.scenarios`
 (each scenario its own states and tensions, the controls shared, the floor in every scenario,
 the mean objective), starts it from each scenario's own simulated guess (the heuristic reel law
-is the same for every scenario, so the guesses already share their controls), solves it with
+is the same for every scenario, so the guesses already share their reel plan), solves it with
 IPOPT and the options of :mod:`planner.solving.solve`, and checks the joint KKT conditions
 independently (:func:`planner.solving.kkt.kkt_check` on the solver's own NLP). The solution is
 then split into one :class:`~planner.solving.solution.Solution` per scenario (its slice of the

@@ -66,12 +66,13 @@ DEFAULT_SHARING = "variables"
 40 intervals, K = 4 drawn from problems/uncertainty/planning.toml, the two forms alternated twice
 on the shared 2-core machine (load average 6-7): both 17 iterations to the same optimum (objectives
 equal to 1e-11), solve 32.9 and 25.3 s with shared variables, 24.0 and 31.6 s with tie rows (no
-difference beyond the machine's noise), build 47.3 and 23.5 s against 64.2 and 57.1 s. Shared
-variables are kept: the smaller NLP (no ``(K - 1) N d nu`` tie rows and variables), built faster."""
+difference beyond the machine's noise), build 47.3 and 23.5 s against 64.2 and 57.1 s (the
+controls alone shared, before the reel states were). Shared variables are kept: the smaller NLP
+(no ``K - 1`` blocks of tie rows and tied variables), built faster."""
 
 
 class ScenarioTranscription:
-    """The NLP of K scenarios on one mesh sharing their controls: ``nlp = {x, f, g}`` and bounds.
+    """The NLP of K scenarios on one mesh sharing their reel plan: ``nlp = {x, f, g}`` and bounds.
 
     Parameters
     ----------
@@ -143,8 +144,10 @@ class ScenarioTranscription:
             if tr.tau_nominal != tr0.tau_nominal:
                 raise InputError(f"scenario {k} ({tr.problem.name}) has another horizon or time scale than "
                                  "the nominal: give every scenario the nominal's [horizon] and [scales]")
-            if not np.allclose(tr.layout.u_scale, tr0.layout.u_scale, rtol=1e-14, atol=0.0):
-                raise InputError(f"scenario {k} ({tr.problem.name}) scales its controls differently from "
+            reel = np.r_[tr0.layout.slices()["l"], tr0.layout.slices()["ldot"]]
+            if not (np.allclose(tr.layout.u_scale, tr0.layout.u_scale, rtol=1e-14, atol=0.0)
+                    and np.allclose(tr.layout.x_scale[reel], tr0.layout.x_scale[reel], rtol=1e-14, atol=0.0)):
+                raise InputError(f"scenario {k} ({tr.problem.name}) scales its reel plan differently from "
                                  "the nominal: give every scenario the nominal's [scales]")
 
     def _layout(self) -> None:
