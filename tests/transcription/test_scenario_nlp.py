@@ -50,7 +50,8 @@ def test_layout_shares_the_reel_plan(three: tuple[ScenarioTranscription, list]) 
     tr0 = st.nominal
     slices = tr0.node_slices()
     reel = np.unique(np.concatenate([tr0.ix[..., slices[name]].ravel() for name in ("l", "ldot")]))
-    np.testing.assert_array_equal(np.sort(st.shared_indices(0)), np.sort(np.concatenate([tr0.iu.ravel(), reel])))
+    expected = np.sort(np.concatenate([tr0.iu.ravel(), reel]))
+    np.testing.assert_array_equal(np.sort(st.shared_indices(0)), expected)
     n_shared = st.shared_indices(0).size
     assert st.nw == sum(tr.nw for tr in st.transcriptions) - 2 * n_shared
     for k in range(1, 3):
@@ -76,6 +77,13 @@ def test_rows_on_the_reel_plan_once(three: tuple[ScenarioTranscription, list]) -
         families = [tr.g_family[r] for r in range(tr.ng)]
         expected = [r for r, name in enumerate(families) if name.startswith(reel)]
         np.testing.assert_array_equal(left_out, expected)
+    # each scenario's multipliers: the NLP's at its kept rows, zero at the rows left out
+    lam = np.arange(1.0, st.ng + 1.0)
+    split = st.split_rows(lam)
+    for k, (tr, kept, own) in enumerate(zip(st.transcriptions, st.kept_rows, split, strict=True)):
+        assert own.size == tr.ng
+        np.testing.assert_array_equal(own[kept], lam[st.row_offsets[k]:st.row_offsets[k + 1]])
+        assert np.count_nonzero(own) == kept.size
 
 
 def test_equality_jacobian_has_full_rank(three: tuple[ScenarioTranscription, list]) -> None:
@@ -154,5 +162,9 @@ def test_incompatible_scenarios_refused(bench: Problem) -> None:
     with pytest.raises(InputError, match="another horizon") as info:
         _build([bench, longer])
     assert "\n" not in str(info.value)
+    scales = dataclasses.replace(bench.scales, length_ref_m=2.0 * bench.scales.length_ref_m)
+    rescaled = dataclasses.replace(bench, scales=scales)
+    with pytest.raises(InputError, match="scales its reel plan differently"):
+        _build([bench, rescaled])
     with pytest.raises(InputError, match="unknown control sharing"):
         _build([bench], sharing="tied")
