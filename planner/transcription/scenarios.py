@@ -29,7 +29,8 @@ left out only where it depends on the shared entries alone, its bounds are the n
 and its values equal the nominal's at two test points.
 
 The sharing is ``K - 1`` blocks of equality rows ``w_k[s] - w_0[s] = 0`` after every scenario's
-rows (``sharing="rows"``), or the same decision variables for every scenario (``"variables"``):
+rows (``sharing="rows"``; none for an entry the bounds fix to the nominal's value in both, such as
+the initial lengths), or the same decision variables for every scenario (``"variables"``):
 scenario ``k``'s reel plan is the nominal's entries of the decision vector. Both give the same
 optimum in exact arithmetic; :data:`DEFAULT_SHARING` says which is the default and why.
 
@@ -121,7 +122,7 @@ class ScenarioTranscription:
         copy, where the node coordinates carry them whole (:meth:`Transcription.node_slices`)."""
         tr = self.transcriptions[k]
         slices = tr.node_slices()
-        reel = [np.arange(tr.layout.nx)[0:0]]
+        reel = [np.zeros(0, dtype=int)]
         for name in ("l", "ldot"):
             if name in slices:
                 reel += [tr.ix[..., slices[name]].ravel()] + [c[:, slices[name]].ravel() for c in tr.ixc
@@ -175,9 +176,13 @@ class ScenarioTranscription:
         self.row_offsets = np.concatenate([[0], np.cumsum([r.size for r in self.kept_rows])]).astype(int)
         """Scenario ``k``'s kept rows are ``row_offsets[k]:row_offsets[k + 1]``; the tie rows follow."""
         ties: list[tuple[int, int]] = []
-        if self.sharing == "rows":
-            for k in range(1, self.K):
-                ties += list(zip(self.maps[k][self.shared_indices(k)], self.maps[0][shared0], strict=True))
+        tr0 = self.nominal
+        if self.sharing == "rows":  # no tie between two entries their bounds fix to one value (a zero row)
+            for k, tr in enumerate(self.transcriptions[1:], start=1):
+                sk = self.shared_indices(k)
+                fixed = ((tr.lbx[sk] == tr.ubx[sk]) & (tr0.lbx[shared0] == tr0.ubx[shared0])
+                         & (tr.lbx[sk] == tr0.lbx[shared0]))
+                ties += list(zip(self.maps[k][sk[~fixed]], self.maps[0][shared0[~fixed]], strict=True))
         self.n_ties = len(ties)
         n = self.n_ties
         rows = np.repeat(np.arange(n), 2)

@@ -143,7 +143,9 @@ def test_assembled_derivatives_equal_casadi(bench: Problem, sharing: str) -> Non
     np.testing.assert_allclose(got_j, ref_j, rtol=0, atol=1e-9 * np.abs(ref_j).max())
     np.testing.assert_allclose(got_h, ref_h, rtol=0, atol=1e-9 * np.abs(ref_h).max())
     if sharing == "rows":
-        assert st.n_ties == st.shared_indices(0).size
+        tr0, shared = st.nominal, st.shared_indices(0)  # every shared entry but those fixed by bounds
+        assert st.n_ties == int(np.count_nonzero(tr0.lbx[shared] < tr0.ubx[shared]))
+        assert 0 < st.n_ties < shared.size
         x_tied = st.pack(_guesses(st, inits))  # the guesses share their controls: ties met exactly
         np.testing.assert_array_equal(np.asarray(st.tie_matrix @ x_tied).ravel(), 0.0)
 
