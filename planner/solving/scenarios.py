@@ -1,14 +1,15 @@
 """Solve one reel plan for K scenarios, split it into one Solution per scenario, verify each.
 
 :func:`solve_scenarios` builds the scenario NLP of :mod:`planner.transcription.scenarios`
-(each scenario its own states and tensions, the controls shared, the floor in every scenario,
+(each scenario its own states and tensions, the reel plan shared, the floor in every scenario,
 the mean objective), starts it from each scenario's own simulated guess (the heuristic reel law
 is the same for every scenario, so the guesses already share their reel plan), solves it with
 IPOPT and the options of :mod:`planner.solving.solve`, and checks the joint KKT conditions
 independently (:func:`planner.solving.kkt.kkt_check` on the solver's own NLP). The solution is
 then split into one :class:`~planner.solving.solution.Solution` per scenario (its slice of the
 primal point and of the row multipliers, its own objective, the joint KKT report: a scenario's
-slice alone is not stationary for its own NLP, the shared controls being a compromise) and
+slice alone is not stationary for its own NLP, the shared reel plan being a compromise; its
+row multipliers are zero at the rows the nominal's copy carries) and
 each is verified by replay with :func:`planner.solving.verified_solve.check`: the simulator
 replays the shared reel plan in scenario k's own model.
 
