@@ -1,14 +1,15 @@
 """Solve one reel plan for K scenarios, split it into one Solution per scenario, verify each.
 
 :func:`solve_scenarios` builds the scenario NLP of :mod:`planner.transcription.scenarios`
-(each scenario its own states and tensions, the controls shared, the floor in every scenario,
+(each scenario its own states and tensions, the reel plan shared, the floor in every scenario,
 the mean objective), starts it from each scenario's own simulated guess (the heuristic reel law
-is the same for every scenario, so the guesses already share their controls), solves it with
+is the same for every scenario, so the guesses already share their reel plan), solves it with
 IPOPT and the options of :mod:`planner.solving.solve`, and checks the joint KKT conditions
 independently (:func:`planner.solving.kkt.kkt_check` on the solver's own NLP). The solution is
 then split into one :class:`~planner.solving.solution.Solution` per scenario (its slice of the
 primal point and of the row multipliers, its own objective, the joint KKT report: a scenario's
-slice alone is not stationary for its own NLP, the shared controls being a compromise) and
+slice alone is not stationary for its own NLP, the shared reel plan being a compromise; its
+row multipliers are zero at the rows the nominal's copy carries) and
 each is verified by replay with :func:`planner.solving.verified_solve.check`: the simulator
 replays the shared reel plan in scenario k's own model.
 
@@ -57,8 +58,9 @@ class ScenarioResult:
     status: str
     """``optimal``, ``infeasible`` or ``failed`` (the joint solve)."""
     timings: dict[str, object]
-    """Seconds: ``build_s``, ``guess_s``, ``solve_s``, ``kkt_s``, ``verification_s`` (each scenario's
-    list) and ``total_s``."""
+    """Seconds: ``build_s``, ``guess_s``, ``solve_s`` (wall) and ``solve_cpu_s`` (the process's CPU time,
+    ``time.process_time``) of the IPOPT run, ``kkt_s``, ``verification_s`` (each scenario's list) and
+    ``total_s``."""
     iterations: int
     """IPOPT iterations of the joint solve."""
     message: str = ""
@@ -115,10 +117,10 @@ def solve_scenarios(problem: Problem, scenarios: Sequence[Problem], *, intervals
     guesses = [starting_guess(tr, ini).x for tr, ini in zip(st.transcriptions, initials, strict=True)]
     x0 = np.clip(st.pack(guesses), st.lbx, st.ubx)
     guess_s = time.perf_counter() - start
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     res = solver(x0=x0, lbx=st.lbx, ubx=st.ubx, lbg=st.lbg, ubg=st.ubg)
     stats = solver.stats()
-    solve_s = time.perf_counter() - start
+    solve_s, solve_cpu_s = time.perf_counter() - start, time.process_time() - cpu
     x, lam_g, lam_x = (np.asarray(res[key]).ravel() for key in ("x", "lam_g", "lam_x"))
     start = time.perf_counter()
     report = kkt_check(solver_kkt_functions(solver), x, lam_g, lam_x, st.lbx, st.ubx, st.lbg, st.ubg)
@@ -127,7 +129,8 @@ def solve_scenarios(problem: Problem, scenarios: Sequence[Problem], *, intervals
     status = solver_outcome(solver_status, report, lambda: max(
         row_violation(tr, xk) for tr, xk in zip(st.transcriptions, st.split(x), strict=True)))
     objectives = st.scenario_objectives(x)
-    timings: dict[str, object] = {"build_s": build_s, "guess_s": guess_s, "solve_s": solve_s, "kkt_s": kkt_s}
+    timings: dict[str, object] = {"build_s": build_s, "guess_s": guess_s, "solve_s": solve_s,
+                                  "solve_cpu_s": solve_cpu_s, "kkt_s": kkt_s}
     checked = []
     verification_s: list[float] = []
     for k, (p, tr, xk, lk) in enumerate(zip(scenarios, st.transcriptions, st.split(x), st.split_rows(lam_g),
