@@ -70,6 +70,9 @@ STATUS_HINTS: dict[str, str] = {
 IterationCallback = Callable[[int, float, float, float], None]
 """Called after every IPOPT iteration with ``(iteration, objective, inf_pr, inf_du)``."""
 
+GuessMaker = Callable[[Transcription, InitialState], Guess]
+"""Makes the starting point of a solve on its transcription (:func:`solve`'s ``guess``)."""
+
 DEFAULT_OPTIONS: dict[str, object] = {
     "ipopt.linear_solver": "mumps",
     "ipopt.hessian_approximation": "exact",
@@ -392,7 +395,7 @@ def package(tr: Transcription, x: np.ndarray, res: dict, stats: dict, status: st
 
 def solve(problem: Problem, *, intervals: int | None = None, degree: int | None = None,
           warm_start: Solution | None = None, callback: IterationCallback | None = None,
-          guess: Guess | None = None, options: dict[str, object] | None = None,
+          guess: Guess | GuessMaker | None = None, options: dict[str, object] | None = None,
           check_points: int | Sequence[int] | None = None, time_limit_s: float | None = None,
           breaks: np.ndarray | None = None, backend: str | None = None,
           extra_checks: Sequence[Sequence[float]] | None = None, hull_checks: bool | None = None,
@@ -410,7 +413,8 @@ def solve(problem: Problem, *, intervals: int | None = None, degree: int | None 
     callback
         Progress hook ``(iteration, objective, inf_pr, inf_du)``.
     guess
-        An explicit starting point (overrides ``warm_start`` and the simulated guess).
+        An explicit starting point, or a function making one on the prepared transcription
+        (overrides ``warm_start`` and the simulated guess).
     options
         Extra solver options (after the problem's own).
     check_points
@@ -458,9 +462,10 @@ def solve(problem: Problem, *, intervals: int | None = None, degree: int | None 
     prep = prepare(problem, intervals=n_int, degree=deg, breaks=breaks, callback=callback, options=opts,
                    check_points=check_points, backend=backend, extra_checks=extra_checks,
                    hull_checks=hull_checks, templates=templates)
-    if guess is None:
+    if guess is None or callable(guess):
         with watch("guess_s"):
-            guess = _starting_point(prep, warm_start)
+            guess = (_starting_point(prep, warm_start) if guess is None
+                     else guess(prep.transcription, prep.initial))
     sol = run(prep, guess)
     return dataclasses.replace(sol, timings=merged(watch.seconds, sol.timings))
 

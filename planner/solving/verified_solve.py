@@ -51,6 +51,7 @@ from planner.errors import InputError, SolveError
 from planner.physics.formation import DegenerateFormationError
 from planner.problem.spec import Problem
 from planner.simulation.simulator import tension_on_grid
+from planner.solving.free_time import first_solve
 from planner.solving.kkt import KKTReport
 from planner.solving.refine import MAX_DEGREE as REFINE_MAX_DEGREE
 from planner.solving.refine import mesh_transcription, solve_adaptive, solve_from_previous
@@ -329,9 +330,10 @@ def margin_solve(problem: Problem, n: int, kwargs: dict,
     warm-started from the plain optimum (2 iterations each; bench-planar-deploy 3). Where the
     plain solve is not optimal, the margin solve starts from the simulated guess; where the
     warm-started one is not, the plain solution is the pass's (its replay decides, and the
-    repairs follow with the margin).
+    repairs follow with the margin). The plain solve of a minimum-time problem starts from the
+    reel-limited plan (:func:`planner.solving.free_time.first_solve`).
     """
-    plain = solve(plain_floor(problem), intervals=n, **kwargs)
+    plain = first_solve(plain_floor(problem), n, kwargs, solve)
     if plain.status != "optimal":
         return solve(problem, intervals=n, **kwargs), "simulated guess"
     sol = solve(problem, intervals=n, warm_start=plain, **kwargs)
@@ -350,9 +352,10 @@ def _first_pass(problem: Problem, n: int, refine_tol: float | None, warm: Soluti
     if refine_tol is None:
         if warm is None and problem.mesh.tension_margin:
             sol, start = margin_solve(problem, n, kwargs, solve)
+        elif warm is None:
+            sol, start = first_solve(problem, n, kwargs, solve), "simulated guess"
         else:
-            sol, start = solve(problem, intervals=n, warm_start=warm, **kwargs), (
-                "warm start" if warm is not None else "simulated guess")
+            sol, start = solve(problem, intervals=n, warm_start=warm, **kwargs), "warm start"
         current = check(problem, sol)
         return current, [_entry(current, start)]
     if warm is not None:

@@ -37,10 +37,17 @@ class Guess:
 
 
 def simulated_guess(tr: Transcription, initial: InitialState, law: str | None = None,
-                    reel: reels.ReelProfile | None = None, rtol: float = 1e-9) -> Guess:
-    """Sample a forward simulation of the heuristic reel law on the collocation grid."""
+                    reel: reels.ReelProfile | None = None, rtol: float = 1e-9,
+                    duration_hill: float | None = None) -> Guess:
+    """Sample a forward simulation of the heuristic reel law (or ``reel``) on the collocation grid.
+
+    The horizon is the problem's duration; with a free final time ``duration_hill`` sets another
+    (the guess's final time, the scale of the final-time variable staying the problem's duration).
+    """
     lay = tr.layout
-    tau_f = tr.tau_nominal
+    if duration_hill is not None and not tr.free_time:
+        raise ValueError("only a free final time takes a guess over another horizon")
+    tau_f = tr.tau_nominal if duration_hill is None else duration_hill / tr.scales.t_ref_hill
     duration = tau_f * tr.scales.t_ref_hill
     reel = reel or heuristic_reel(tr.problem, duration, law)
     t_nodes = tr.node_fractions() * duration
