@@ -165,6 +165,46 @@ class Prepared:
     """The IPOPT iteration callback, kept alive as long as the solver that calls it."""
     reference_orbit_s: float = 0.0
     """The part of ``build_time_s`` spent on the reference orbit and the initial state."""
+    oracle: dict | None = None
+    """The NLP handed to ``nlpsol`` (the solver's own functions are derived from it)."""
+    request: dict[str, object] = dataclasses.field(default_factory=dict)
+    """The extra solver options of the request (``options`` of :func:`prepare`)."""
+    built_on: dict[str, object] = dataclasses.field(default_factory=dict)
+    """The ``nlpsol`` options that hand over the derivatives, the iteration callback and the stage
+    structure (besides the solver's own options)."""
+    precheck_s: float = 0.0
+    """Seconds of the necessary conditions checked before the build (:func:`build`)."""
+    added_s: float | None = None
+    """Seconds this solver added to the build it shares (:meth:`warm`, :meth:`without_margin`);
+    ``None``: a build of its own, all of ``build_time_s``."""
+
+    def without_margin(self) -> Prepared:
+        """The same solver on the plain tension limits (:meth:`Transcription.without_margin`):
+        only the simple bounds differ, which a solver takes with every call."""
+        tr = self.transcription.without_margin()
+        stage = self.stage
+        if stage is not None:  # the stage form's variables: the transcription's, then x_N (free)
+            stage = dataclasses.replace(stage, lbx=np.concatenate([tr.lbx, stage.lbx[tr.nw:]]),
+                                        ubx=np.concatenate([tr.ubx, stage.ubx[tr.nw:]]))
+        return dataclasses.replace(self, transcription=tr, stage=stage, added_s=self.added_s or 0.0)
+
+    def warm(self) -> Prepared:
+        """The solver of a warm start on this mesh (IPOPT with :data:`WARM_START_OPTIONS` under the
+        request's own options, as :func:`solve` builds it); fatrop's is this one.
+
+        The new ``nlpsol`` is built on the same NLP functions and derivative functions, whose
+        derived functions CasADi keeps: bench-planar-deploy at 40 intervals 2 ms against 0.2 s for
+        the first.
+        """
+        if self.stage is not None or self.oracle is None:
+            return self
+        start = time.perf_counter()
+        problem = self.transcription.problem
+        opts = {**solver_options(problem, {**WARM_START_OPTIONS, **self.request}), **self.built_on}
+        solver = ca.nlpsol("tetherplan", "ipopt", self.oracle, opts)
+        added = time.perf_counter() - start
+        return dataclasses.replace(self, solver=solver, build_time_s=self.build_time_s + added,
+                                   added_s=(self.added_s or 0.0) + added)
 
 
 class _ProgressCallback(ca.Callback):
@@ -258,24 +298,26 @@ def prepare(problem: Problem, *, intervals: int | None = None, degree: int | Non
                        check_points=check_points, extra_checks=extra_checks, hull_checks=hull_checks,
                        reduce=backend != "fatrop" if reduce is None else reduce)
     opts = solver_options(problem, options, backend)
+    request = dict(options or {})
     if backend == "fatrop":
         sf = stage_form(tr)
-        opts.update(structure_detection="manual", **sf.structure)
-        solver = ca.nlpsol("tetherplan", "fatrop", sf.nlp, opts)
-        return Prepared(tr, initial, solver, time.perf_counter() - start, sf, reference_orbit_s=reference_s)
+        structure = {"structure_detection": "manual", **sf.structure}
+        solver = ca.nlpsol("tetherplan", "fatrop", sf.nlp, {**opts, **structure})
+        return Prepared(tr, initial, solver, time.perf_counter() - start, sf, reference_orbit_s=reference_s,
+                        oracle=sf.nlp, request=request, built_on=structure)
     if derivatives not in ("blocks", "flat"):
         raise InputError(f"derivatives must be 'blocks' or 'flat', not {derivatives!r}")
     codegen = problem.solver.codegen if codegen is None else codegen
     blocks = block_derivatives(tr, codegen=codegen, cache=templates) if derivatives == "blocks" else None
-    if blocks is not None:
-        opts.update(blocks.options())
+    built_on: dict[str, object] = {} if blocks is None else dict(blocks.options())
     progress = None if callback is None else _ProgressCallback(tr, callback, blocks)
     if progress is not None:
-        opts["iteration_callback"] = progress
-    solver = ca.nlpsol("tetherplan", "ipopt", tr.nlp if blocks is None else _called_oracle(tr), opts)
+        built_on["iteration_callback"] = progress
+    oracle = tr.nlp if blocks is None else _called_oracle(tr)
+    solver = ca.nlpsol("tetherplan", "ipopt", oracle, {**opts, **built_on})
     kind = "casadi" if blocks is None else "compiled" if codegen else "templates"
     return Prepared(tr, initial, solver, time.perf_counter() - start, derivatives=kind, callback=progress,
-                    reference_orbit_s=reference_s)
+                    reference_orbit_s=reference_s, oracle=oracle, request=request, built_on=built_on)
 
 
 def _called_oracle(tr: Transcription) -> dict[str, ca.MX]:
@@ -303,6 +345,8 @@ def run(prep: Prepared, guess: Guess) -> Solution:
     if guess.lam_g is not None and guess.lam_x is not None:
         lam = (guess.lam_g, guess.lam_x) if sf is None else sf.multipliers(guess.lam_g, guess.lam_x)
         args.update(lam_g0=lam[0], lam_x0=lam[1])
+    if prep.callback is not None:  # each run counts its own iterations
+        prep.callback.count = 0
     start = time.perf_counter()
     try:
         res = dict(prep.solver(**args))
@@ -325,8 +369,10 @@ def run(prep: Prepared, guess: Guess) -> Solution:
     status = classify(solver_status, tr, x, report)
     message = failure_message(status, solver_status, tr, x, solver="IPOPT" if sf is None else "fatrop")
     sol = package(tr, x, res, stats, status, message, prep.build_time_s, solve_time)
-    timings = {"reference_orbit_s": prep.reference_orbit_s,
-               "build_s": prep.build_time_s - prep.reference_orbit_s, "solve_s": solve_time, "kkt_s": kkt_s}
+    timings = ({"precheck_s": prep.precheck_s, "reference_orbit_s": prep.reference_orbit_s,
+                "build_s": prep.build_time_s - prep.reference_orbit_s}
+               if prep.added_s is None else {"reference_orbit_s": 0.0, "build_s": prep.added_s})
+    timings.update(solve_s=solve_time, kkt_s=kkt_s)
     return dataclasses.replace(sol, kkt=report.as_dict(), derivatives=prep.derivatives, timings=timings)
 
 
@@ -438,6 +484,33 @@ def solve(problem: Problem, *, intervals: int | None = None, degree: int | None 
     """
     opts = dict(options or {})
     backend = backend or problem.solver.backend
+    n_int = int(intervals or problem.mesh.intervals) if breaks is None else int(np.size(breaks) - 1)
+    deg = int(degree or problem.mesh.degree)
+    same_mesh = warm_start is not None and warm_start.intervals == n_int and warm_start.degree == deg
+    if same_mesh and breaks is not None and warm_start is not None:
+        same_mesh = bool(np.allclose(warm_start.breaks_hill / warm_start.breaks_hill[-1], breaks))
+    if guess is None and same_mesh and backend == "ipopt":
+        opts = {**WARM_START_OPTIONS, **opts}
+    built = build(problem, intervals=n_int, degree=deg, breaks=breaks, callback=callback, options=opts,
+                  check_points=check_points, time_limit_s=time_limit_s, backend=backend,
+                  extra_checks=extra_checks, hull_checks=hull_checks, templates=templates)
+    if isinstance(built, Solution):
+        return built
+    return solve_prepared(built, warm_start=warm_start, guess=guess)
+
+
+def build(problem: Problem, *, intervals: int | None = None, degree: int | None = None,
+          breaks: np.ndarray | None = None, callback: IterationCallback | None = None,
+          options: dict[str, object] | None = None, check_points: int | Sequence[int] | None = None,
+          time_limit_s: float | None = None, backend: str | None = None,
+          extra_checks: Sequence[Sequence[float]] | None = None, hull_checks: bool | None = None,
+          templates: DerivativeCache | None = None) -> Prepared | Solution:
+    """What :func:`solve` builds, to be solved by :func:`solve_prepared` (once or several times):
+    the necessary conditions checked, then :func:`prepare` with the time limit as IPOPT's
+    ``max_wall_time``; a request that violates a condition gives its ``infeasible`` report instead.
+    The arguments are :func:`solve`'s."""
+    opts = dict(options or {})
+    backend = backend or problem.solver.backend
     if time_limit_s is not None:
         if backend == "fatrop":
             raise InputError("the fatrop backend has no wall-clock limit: drop the time limit or use ipopt")
@@ -450,14 +523,17 @@ def solve(problem: Problem, *, intervals: int | None = None, degree: int | None 
     if violations:
         sol = precheck_report(problem, violations, intervals=n_int, degree=deg, check_points=check_points)
         return dataclasses.replace(sol, timings=merged(watch.seconds, sol.timings))
-    same_mesh = warm_start is not None and warm_start.intervals == n_int and warm_start.degree == deg
-    if same_mesh and breaks is not None and warm_start is not None:
-        same_mesh = bool(np.allclose(warm_start.breaks_hill / warm_start.breaks_hill[-1], breaks))
-    if guess is None and same_mesh and backend == "ipopt":
-        opts = {**WARM_START_OPTIONS, **opts}
     prep = prepare(problem, intervals=n_int, degree=deg, breaks=breaks, callback=callback, options=opts,
                    check_points=check_points, backend=backend, extra_checks=extra_checks,
                    hull_checks=hull_checks, templates=templates)
+    return dataclasses.replace(prep, precheck_s=watch.seconds["precheck_s"])
+
+
+def solve_prepared(prep: Prepared, *, warm_start: Solution | None = None,
+                   guess: Guess | None = None) -> Solution:
+    """Solve a build of :func:`build` from ``guess``, else from ``warm_start`` (as it is on the same
+    mesh, interpolated otherwise), else from the simulated guess."""
+    watch = Stopwatch()
     if guess is None:
         with watch("guess_s"):
             guess = _starting_point(prep, warm_start)

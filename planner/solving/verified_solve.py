@@ -316,10 +316,11 @@ def plain_floor(problem: Problem) -> Problem:
 
 
 def margin_solve(problem: Problem, n: int, kwargs: dict,
-                 solve: Callable[..., Solution]) -> tuple[Solution, str]:
+                 checkpoint: Callable[[], None] | None = None) -> tuple[Solution, str]:
     """The first solve from the simulated guess with the tension margin, by continuation: on the
     plain limits first, then with the margin warm-started from that optimum; and the start it
-    records.
+    records. ``kwargs`` go to :func:`planner.solving.solve.build`; ``checkpoint`` is called after
+    each solve.
 
     The tension limits are a nonconvex constraint and the problem has several local optima: on
     the plain limits and with the margin the same simulated guess can lead IPOPT to different
@@ -330,11 +331,28 @@ def margin_solve(problem: Problem, n: int, kwargs: dict,
     plain solve is not optimal, the margin solve starts from the simulated guess; where the
     warm-started one is not, the plain solution is the pass's (its replay decides, and the
     repairs follow with the margin).
+
+    The margin tightens only the simple bounds of the tensions, so the mesh is built once
+    (:func:`~planner.solving.solve.build`) and every solve of the continuation is a call of its
+    solver with other bounds (:meth:`~planner.solving.solve.Prepared.without_margin`); the warm
+    start's IPOPT options need a second ``nlpsol`` on the same functions
+    (:meth:`~planner.solving.solve.Prepared.warm`, milliseconds). The solutions are those of
+    separate builds: the same NLP, bounds, starting points and options.
     """
-    plain = solve(plain_floor(problem), intervals=n, **kwargs)
+    from planner.solving.solve import build, solve_prepared
+
+    def after(sol: Solution) -> Solution:
+        if checkpoint is not None:
+            checkpoint()
+        return sol
+
+    built = build(problem, intervals=n, **kwargs)
+    if isinstance(built, Solution):  # the request fails a necessary condition: its report
+        return after(built), "simulated guess"
+    plain = after(solve_prepared(built.without_margin()))
     if plain.status != "optimal":
-        return solve(problem, intervals=n, **kwargs), "simulated guess"
-    sol = solve(problem, intervals=n, warm_start=plain, **kwargs)
+        return after(solve_prepared(built)), "simulated guess"
+    sol = after(solve_prepared(built.warm(), warm_start=plain))
     both = merged(plain.timings, sol.timings)
     if sol.status != "optimal":
         return dataclasses.replace(plain, timings=both), "simulated guess (plain limits)"
@@ -343,13 +361,13 @@ def margin_solve(problem: Problem, n: int, kwargs: dict,
 
 
 def _first_pass(problem: Problem, n: int, refine_tol: float | None, warm: Solution | None,
-                max_intervals: int, max_degree: int, kwargs: dict,
-                solve: Callable[..., Solution]) -> tuple[Checked, list[dict[str, object]]]:
+                max_intervals: int, max_degree: int, kwargs: dict, solve: Callable[..., Solution],
+                checkpoint: Callable[[], None] | None) -> tuple[Checked, list[dict[str, object]]]:
     """The first solve: on ``n`` uniform intervals (:func:`margin_solve` with the tension margin),
     or adaptive to ``refine_tol`` (refine.py)."""
     if refine_tol is None:
         if warm is None and problem.mesh.tension_margin:
-            sol, start = margin_solve(problem, n, kwargs, solve)
+            sol, start = margin_solve(problem, n, kwargs, checkpoint)
         else:
             sol, start = solve(problem, intervals=n, warm_start=warm, **kwargs), (
                 "warm start" if warm is not None else "simulated guess")
@@ -407,7 +425,7 @@ def solve_verified(problem: Problem, *, intervals: int | None = None, refine_tol
     deadline = None if limit is None else time.monotonic() + float(limit)  # type: ignore[arg-type]
     began = time.perf_counter()
     current, history = _first_pass(problem, n, refine_tol, warm, max_intervals, refine_max_degree, kwargs,
-                                   solve)
+                                   solve, checkpoint)
     passes = [pass_timings(current, time.perf_counter() - began)]
     kwargs["degree"] = current.solution.degree
     breaks = current.solution.breaks_hill / current.solution.breaks_hill[-1]

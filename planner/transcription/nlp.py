@@ -44,6 +44,8 @@ breaks ``s`` in ``[0, 1]``. All variables are scaled by :mod:`planner.transcript
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 import time
 from collections.abc import Callable, Sequence
 from typing import Any, Protocol
@@ -551,6 +553,24 @@ class Transcription:
         w = np.asarray(w, float).ravel()
         X = self.reduction.expand_array(w[self.ix]) * lay.x_scale
         return X, w[self.iu] * lay.u_scale, w[self.iz] * lay.z_scale
+
+    def without_margin(self) -> Transcription:
+        """This transcription on the plain tension limits (``mesh.tension_margin`` off).
+
+        The margin tightens only the simple bounds of the tensions (:func:`node_bounds`), so the
+        copy shares the rows, the variables and the expression graph and differs in :attr:`lbx`,
+        :attr:`ubx` and :attr:`tension_margin_N`: the transcription that ``mesh.tension_margin =
+        false`` builds, and one solver serves both (the continuation of
+        :func:`planner.solving.verified_solve.margin_solve`).
+        """
+        plain = copy.copy(self)
+        plain.problem = dataclasses.replace(self.problem, mesh=dataclasses.replace(self.problem.mesh,
+                                                                                   tension_margin=False))
+        plain.tension_margin_N = 0.0
+        plain.lbx, plain.ubx, plain.x_family = node_bounds(self.problem, self.layout, self.index,
+                                                           self.reduction.keep, self.x_initial,
+                                                           self.tau_nominal, 0.0)
+        return plain
 
     def constraint_values(self, w: np.ndarray) -> np.ndarray:
         """The constraint rows ``g(w)`` of a numeric decision vector (scaled, the order of :attr:`lbg`)."""
