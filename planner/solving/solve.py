@@ -218,16 +218,16 @@ class _ProgressCallback(ca.Callback):
                  blocks: BlockDerivatives | None = None) -> None:
         ca.Callback.__init__(self)
         self.tr, self.user, self.count = tr, user, 0
-        x = tr.nlp["x"]
         if blocks is None:
+            x = tr.nlp["x"]
             lg = (ca.MX if isinstance(x, ca.MX) else ca.SX).sym("lg", tr.ng)
             grad = ca.gradient(tr.nlp["f"] + ca.dot(lg, tr.nlp["g"]), x)
             self.grad_l = ca.Function("grad_l", [x, lg], [grad])
-        else:  # grad f + J^T lam from the assembled Jacobian: no derivative of the flat constraints
-            grad_f = ca.Function("grad_f", [x], [ca.gradient(tr.nlp["f"], x)])
+        else:  # grad f of the mapped costs + J^T lam from the assembled Jacobian: no flat graph
             w, lam = ca.MX.sym("x", tr.nw), ca.MX.sym("lg", tr.ng)
             jac = blocks.jac_g(w, ca.MX(0, 1))[1]
-            self.grad_l = ca.Function("grad_l", [w, lam], [grad_f(w) + ca.mtimes(jac.T, lam)])
+            grad_f = ca.gradient(blocks.objective(w), w)
+            self.grad_l = ca.Function("grad_l", [w, lam], [grad_f + ca.mtimes(jac.T, lam)])
         self.construct("progress", {})
 
     def get_n_in(self) -> int:
@@ -313,26 +313,11 @@ def prepare(problem: Problem, *, intervals: int | None = None, degree: int | Non
     progress = None if callback is None else _ProgressCallback(tr, callback, blocks)
     if progress is not None:
         built_on["iteration_callback"] = progress
-    oracle = tr.nlp if blocks is None else _called_oracle(tr)
+    oracle = tr.nlp if blocks is None else blocks.oracle()
     solver = ca.nlpsol("tetherplan", "ipopt", oracle, {**opts, **built_on})
     kind = "casadi" if blocks is None else "compiled" if codegen else "templates"
     return Prepared(tr, initial, solver, time.perf_counter() - start, derivatives=kind, callback=progress,
                     reference_orbit_s=reference_s, oracle=oracle, request=request, built_on=built_on)
-
-
-def _called_oracle(tr: Transcription) -> dict[str, ca.MX]:
-    """The NLP as calls of two functions of the flat graph, ``f(x)`` and ``g(x)``.
-
-    With the derivatives assembled from blocks the solver needs of the flat graph only ``f``, ``g``
-    and the gradient of ``f``; handed the SX expressions, ``nlpsol`` builds each of its functions from
-    the whole graph anew (bench-planar-deploy at 80 intervals: 2.3 s of initialisation against
-    1.2 s for the same solver on the two calls). The values are the same functions'.
-    """
-    x = tr.nlp["x"]
-    f = ca.Function("nlp_objective", [x], [tr.nlp["f"]], ["x"], ["f"])
-    g = ca.Function("nlp_constraints", [x], [tr.nlp["g"]], ["x"], ["g"])
-    w = ca.MX.sym("x", x.numel())
-    return {"x": w, "f": f(w), "g": g(w)}
 
 
 def run(prep: Prepared, guess: Guess) -> Solution:

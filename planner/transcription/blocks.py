@@ -94,6 +94,10 @@ class TemplateDerivatives:
     """``(v, p, lam_f, lam) -> nonzeros of triu(d2(lam_f J + lam^T g)/dv2)`` (the tail: ``(v, lam)``)."""
     jac_triplet: tuple[np.ndarray, np.ndarray]
     hess_triplet: tuple[np.ndarray, np.ndarray]
+    rows: ca.Function
+    """``(v, p) -> g`` (the tail: ``v -> g``)."""
+    cost: ca.Function
+    """``(v, p) -> J``, the interval's quadrature cost (the tail: none, an empty function)."""
 
 
 class DerivativeCache:
@@ -142,9 +146,11 @@ def _interval_derivatives(rows: ca.Function, nv: int, n_p: int, ng: int,
     hess = ca.triu(ca.hessian(lf * J + ca.dot(lg, g), vs)[0])
     fj = ca.Function("jac_block", [vs, ps], [g, _nonzeros(jac)])
     fh = ca.Function("hess_block", [vs, ps, lf, lg], [_nonzeros(hess)])
+    fg = ca.Function("rows_block", [vs, ps], [g])
+    fc = ca.Function("cost_block", [vs, ps], [J])
     if codegen:
-        fj, fh = compiled([fj, fh])
-    return TemplateDerivatives(fj, fh, _triplet(jac.sparsity()), _triplet(hess.sparsity()))
+        fj, fh, fg, fc = compiled([fj, fh, fg, fc])
+    return TemplateDerivatives(fj, fh, _triplet(jac.sparsity()), _triplet(hess.sparsity()), fg, fc)
 
 
 def _tail_derivatives(tail: ca.Function) -> TemplateDerivatives:
@@ -159,7 +165,9 @@ def _tail_derivatives(tail: ca.Function) -> TemplateDerivatives:
     # them is 86 MB of C, which -O1 takes minutes to compile.
     ftj = ca.Function("tail_jac_block", [wt], [g_tail, _nonzeros(jac)])
     fth = ca.Function("tail_hess_block", [wt, lt], [_nonzeros(hess)])
-    return TemplateDerivatives(ftj, fth, _triplet(jac.sparsity()), _triplet(hess.sparsity()))
+    ftg = ca.Function("tail_rows_block", [wt], [g_tail])
+    ftc = ca.Function("tail_cost_block", [wt], [ca.SX(1, 1)])
+    return TemplateDerivatives(ftj, fth, _triplet(jac.sparsity()), _triplet(hess.sparsity()), ftg, ftc)
 
 
 @dataclass
@@ -181,14 +189,6 @@ class Kind:
     """Template ``(v, p) -> (g, J)``."""
 
 
-def _local_variables(tr: Transcription, i: int) -> np.ndarray:
-    """Interval ``i``'s variables: its start state, then its own (allocation order), then the final time."""
-    own_end = tr.ix[i + 1, 1].min() if i + 1 < tr.N else tr.nw
-    own = np.arange(tr.ix[i, 1].min(), own_end)
-    tail = [tr.itf] if tr.free_time else []
-    return np.concatenate([tr.ix[i, 0], own, tail]).astype(int)
-
-
 def _interval_data(tr: Transcription, i: int, nodes: np.ndarray, checks: list[np.ndarray]) -> np.ndarray:
     """``[h, node fractions 1..d, reference CM at nodes 1..d, at the check points, check fractions]``
     of interval ``i``.
@@ -196,8 +196,8 @@ def _interval_data(tr: Transcription, i: int, nodes: np.ndarray, checks: list[np
     The reference CM positions are those the flat graph holds: sampled at the node times for a
     fixed final time; for a free one without a tracked CM the constant the transcription's
     ``_r_ref`` returns for a symbolic time; with a tracked CM the template evaluates the
-    reference series at the symbolic times itself (:func:`_template`), and the columns are
-    zeros. ``nodes`` and ``checks`` are :meth:`Transcription.node_fractions` and
+    reference series at the symbolic times itself (:meth:`Transcription.interval_template`), and
+    the columns are zeros. ``nodes`` and ``checks`` are :meth:`Transcription.node_fractions` and
     :meth:`Transcription.check_fractions`.
     """
     c = tr.check_row.get(i)
@@ -211,54 +211,22 @@ def _interval_data(tr: Transcription, i: int, nodes: np.ndarray, checks: list[np
     return np.concatenate([[tr.breaks[i + 1] - tr.breaks[i]], frac[0], *ref, frac[1]])
 
 
-def _template(tr: Transcription, i: int) -> tuple[ca.Function, int]:
-    """The rows of interval ``i`` as a function of its local variables and data; and its row count."""
-    d = tr.degree
-    V = _local_variables(tr, i)
-    loc = {int(g): k for k, g in enumerate(V)}
-    v = ca.SX.sym("v", V.size)
-    c = tr.check_row.get(i)
-    m = 0 if c is None else tr.check_sets[c].size
-    p = ca.SX.sym("p", 1 + d + 3 * d + 3 * m + m)
-    w = ca.SX.zeros(tr.nw)  # only the local entries are read
-    for g, k in loc.items():
-        w[g] = v[k]
-    tau_f = v[-1] * tr.tau_nominal if tr.free_time else tr.tau_nominal
-    t = [None] + [p[1 + j] * tau_f * tr.scales.t_ref_hill for j in range(d)]
-    rref = [None] + [p[1 + d + 3 * j:1 + d + 3 * j + 3] for j in range(d)]
-    rcheck = [p[1 + 4 * d + 3 * k:1 + 4 * d + 3 * k + 3] for k in range(m)]
-    t_check = [p[1 + 4 * d + 3 * m + k] * tau_f * tr.scales.t_ref_hill for k in range(m)]
-    if tr.free_time and tr.layout.cm_states:  # the reference at the symbolic times, as the flat graph
-        rref = [None] + [tr._r_ref(t[j]) for j in range(1, d + 1)]
-        rcheck = [tr._r_ref(tc) for tc in t_check]
-    rcheck = list(zip(rcheck, t_check, strict=True))
-    rows: list = []
-
-    def push(expr: ca.SX, lo: object, hi: object, names: list[str], j: int) -> None:
-        rows.append(expr)
-
-    J = tr.interval_rows(tr.interval_variables(w, i), c, p[0] * tau_f, t, rref, rcheck, push)
-    g = ca.vertcat(*rows)
-    return ca.Function(f"interval_rows_{i}", [v, p], [g, J], ["v", "p"], ["g", "J"]), int(g.numel())
-
-
 def _kinds(tr: Transcription) -> tuple[list[Kind], int]:
     """Intervals grouped by check-point layout, with their templates; and the first terminal row."""
     by_key: dict[tuple, Kind] = {}
     starts: dict[tuple, list[int]] = {}
     row = 0
     for i in range(tr.N):
-        c = tr.check_row.get(i)
-        key = () if c is None else tuple(tr.check_sets[c])
+        key = tr.layout_key(i)
         if key not in by_key:
-            by_key[key] = Kind(c)
-            by_key[key].rows, by_key[key].ng = _template(tr, i)
+            rows, pattern = tr.templates[key]
+            by_key[key] = Kind(tr.check_row.get(i), ng=pattern.lbg.size, rows=rows)
         by_key[key].intervals.append(i)
         starts.setdefault(key, []).append(row)
         row += by_key[key].ng
     nodes, checks = tr.node_fractions(), tr.check_fractions()
     for key, k in by_key.items():
-        k.V = np.stack([_local_variables(tr, i) for i in k.intervals])
+        k.V = np.stack([tr.local_variables(i) for i in k.intervals])
         k.P = np.stack([_interval_data(tr, i, nodes, checks) for i in k.intervals], axis=1)
         k.R = np.asarray(starts[key])[:, None] + np.arange(k.ng)[None, :]
     return list(by_key.values()), row
@@ -271,6 +239,16 @@ class BlockDerivatives:
     jac_g: ca.Function
     hess_lag: ca.Function
     kinds: list[Kind]
+    objective: ca.Function
+    """``x -> f``: the interval templates' quadrature costs mapped and summed, and the final-time term."""
+    constraints: ca.Function
+    """``x -> g``: the interval templates' rows mapped, and the terminal rows, in the order of ``lbg``."""
+
+    def oracle(self) -> dict[str, ca.MX]:
+        """The NLP ``{x, f, g}`` as calls of :attr:`objective` and :attr:`constraints`: the values
+        of the flat graph (:attr:`Transcription.nlp`) without building it."""
+        x = ca.MX.sym("x", self.objective.size1_in(0))
+        return {"x": x, "f": self.objective(x), "g": self.constraints(x)}
 
     def options(self) -> dict[str, ca.Function]:
         """The ``nlpsol`` options that hand the assembled derivatives to the solver."""
@@ -291,7 +269,7 @@ def block_derivatives(tr: Transcription, codegen: bool = False, threads: int | N
     """
     cache = DerivativeCache() if cache is None else cache
     threads = (1 if codegen else eval_threads()) if threads is None else max(1, int(threads))
-    if tr.explicit_starts or tr.graph != "sx" or not isinstance(tr.nlp["x"], ca.SX):
+    if tr.explicit_starts or tr.mx_graph:
         return None
     kinds, tail_row = _kinds(tr)
     for k in kinds:  # the templates' rows are the flat graph's, interval by interval
@@ -303,6 +281,8 @@ def block_derivatives(tr: Transcription, codegen: bool = False, threads: int | N
     lam_f = ca.MX.sym("lam_f")
     lam_g = ca.MX.sym("lam_g", tr.ng)
     g_parts: list[ca.MX] = []
+    row_parts: list[ca.MX] = []
+    cost = tr.final_time_cost(x)
     j_parts: list[ca.MX] = []
     h_parts: list[ca.MX] = []
     g_rows: list[np.ndarray] = []
@@ -320,6 +300,8 @@ def block_derivatives(tr: Transcription, codegen: bool = False, threads: int | N
         gk, jk = _mapped(d.jac, n, threads)(X, ca.DM(k.P))
         hk = _mapped(d.hess, n, threads)(X, ca.DM(k.P), ca.repmat(lam_f, 1, n), L)
         g_parts.append(ca.vec(gk))
+        row_parts.append(ca.vec(d.rows.map(n)(X, ca.DM(k.P))))
+        cost = cost + ca.sum2(d.cost.map(n)(X, ca.DM(k.P)))
         g_rows.append(k.R.ravel())  # row-major (interval, row) = column-major of (ng, n)
         jr, jc = d.jac_triplet
         j_parts.append(ca.vec(jk))
@@ -331,8 +313,8 @@ def block_derivatives(tr: Transcription, codegen: bool = False, threads: int | N
         h_rows.append(np.minimum(a, b))
         h_cols.append(np.maximum(a, b))
     if tail_row < tr.ng:
-        w = tr.nlp["x"]
-        g_tail = tr.nlp["g"][tail_row:]
+        w = ca.SX.sym("w", tr.nw)
+        g_tail = tr.terminal_rows(w)
         cols = np.unique(ca.jacobian_sparsity(g_tail, w).get_triplet()[1]).astype(int)
         tail = ca.Function("tail_rows", [w[cols.tolist()]], [g_tail])
         d = cache.get(template_digest(tail, "tail"), functools.partial(_tail_derivatives, tail))
@@ -340,6 +322,7 @@ def block_derivatives(tr: Transcription, codegen: bool = False, threads: int | N
         ht = d.hess(x[cols.tolist()], lam_g[tail_row:])
         rows_t = np.arange(tail_row, tr.ng)
         g_parts.append(gt)
+        row_parts.append(d.rows(x[cols.tolist()]))
         g_rows.append(rows_t)
         jr, jc = d.jac_triplet
         j_parts.append(jt)
@@ -349,15 +332,16 @@ def block_derivatives(tr: Transcription, codegen: bool = False, threads: int | N
         h_parts.append(ht)
         h_rows.append(np.minimum(cols[hr], cols[hc]))
         h_cols.append(np.maximum(cols[hr], cols[hc]))
-    g_all = ca.vertcat(*g_parts)
-    order = np.argsort(np.concatenate(g_rows), kind="stable")
-    g_glob = g_all[order.tolist()]
+    order = np.argsort(np.concatenate(g_rows), kind="stable").tolist()
+    g_glob = ca.vertcat(*g_parts)[order]
     jac_glob = _scatter(ca.vertcat(*j_parts), np.concatenate(j_rows), np.concatenate(j_cols), tr.ng, tr.nw)
     hess_glob = _scatter(ca.vertcat(*h_parts), np.concatenate(h_rows), np.concatenate(h_cols), tr.nw, tr.nw)
     jac_g = ca.Function("nlp_jac_g", [x, p], [g_glob, jac_glob], ["x", "p"], ["g", "jac_g_x"])
     hess_lag = ca.Function("nlp_hess_l", [x, p, lam_f, lam_g], [hess_glob],
                            ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
-    return BlockDerivatives(jac_g, hess_lag, kinds)
+    objective = ca.Function("nlp_objective", [x], [cost], ["x"], ["f"])
+    constraints = ca.Function("nlp_constraints", [x], [ca.vertcat(*row_parts)[order]], ["x"], ["g"])
+    return BlockDerivatives(jac_g, hess_lag, kinds, objective, constraints)
 
 
 def _nonzeros(m: ca.SX) -> ca.SX:

@@ -48,7 +48,7 @@ import copy
 import dataclasses
 import time
 from collections.abc import Callable, Sequence
-from typing import Any, Protocol
+from typing import Any, Protocol, cast
 
 import casadi as ca
 import numpy as np
@@ -92,6 +92,16 @@ Bound = float | np.ndarray
 
 Push = Callable[[Any, Bound, Bound, list[str], int], None]
 """``push(expr, lo, hi, names, j)``: add the rows ``lo <= expr <= hi`` at node ``j`` of an interval."""
+
+
+@dataclasses.dataclass(frozen=True)
+class RowPattern:
+    """The rows of one interval template: each row's bounds, constraint family and node ``j``."""
+
+    lbg: np.ndarray
+    ubg: np.ndarray
+    names: list[str]
+    nodes: np.ndarray
 
 
 class Transcription:
@@ -164,7 +174,6 @@ class Transcription:
             raise ValueError("the initial state breaks the relations of the reduced coordinates "
                              f"(largest scaled gap {np.abs(implied - self.x_initial).max():.3g})")
         self._assemble()
-        self._g_function: ca.Function | None = None
         self.build_time_s = time.perf_counter() - start
 
     # ------------------------------------------------------------------ layout
@@ -290,34 +299,165 @@ class Transcription:
 
     # ---------------------------------------------------------------- assembly
     def _assemble(self) -> None:
+        """The rows' bounds, names and nodes, from one template per check layout
+        (:meth:`interval_template`), and the simple bounds; the flat expression graph of
+        :attr:`nlp` is built when it is first asked for."""
         N, d = self.N, self.degree
-        sym = ca.MX if self.mx_graph else ca.SX
-        w = sym.sym("w", self.nw)
-        if self.itf_copies.size and self.mx_graph:
-            raise InputError("the mapped graph does not support a free final time in stage form")
-        # Each interval's final time: its copy in the stage form (:attr:`itf_copies`), else the one.
-        tau_f = ([w[k] * self.tau_nominal for k in self.itf_copies] if self.itf_copies.size
-                 else [self.tau_final(w)] * N)
-        t_nodes, rref = self._times_and_reference(tau_f)
-        self._g: list = []
-        self._lbg: list = []
-        self._ubg: list = []
+        self.templates: dict[tuple, tuple[ca.Function, RowPattern]] = {}
+        """Check layout (:meth:`layout_key`) -> the template of its intervals' rows and their pattern."""
+        lbg: list[np.ndarray] = []
+        ubg: list[np.ndarray] = []
         self.g_family: list[str] = []
         self.g_node: list[tuple[int, int]] = []
-        J = self._collocation_rows(w, tau_f, t_nodes, rref)
+        state_names = self._state_names()
+        for i in range(N):
+            key = self.layout_key(i)
+            if key not in self.templates:
+                self.templates[key] = self.interval_template(i)
+            pattern = self.templates[key][1]
+            lbg.append(pattern.lbg)
+            ubg.append(pattern.ubg)
+            self.g_family += pattern.names
+            self.g_node += [(i, int(j)) for j in pattern.nodes]
+            if i < N - 1 and self.explicit_starts:
+                n_cont = self.nxd + (1 if self.itf_copies.size else 0)
+                lbg.append(np.zeros(n_cont))
+                ubg.append(np.zeros(n_cont))
+                self.g_family += [f"continuity of {n}" for n in state_names]
+                self.g_family += ["continuity of final time"] * (n_cont - self.nxd)
+                self.g_node += [(i + 1, 0)] * n_cont
         if self.problem.final.taut_after_stop:
+            n_tail = int(self.terminal_rows(ca.SX.sym("w", self.nw)).numel())
             tmin = self.problem.units.force_n_to_rel(self.problem.bounds.tension_min_N) / self.scales.tension
-            taut = self.model.taut_after_stop(self.reduction.expand(w[self.ix[N - 1, d]]), rref[N - 1][d])
-            self._push(taut, tmin, np.inf, self.model.taut_after_stop_names(), (N - 1, d))
-        J = J + self.problem.objective.final_time * tau_f[-1]
-        self.nlp = {"x": w, "f": J, "g": ca.vertcat(*self._g)}
-        self.lbg = np.concatenate(self._lbg)
-        self.ubg = np.concatenate(self._ubg)
-        del self._g, self._lbg, self._ubg
+            lbg.append(np.full(n_tail, tmin))
+            ubg.append(np.full(n_tail, np.inf))
+            self.g_family += self.model.taut_after_stop_names()
+            self.g_node += [(N - 1, d)] * n_tail
+        self.lbg = np.concatenate(lbg)
+        self.ubg = np.concatenate(ubg)
         self.lbx, self.ubx, self.x_family = node_bounds(self.problem, self.layout, self.index,
                                                         self.reduction.keep, self.x_initial, self.tau_nominal,
                                                         self.tension_margin_N)
         self.ng = self.lbg.size
+        self._built: dict[str, Any] = {}
+        """The flat graph and its row function once built, shared with :meth:`without_margin`'s copies."""
+
+    @property
+    def nlp(self) -> dict[str, Any]:
+        """The NLP as one flat expression graph ``{x, f, g}`` (SX; MX for the mapped graph), built
+        on first use: the stage form, CasADi's own derivatives, the scenario NLP and the KKT check of
+        a saved solution read it. A solve on the assembled derivatives
+        (:mod:`planner.transcription.blocks`) needs none of it: its rows are the templates mapped
+        over the intervals."""
+        if "nlp" not in self._built:
+            self._built["nlp"] = self._flat_nlp()
+        return cast(dict[str, Any], self._built["nlp"])
+
+    def _flat_nlp(self) -> dict[str, Any]:
+        """Every row of every interval through :meth:`interval_rows`, then the terminal rows, in
+        the order of :attr:`lbg`; the objective with its final-time term."""
+        N = self.N
+        sym = ca.MX if self.mx_graph else ca.SX
+        w = sym.sym("w", self.nw)
+        if self.itf_copies.size and self.mx_graph:
+            raise InputError("the mapped graph does not support a free final time in stage form")
+        tau_f = self._interval_final_times(w)
+        t_nodes, rref = self._times_and_reference(tau_f)
+        self._g: list = []
+        J = self._collocation_rows(w, tau_f, t_nodes, rref)
+        if self.problem.final.taut_after_stop:
+            self._push(self.terminal_rows(w), 0.0, 0.0, [], (N - 1, self.degree))
+        J = J + self.problem.objective.final_time * tau_f[-1]
+        g = ca.vertcat(*self._g)
+        del self._g
+        if g.numel() != self.ng:
+            raise RuntimeError("the flat graph's rows are out of step with the interval templates")
+        return {"x": w, "f": J, "g": g}
+
+    def _interval_final_times(self, w: ca.SX | ca.MX) -> list:
+        """Each interval's final time in ``tau``: its copy in the stage form (:attr:`itf_copies`),
+        else the one."""
+        if self.itf_copies.size:
+            return [w[k] * self.tau_nominal for k in self.itf_copies]
+        return [self.tau_final(w)] * self.N
+
+    def terminal_rows(self, w: ca.SX | ca.MX) -> ca.SX | ca.MX:
+        """The terminal rows of decision vector ``w`` (``final.taut_after_stop``: the least
+        tensions of the stopped formation, floored like the tensions; none otherwise)."""
+        N, d = self.N, self.degree
+        if not self.problem.final.taut_after_stop:
+            return ca.SX(0, 1)
+        tau_f = self._interval_final_times(w)[-1]
+        t_end = float(self.node_fractions()[N - 1, d]) * tau_f * self.scales.t_ref_hill
+        rref = (self._r_ref(t_end) if self.free_time
+                else ca.DM(self._r_ref(np.array([t_end], float))[0]))
+        return self.model.taut_after_stop(self.reduction.expand(w[self.ix[N - 1, d]]), rref)
+
+    def final_time_cost(self, w: ca.SX | ca.MX) -> ca.SX | ca.MX:
+        """The objective's final-time term of ``w`` (``objective.final_time`` times ``tau_f``)."""
+        return self.problem.objective.final_time * self._interval_final_times(w)[-1]
+
+    def layout_key(self, i: int) -> tuple:
+        """The check layout of interval ``i`` (its check-point positions): intervals with the same
+        key have the same rows up to their data (:meth:`interval_template`)."""
+        c = self.check_row.get(i)
+        return () if c is None else tuple(self.check_sets[c])
+
+    def local_variables(self, i: int) -> np.ndarray:
+        """Interval ``i``'s variables: its start state, then its own (allocation order), then its
+        final time when free."""
+        own_end = self.ix[i + 1, 1].min() if i + 1 < self.N else self.nw
+        own = np.arange(self.ix[i, 1].min(), own_end)
+        tail = [] if not self.free_time else [self.itf_copies[i] if self.itf_copies.size else self.itf]
+        return np.concatenate([self.ix[i, 0], own, tail]).astype(int)
+
+    def interval_template(self, i: int) -> tuple[ca.Function, RowPattern]:
+        """The rows of interval ``i`` as a function ``(v, p) -> (g, J)`` of its local variables
+        ``v`` (:meth:`local_variables`) and its data ``p``, and the pattern of their bounds, names
+        and nodes (the same for every interval of its :meth:`layout_key`).
+
+        ``p = [h, node fractions 1..d, reference CM at nodes 1..d, at the check points, check
+        fractions]`` (``h`` the interval's share of the horizon); with a free final time and a
+        tracked CM the reference is evaluated at the symbolic times instead, as in the flat graph.
+        """
+        d = self.degree
+        V = self.local_variables(i)
+        v = ca.SX.sym("v", V.size)
+        c = self.check_row.get(i)
+        m = 0 if c is None else self.check_sets[c].size
+        p = ca.SX.sym("p", 1 + d + 3 * d + 3 * m + m)
+        w = ca.SX.zeros(self.nw)  # only the local entries are read
+        for k, g in enumerate(V):
+            w[int(g)] = v[k]
+        tau_f = v[-1] * self.tau_nominal if self.free_time else self.tau_nominal
+        t = [None] + [p[1 + j] * tau_f * self.scales.t_ref_hill for j in range(d)]
+        rref = [None] + [p[1 + d + 3 * j:1 + d + 3 * j + 3] for j in range(d)]
+        rcheck = [p[1 + 4 * d + 3 * k:1 + 4 * d + 3 * k + 3] for k in range(m)]
+        t_check = [p[1 + 4 * d + 3 * m + k] * tau_f * self.scales.t_ref_hill for k in range(m)]
+        if self.free_time and self.layout.cm_states:  # the reference at the symbolic times
+            rref = [None] + [self._r_ref(t[j]) for j in range(1, d + 1)]
+            rcheck = [self._r_ref(tc) for tc in t_check]
+        rows: list = []
+        lo: list[np.ndarray] = []
+        hi: list[np.ndarray] = []
+        names: list[str] = []
+        nodes: list[int] = []
+
+        def push(expr: ca.SX, low: Bound, high: Bound, labels: list[str], j: int) -> None:
+            n = expr.numel()
+            if n == 0:
+                return
+            rows.append(expr)
+            lo.append(np.broadcast_to(np.asarray(low, float), (n,)))
+            hi.append(np.broadcast_to(np.asarray(high, float), (n,)))
+            names.extend(labels)
+            nodes.extend([j] * n)
+
+        J = self.interval_rows(self.interval_variables(w, i), c, p[0] * tau_f, t, rref,
+                               list(zip(rcheck, t_check, strict=True)), push)
+        g = ca.vertcat(*rows)
+        fn = ca.Function(f"interval_rows_{i}", [v, p], [g, J], ["v", "p"], ["g", "J"])
+        return fn, RowPattern(np.concatenate(lo), np.concatenate(hi), names, np.asarray(nodes, int))
 
     def _times_and_reference(self, tau_f: list) -> tuple[list, list]:
         """Node times (Hill) and reference CM positions, numeric unless the final time is free;
@@ -497,14 +637,10 @@ class Transcription:
 
     def _push(self, expr: ca.SX, lo: Bound, hi: Bound, names: list[str],
               node: tuple[int, int]) -> None:
-        n = expr.numel()
-        if n == 0:
-            return
-        self._g.append(expr)
-        self._lbg.append(np.broadcast_to(np.asarray(lo, float), (n,)).copy())
-        self._ubg.append(np.broadcast_to(np.asarray(hi, float), (n,)).copy())
-        self.g_family += list(names)
-        self.g_node += [node] * n
+        """Add the rows of ``expr`` to the flat graph (their bounds and names are :attr:`lbg`'s,
+        from the templates' patterns)."""
+        if expr.numel():
+            self._g.append(expr)
 
     # ------------------------------------------------------------ pack/unpack
     def pack(self, X: np.ndarray, U: np.ndarray, Z: np.ndarray, tau_f: float | None = None) -> np.ndarray:
@@ -574,9 +710,9 @@ class Transcription:
 
     def constraint_values(self, w: np.ndarray) -> np.ndarray:
         """The constraint rows ``g(w)`` of a numeric decision vector (scaled, the order of :attr:`lbg`)."""
-        if self._g_function is None:
-            self._g_function = ca.Function("g", [self.nlp["x"]], [self.nlp["g"]])
-        return np.asarray(self._g_function(w)).ravel()
+        if "g" not in self._built:
+            self._built["g"] = ca.Function("g", [self.nlp["x"]], [self.nlp["g"]])
+        return np.asarray(self._built["g"](w)).ravel()
 
     def reference_states(self, t_hill: np.ndarray) -> np.ndarray:
         """Reference CM states ``(len(t), 6)`` at Hill times."""
