@@ -197,10 +197,7 @@ class Solution:
     def state_at(self, t_hill: float | np.ndarray) -> np.ndarray:
         """The collocation state polynomials at Hill times: ``(len(t), nx)`` internal units."""
         i, s = self._locate(t_hill)
-        out = np.empty((i.size, self.X.shape[2]))
-        for k in range(i.size):
-            out[k] = co.state_interpolation_matrix(self.degree, s[k:k + 1])[0] @ self.X[i[k]]
-        return out
+        return np.einsum("km,kmn->kn", co.state_interpolation_matrix(self.degree, s), self.X[i])
 
     def control_at(self, t_hill: float | np.ndarray) -> np.ndarray:
         """The control polynomials (degree ``d-1`` per interval) at Hill times: ``(len(t), nu)``."""
@@ -212,10 +209,7 @@ class Solution:
 
     def _colloc_at(self, values: np.ndarray, t_hill: float | np.ndarray) -> np.ndarray:
         i, s = self._locate(t_hill)
-        out = np.empty((i.size, values.shape[2]))
-        for k in range(i.size):
-            out[k] = co.control_interpolation_matrix(self.degree, s[k:k + 1])[0] @ values[i[k]]
-        return out
+        return np.einsum("km,kmn->kn", co.control_interpolation_matrix(self.degree, s), values[i])
 
     def lddot_ppoly(self) -> list[PPoly]:
         """Reel acceleration of each tether as a :class:`PPoly` in Hill time (m per Hill time^2).

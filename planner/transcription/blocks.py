@@ -353,7 +353,7 @@ def _scatter(values: ca.MX, rows: np.ndarray, cols: np.ndarray, nrow: int, ncol:
     """The sparse matrix with entries ``values`` at ``(rows, cols)``, duplicates summed."""
     sp, nz = ca.Sparsity.triplet(nrow, ncol, rows.astype(int).tolist(), cols.astype(int).tolist(), True)
     nz = np.asarray(nz, dtype=int)
-    if np.unique(nz).size == nz.size:
+    if nz.size == sp.nnz():  # every entry its own nonzero (each nonzero holds at least one)
         inverse = np.empty(nz.size, dtype=int)
         inverse[nz] = np.arange(nz.size)
         return ca.MX(sp, values[inverse.tolist()])

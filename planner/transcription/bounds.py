@@ -97,13 +97,13 @@ def node_bounds(p: Problem, lay: Layout, index: VariableIndex, keep: np.ndarray,
     """
     lbx = np.full(index.nw, -np.inf)
     ubx = np.full(index.nw, np.inf)
-    fam = ["free"] * index.nw
+    fam = np.full(index.nw, "free", dtype=object)
 
     def put(idx: np.ndarray, lo: np.ndarray, hi: np.ndarray, names: list[str], scale: np.ndarray) -> None:
+        """Bounds and names of the variables ``idx`` (any shape, the last axis the box's)."""
         lbx[idx] = lo / scale
         ubx[idx] = hi / scale
-        for n, k in zip(names, idx, strict=True):
-            fam[k] = n
+        fam[idx] = np.asarray(names, dtype=object)
 
     tlo, thi, tnames = _tension_box(p, lay, tension_margin_N)
 
@@ -112,16 +112,14 @@ def node_bounds(p: Problem, lay: Layout, index: VariableIndex, keep: np.ndarray,
         return lo[keep], hi[keep], [names[k] for k in keep], lay.x_scale[keep]
 
     N, d = index.intervals, index.degree
-    for i in range(N):
-        for j in range(d):
-            last = i == N - 1 and j == d - 1
-            put(index.ix[i, j + 1], *state_box(last))
-            put(index.iu[i, j], *_control_box(p, lay, last), lay.u_scale)
-            put(index.iz[i, j], tlo, thi, tnames, lay.z_scale)
+    put(index.ix[:, 1:], *state_box(False))
+    put(index.ix[N - 1, d], *state_box(True))  # the terminal conditions at the last node
+    put(index.iu, *_control_box(p, lay, False), lay.u_scale)
+    put(index.iu[N - 1, d - 1], *_control_box(p, lay, True), lay.u_scale)
+    put(index.iz, tlo, thi, tnames, lay.z_scale)
     checks = [f"tension floor on tether {k + 1} between nodes" for k in range(lay.n_teth)]
     for rows in index.izc:
-        for idx in rows:
-            put(idx, tlo, thi, checks, lay.z_scale)
+        put(rows, tlo, thi, checks, lay.z_scale)
     lbx[index.ix[0, 0]] = ubx[index.ix[0, 0]] = x_initial[keep]
     for k in index.ix[0, 0]:
         fam[k] = "initial state"
@@ -132,7 +130,7 @@ def node_bounds(p: Problem, lay: Layout, index: VariableIndex, keep: np.ndarray,
         hi = (h.duration_max_s if h.duration_max_s is not None else np.inf) / t_ref_s / tau_nominal
         lbx[index.itf], ubx[index.itf] = max(lo, 1e-3), hi  # the first copy only (the others are tied to it)
         fam[index.itf] = "final time bounds"
-    return lbx, ubx, fam
+    return lbx, ubx, fam.tolist()
 
 
 def check_limits(p: Problem, lay: Layout) -> dict[str, tuple[np.ndarray, np.ndarray]]:

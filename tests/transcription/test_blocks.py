@@ -7,6 +7,7 @@ import json
 import shutil
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 import pytest
 
@@ -69,7 +70,8 @@ def test_threaded_evaluation_gives_the_serial_values(monkeypatch: pytest.MonkeyP
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_assembled_derivatives_equal_casadis_of_the_flat_graph(case: str) -> None:
     """g, its Jacobian and the triangular Lagrangian Hessian assembled from the interval templates
-    equal CasADi's derivatives of the whole graph (same sparsity, values to round-off)."""
+    equal CasADi's derivatives of the whole graph (same sparsity, values to round-off), and so do
+    the objective and the rows of the mapped templates (the solver's NLP, no flat graph)."""
     make, kwargs = CASES[case]
     prep = prepare(make(), intervals=3, derivatives="flat", **kwargs)
     tr = prep.transcription
@@ -85,6 +87,25 @@ def test_assembled_derivatives_equal_casadis_of_the_flat_graph(case: str) -> Non
     H_blk = bd.hess_lag(x, [], 0.7, lam).sparse()
     assert (H_blk.nonzero()[0] <= H_blk.nonzero()[1]).all()  # upper triangle, as IPOPT's interface expects
     assert abs(H_flat - H_blk).max() <= 1e-11 * max(1.0, abs(H_flat).max())
+    f_flat = float(ca.Function("f", [tr.nlp["x"]], [tr.nlp["f"]])(x))
+    g_rows = np.asarray(ca.Function("g", [tr.nlp["x"]], [tr.nlp["g"]])(x)).ravel()
+    assert float(bd.objective(x)) == pytest.approx(f_flat, rel=1e-13, abs=1e-15)
+    np.testing.assert_allclose(np.asarray(bd.constraints(x)).ravel(), g_rows, rtol=0, atol=1e-12)
+    assert g_rows.size == tr.ng == tr.lbg.size == len(tr.g_family)
+    oracle = bd.oracle()
+    assert oracle["x"].numel() == tr.nw and oracle["g"].numel() == tr.ng
+
+
+def test_the_flat_graph_is_built_only_when_asked_for() -> None:
+    """A solve on the assembled derivatives never builds the flat expression graph; reading
+    ``nlp`` builds it once, with the rows in the order of the templates' bounds and names."""
+    prep = prepare(load_problem("bench-planar-deploy"), intervals=4)
+    tr = prep.transcription
+    sol = run(prep, simulated_guess(tr, prep.initial))
+    assert sol.status == "optimal"
+    assert "nlp" not in tr._built
+    nlp = tr.nlp
+    assert tr.nlp is nlp and nlp["g"].numel() == tr.ng
 
 
 def test_intervals_are_grouped_by_check_layout() -> None:
