@@ -223,11 +223,10 @@ class _ProgressCallback(ca.Callback):
             lg = (ca.MX if isinstance(x, ca.MX) else ca.SX).sym("lg", tr.ng)
             grad = ca.gradient(tr.nlp["f"] + ca.dot(lg, tr.nlp["g"]), x)
             self.grad_l = ca.Function("grad_l", [x, lg], [grad])
-        else:  # grad f of the mapped costs + J^T lam from the assembled Jacobian: no flat graph
+        else:  # the reverse derivative of the mapped templates: no flat graph, no Jacobian
             w, lam = ca.MX.sym("x", tr.nw), ca.MX.sym("lg", tr.ng)
-            jac = blocks.jac_g(w, ca.MX(0, 1))[1]
-            grad_f = ca.gradient(blocks.objective(w), w)
-            self.grad_l = ca.Function("grad_l", [w, lam], [grad_f + ca.mtimes(jac.T, lam)])
+            grad = ca.gradient(blocks.objective(w) + ca.dot(lam, blocks.constraints(w)), w)
+            self.grad_l = ca.Function("grad_l", [w, lam], [grad])
         self.construct("progress", {})
 
     def get_n_in(self) -> int:
