@@ -23,6 +23,7 @@ from planner.problem.initial import InitialState
 from planner.simulation.simulator import simulate, tension_on_grid
 from planner.simulation.trajectory import Trajectory
 from planner.transcription.guess_law import heuristic_reel
+from planner.transcription.margins import SIM_RTOL
 from planner.transcription.nlp import Transcription
 
 
@@ -37,15 +38,18 @@ class Guess:
 
 
 def simulated_guess(tr: Transcription, initial: InitialState, law: str | None = None,
-                    reel: reels.ReelProfile | None = None, rtol: float = 1e-9) -> Guess:
+                    reel: reels.ReelProfile | None = None, rtol: float = SIM_RTOL) -> Guess:
     """Sample a forward simulation of the heuristic reel law on the collocation grid."""
     lay = tr.layout
     tau_f = tr.tau_nominal
     duration = tau_f * tr.scales.t_ref_hill
+    shared = tr.guess_motion is not None and reel is None and law is None and rtol == SIM_RTOL
     reel = reel or heuristic_reel(tr.problem, duration, law)
     t_nodes = tr.node_fractions() * duration
     times = np.unique(t_nodes.ravel())
-    traj = simulate(tr.model.formation, initial, reel, duration, rtol=rtol)
+    # The margin's simulation of the same law from the same state (margins.guess_motion), if made.
+    traj = tr.guess_motion if shared and tr.guess_motion is not None else simulate(
+        tr.model.formation, initial, reel, duration, rtol=rtol)
     sample = traj.sample(times)
     length, ldot, lddot = reel.profile(np.minimum(times, np.nextafter(duration, 0)))
     tension = _tensions(traj, times)

@@ -49,6 +49,7 @@ from planner.errors import SolveError
 from planner.problem.initial import InitialState
 from planner.problem.spec import Problem
 from planner.simulation.simulator import simulate, tension_on_grid
+from planner.simulation.trajectory import Trajectory
 from planner.transcription import radau as co
 from planner.transcription.guess_law import heuristic_reel
 from planner.transcription.model import Layout, PointModel
@@ -85,18 +86,29 @@ SIM_RTOL = 1e-9
 """Integrator tolerance of the guess trajectory (that of the simulated guess)."""
 
 
-def interpolation_errors(tr: Mesh, initial: InitialState, samples: int = SAMPLES) -> np.ndarray:
+def guess_motion(tr: Mesh, initial: InitialState) -> Trajectory:
+    """The trajectory of the guess law (``problem.guess.law``) over the nominal horizon from the
+    initial state, simulated at :data:`SIM_RTOL`: the motion the simulated guess samples
+    (:func:`~planner.transcription.guess.simulated_guess`). Raises
+    :class:`~planner.errors.SolveError` where the guess law cannot be simulated."""
+    duration = tr.tau_nominal * tr.scales.t_ref_hill
+    reel = heuristic_reel(tr.problem, duration)
+    return simulate(tr.model.formation, initial, reel, duration, rtol=SIM_RTOL)
+
+
+def interpolation_errors(tr: Mesh, initial: InitialState, samples: int = SAMPLES,
+                         motion: Trajectory | None = None) -> np.ndarray:
     """``(N, K)`` largest ``|T_poly - T_true|`` (N) of the simulated guess per interval and tether.
 
-    ``T_true`` are the tensions of the simulated guess, ``T_poly`` those of its node states
-    and reel accelerations interpolated by the interval's state and control polynomials
-    (the module docstring). Raises :class:`~planner.errors.SolveError` where the guess law
-    cannot be simulated.
+    ``T_true`` are the tensions of the simulated guess (``motion``, default :func:`guess_motion`),
+    ``T_poly`` those of its node states and reel accelerations interpolated by the interval's
+    state and control polynomials (the module docstring). Raises
+    :class:`~planner.errors.SolveError` where the guess law cannot be simulated.
     """
     lay, d, N = tr.layout, tr.degree, tr.N
     duration = tr.tau_nominal * tr.scales.t_ref_hill
     reel = heuristic_reel(tr.problem, duration)
-    traj = simulate(tr.model.formation, initial, reel, duration, rtol=SIM_RTOL)
+    traj = guess_motion(tr, initial) if motion is None else motion
     t_nodes = tr.node_fractions() * duration
     times = t_nodes.ravel()
     sample = traj.sample(times)
@@ -122,11 +134,12 @@ def interpolation_errors(tr: Mesh, initial: InitialState, samples: int = SAMPLES
     return np.abs(T_poly - T_true).reshape(N, samples, -1).max(axis=1)
 
 
-def tension_margin_N(tr: Mesh, initial: InitialState) -> float:
+def tension_margin_N(tr: Mesh, initial: InitialState, motion: Trajectory | None = None) -> float:
     """The margin of the tension limits, N (the module docstring): 0 where the guess cannot be
-    simulated, at most :data:`MAX_RELATIVE` of the floor."""
+    simulated, at most :data:`MAX_RELATIVE` of the floor. ``motion`` is :func:`guess_motion`'s
+    trajectory when the caller has it."""
     try:
-        errors = interpolation_errors(tr, initial)
+        errors = interpolation_errors(tr, initial, motion=motion)
     except (SolveError, ValueError, ArithmeticError):
         return 0.0
     delta = float(errors.max()) if np.all(np.isfinite(errors)) else 0.0

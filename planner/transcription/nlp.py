@@ -53,10 +53,11 @@ from typing import Any, Protocol, cast
 import casadi as ca
 import numpy as np
 
-from planner.errors import InputError
+from planner.errors import InputError, SolveError
 from planner.physics import formation as fm
 from planner.problem.initial import InitialState
 from planner.problem.spec import Problem
+from planner.simulation.trajectory import Trajectory
 from planner.transcription import radau as co
 from planner.transcription.bounds import check_limits, node_bounds
 from planner.transcription.indices import allocate
@@ -164,11 +165,18 @@ class Transcription:
         self.tension_margin_N = 0.0
         """The margin of the tension limits at the nodes and check points, N
         (:mod:`planner.transcription.margins`; ``tension_margin``, default ``mesh.tension_margin``)."""
+        self.guess_motion: Trajectory | None = None
+        """The guess law's trajectory when the margin simulated it (:func:`margins.guess_motion`),
+        which the simulated guess then samples instead of simulating it again; else ``None``."""
         if (problem.mesh.tension_margin if tension_margin is None else tension_margin) and \
                 isinstance(initial, InitialState):
-            from planner.transcription.margins import tension_margin_N
+            from planner.transcription.margins import guess_motion, tension_margin_N
 
-            self.tension_margin_N = tension_margin_N(self, initial)
+            try:
+                self.guess_motion = guess_motion(self, initial)
+            except (SolveError, ValueError, ArithmeticError):
+                self.guess_motion = None
+            self.tension_margin_N = tension_margin_N(self, initial, self.guess_motion)
         implied = self.reduction.expand_array(self.x_initial[self.reduction.keep])
         if not np.allclose(implied, self.x_initial, rtol=1e-10, atol=1e-10):
             raise ValueError("the initial state breaks the relations of the reduced coordinates "

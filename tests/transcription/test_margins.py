@@ -78,3 +78,18 @@ def test_a_ceiling_is_lowered_and_the_margin_is_capped() -> None:
     lo, hi = _tension_bounds_N(tr)
     np.testing.assert_allclose(lo, floor * (1 + MAX_RELATIVE), rtol=1e-12)
     np.testing.assert_allclose(hi, ceiling - MAX_RELATIVE * floor, rtol=1e-12)
+
+
+def test_the_simulated_guess_samples_the_margins_motion() -> None:
+    """The margin simulates the guess law once; the simulated guess samples that trajectory and is
+    the guess of a simulation of its own, bit for bit. Without the margin nothing is kept."""
+    from planner.transcription.guess import simulated_guess
+
+    problem = load_problem("bench-planar-deploy")
+    tr, initial = _transcription(problem, intervals=12)
+    assert tr.guess_motion is not None
+    shared = simulated_guess(tr, initial).x  # type: ignore[arg-type]
+    tr.guess_motion = None
+    np.testing.assert_array_equal(shared, simulated_guess(tr, initial).x)  # type: ignore[arg-type]
+    off = dataclasses.replace(problem, mesh=dataclasses.replace(problem.mesh, tension_margin=False))
+    assert _transcription(off, intervals=12)[0].guess_motion is None
