@@ -23,6 +23,7 @@ from planner.solving.verified_solve import (
     _split_extra,
     check,
     exchanged_checks,
+    margin_solve,
     reel_overshoot,
     solve_verified,
 )
@@ -72,23 +73,54 @@ def test_the_benchmark_is_verified_by_its_first_solve() -> None:
     _assert_floor_held_independently(problem, c)
 
 
+def test_the_continuation_on_one_build_is_that_of_two_builds() -> None:
+    """margin_solve calls one build's solver on the plain limits and then with the margin; the
+    result is that of two separate solves (the plain problem, then the margin warm-started):
+    the same bounds, iterations and optimum."""
+    problem = load_problem("bench-planar-deploy")
+    plain = solve(_without_margin(problem), intervals=12)
+    separate = solve(problem, intervals=12, warm_start=plain)
+    assert plain.status == separate.status == "optimal"
+    sol, start = margin_solve(problem, 12, {})
+    assert start.endswith("the tension margin warm-started")
+    assert sol.iterations == separate.iterations
+    assert sol.objective == pytest.approx(separate.objective, rel=1e-9)
+    np.testing.assert_allclose(sol.x, separate.x, rtol=0, atol=1e-8)
+    np.testing.assert_array_equal(sol.lbx, separate.lbx)
+    np.testing.assert_array_equal(sol.ubg, separate.ubg)
+
+
 @pytest.mark.slow
-def test_the_margin_continues_from_the_plain_optimum() -> None:
+def test_the_margin_continues_from_the_plain_optimum(monkeypatch: pytest.MonkeyPatch) -> None:
     """Perturbed bench-planar-deploy (robustness case 28): from the simulated guess the plain floor
     and the margin lead IPOPT to different local optima (measured 0.082967 and 0.085972); the
     first solve continues from the plain optimum, so it keeps that basin (measured 0.082983) and
-    pays only the margin, and its replay holds the floor (measured 1.0003 of it) on the first pass."""
+    pays only the margin, and its replay holds the floor (measured 1.0003 of it) on the first pass.
+    Both solves run on one build of the mesh, and both are timed."""
+    import planner.solving.solve as solve_module
+
     robustness = _robustness()
     case = robustness.make_cases(8, 20261213)[28]
     problem = robustness.perturb(load_problem(case.problem), case)
     assert problem.mesh.tension_margin
     plain = solve(_without_margin(problem))
     assert plain.status == "optimal"
+    builds: list[int] = []
+    prepare = solve_module.prepare
+
+    def counted(*args: object, **kwargs: object) -> solve_module.Prepared:
+        builds.append(1)
+        return prepare(*args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(solve_module, "prepare", counted)
     c = solve_verified(problem)
     assert c.verified and c.solution.mesh_history is None, c.solution.mesh_history
     # Tighter limits cost something, and no more than the margin's share of the objective.
     assert plain.objective <= c.solution.objective <= plain.objective * (1.0 + 1e-3)
-    assert c.solution.timings["build_s"] > plain.timings["build_s"]  # both solves are counted
+    assert len(builds) == 1
+    # Both solves are timed: the pass's solver time is more than the margin solve's own.
+    assert c.solution.timings["solve_s"] > c.solution.solve_time_s
+    assert c.solution.iterations < plain.iterations
 
 
 @pytest.mark.slow
