@@ -175,8 +175,13 @@ class Prepared:
     precheck_s: float = 0.0
     """Seconds of the necessary conditions checked before the build (:func:`build`)."""
     added_s: float | None = None
-    """Seconds this solver added to the build it shares (:meth:`warm`, :meth:`without_margin`);
-    ``None``: a build of its own, all of ``build_time_s``."""
+    """The seconds a solve on this build counts as its ``build_s``: ``None`` for all of
+    ``build_time_s`` (the first solve on a build), else what it added to a build another solve
+    has counted (:meth:`warm`; :meth:`counted`)."""
+
+    def counted(self) -> Prepared:
+        """This build with its seconds counted already (by the solve made on it first)."""
+        return dataclasses.replace(self, added_s=self.added_s or 0.0)
 
     def without_margin(self) -> Prepared:
         """The same solver on the plain tension limits (:meth:`Transcription.without_margin`):
@@ -186,7 +191,7 @@ class Prepared:
         if stage is not None:  # the stage form's variables: the transcription's, then x_N (free)
             stage = dataclasses.replace(stage, lbx=np.concatenate([tr.lbx, stage.lbx[tr.nw:]]),
                                         ubx=np.concatenate([tr.ubx, stage.ubx[tr.nw:]]))
-        return dataclasses.replace(self, transcription=tr, stage=stage, added_s=self.added_s or 0.0)
+        return dataclasses.replace(self, transcription=tr, stage=stage)
 
     def warm(self) -> Prepared:
         """The solver of a warm start on this mesh (IPOPT with :data:`WARM_START_OPTIONS` under the
@@ -194,7 +199,7 @@ class Prepared:
 
         The new ``nlpsol`` is built on the same NLP functions and derivative functions, whose
         derived functions CasADi keeps: bench-planar-deploy at 40 intervals 2 ms against 0.2 s for
-        the first.
+        the first. A solve on it counts those seconds only (the build is another solve's).
         """
         if self.stage is not None or self.oracle is None:
             return self

@@ -349,9 +349,11 @@ def margin_solve(problem: Problem, n: int, kwargs: dict,
     built = build(problem, intervals=n, **kwargs)
     if isinstance(built, Solution):  # the request fails a necessary condition: its report
         return after(built), "simulated guess"
-    plain = after(solve_prepared(built.without_margin()))
+    plain = after(solve_prepared(built.without_margin()))  # its timings count the build
+    built = built.counted()
     if plain.status != "optimal":
-        return after(solve_prepared(built)), "simulated guess"
+        sol = after(solve_prepared(built))
+        return dataclasses.replace(sol, timings=merged(plain.timings, sol.timings)), "simulated guess"
     sol = after(solve_prepared(built.warm(), warm_start=plain))
     both = merged(plain.timings, sol.timings)
     if sol.status != "optimal":

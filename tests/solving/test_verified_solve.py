@@ -88,6 +88,11 @@ def test_the_continuation_on_one_build_is_that_of_two_builds() -> None:
     np.testing.assert_allclose(sol.x, separate.x, rtol=0, atol=1e-8)
     np.testing.assert_array_equal(sol.lbx, separate.lbx)
     np.testing.assert_array_equal(sol.ubg, separate.ubg)
+    # The one build is counted once: the pass's build and reference-orbit seconds are those of the
+    # build the margin solve used (its own nlpsol included).
+    assert sol.timings["build_s"] > 0.0
+    spent = sol.timings["build_s"] + sol.timings["reference_orbit_s"]
+    assert spent == pytest.approx(sol.build_time_s, rel=1e-9)
 
 
 @pytest.mark.slow
