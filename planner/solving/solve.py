@@ -314,6 +314,8 @@ def prepare(problem: Problem, *, intervals: int | None = None, degree: int | Non
     codegen = problem.solver.codegen if codegen is None else codegen
     blocks = block_derivatives(tr, codegen=codegen, cache=templates) if derivatives == "blocks" else None
     built_on: dict[str, object] = {} if blocks is None else dict(blocks.options())
+    if blocks is not None:  # the messages of a failed solve read the rows: no flat graph for them
+        tr.evaluate_rows_with(blocks.constraints)
     progress = None if callback is None else _ProgressCallback(tr, callback, blocks)
     if progress is not None:
         built_on["iteration_callback"] = progress

@@ -716,6 +716,12 @@ class Transcription:
                                                            self.tau_nominal, 0.0)
         return plain
 
+    def evaluate_rows_with(self, rows: ca.Function) -> None:
+        """Evaluate :meth:`constraint_values` with ``rows`` (``w -> g``, e.g. the solver's mapped
+        templates, :attr:`planner.transcription.blocks.BlockDerivatives.constraints`) instead of a
+        function of the flat graph, which is then not built for it."""
+        self._built["g"] = rows
+
     def constraint_values(self, w: np.ndarray) -> np.ndarray:
         """The constraint rows ``g(w)`` of a numeric decision vector (scaled, the order of :attr:`lbg`)."""
         if "g" not in self._built:

@@ -103,9 +103,12 @@ def test_the_flat_graph_is_built_only_when_asked_for() -> None:
     tr = prep.transcription
     sol = run(prep, simulated_guess(tr, prep.initial))
     assert sol.status == "optimal"
+    rows = tr.constraint_values(sol.x)  # what the messages of a failed solve read
     assert "nlp" not in tr._built
     nlp = tr.nlp
     assert tr.nlp is nlp and nlp["g"].numel() == tr.ng
+    flat = np.asarray(ca.Function("g", [nlp["x"]], [nlp["g"]])(sol.x)).ravel()
+    np.testing.assert_allclose(rows, flat, rtol=0, atol=1e-12)
 
 
 def test_intervals_are_grouped_by_check_layout() -> None:
