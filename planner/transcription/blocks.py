@@ -146,10 +146,12 @@ def _interval_derivatives(rows: ca.Function, nv: int, n_p: int, ng: int,
     hess = ca.triu(ca.hessian(lf * J + ca.dot(lg, g), vs)[0])
     fj = ca.Function("jac_block", [vs, ps], [g, _nonzeros(jac)])
     fh = ca.Function("hess_block", [vs, ps, lf, lg], [_nonzeros(hess)])
+    if codegen:
+        fj, fh = compiled([fj, fh])
+    # The rows and the cost stay in CasADi's virtual machine, where the solver takes the gradient
+    # of the objective (and the progress line grad f + J^T lam) by its reverse mode.
     fg = ca.Function("rows_block", [vs, ps], [g])
     fc = ca.Function("cost_block", [vs, ps], [J])
-    if codegen:
-        fj, fh, fg, fc = compiled([fj, fh, fg, fc])
     return TemplateDerivatives(fj, fh, _triplet(jac.sparsity()), _triplet(hess.sparsity()), fg, fc)
 
 
