@@ -5,13 +5,16 @@ CasADi's default derivatives of the flat NLP differentiate the whole expression 
 the Hessian and 2.6 s of the Jacobian at 40 intervals, growing linearly to ~100 s at 1000).
 Every interval of a mesh has the same rows up to its data, so they are differentiated once:
 for each distinct interval layout (its check points) the rows of
-:meth:`Transcription.interval_rows` become a template ``(v, p) -> (g, J)`` of the interval's
+:meth:`Transcription.interval_rows` become a template ``(v, p) -> (g, J)``
+(:meth:`Transcription.interval_template`) of the interval's
 local variables ``v`` (its start state, its own variables, and the final time when free) and
 its data ``p`` (length, node times, reference CM positions, check-point times); its Jacobian
 and the Hessian of ``lam_f J + lam^T g`` are mapped over the intervals of that layout and
 scattered into the global sparsity (entries of a variable shared by two intervals, the
-interval boundary state and the final time, are summed). The terminal rows are
-differentiated from the flat graph.
+interval boundary state and the final time, are summed). The terminal rows
+(:meth:`Transcription.terminal_rows`) are differentiated as one function of the variables they
+read. The solver's objective and rows are the templates' outputs mapped the same way
+(:meth:`BlockDerivatives.oracle`), so no flat graph of the whole mesh is built for a solve.
 
 The templates are the same symbolic functions the flat NLP is built from, so the assembled
 derivatives equal CasADi's of the flat graph to round-off (tests/transcription/test_blocks.py);

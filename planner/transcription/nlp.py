@@ -1,6 +1,10 @@
 """Radau IIA direct collocation of a :class:`Problem` into a scaled NLP.
 
-Built once per mesh. Decision vector, ordered stage by stage (interval by interval, as a
+Built once per mesh: the rows' bounds and names from one template per check layout
+(:meth:`Transcription.interval_template`), the flat expression graph of the whole mesh only when
+it is asked for (:attr:`Transcription.nlp`).
+
+Decision vector, ordered stage by stage (interval by interval, as a
 structure-exploiting solver needs): ``[tau_f]`` (free final time only), then for each
 interval ``i``: the state at its start ``X[i,0]``, then for each collocation point
 ``j = 1..d``: ``X[i,j]``, the controls ``U[i,j]`` and the tensions ``Z[i,j]``. Constraints,
