@@ -596,8 +596,8 @@ class Transcription:
         limits = check_limits(self.problem, self.layout)
         ldot = lay.slices()["ldot"]
         for k, s in enumerate(self.check_sets[c]):
-            xs = sum(Ls[k][m] * X[m] for m in range(d + 1) if Ls[k][m] != 0.0)
-            us = sum(Lc[k][m] * U[m] for m in range(d) if Lc[k][m] != 0.0)
+            xs: Any = sum(Ls[k][m] * X[m] for m in range(d + 1) if Ls[k][m] != 0.0)
+            us: Any = sum(Lc[k][m] * U[m] for m in range(d) if Lc[k][m] != 0.0)
             node = self._check_node(s)
             if Xc:
                 names = [f"state polynomial at a check point: {n}" for n in self._state_names()]
