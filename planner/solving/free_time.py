@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 from planner.errors import SolveError
 from planner.problem.initial import InitialState
@@ -43,6 +44,9 @@ from planner.timing import merged
 from planner.transcription.guess import Guess, simulated_guess, starting_guess
 from planner.transcription.guess_law import limited_reel, shortest_reel_duration_s
 from planner.transcription.nlp import Transcription
+
+if TYPE_CHECKING:
+    from planner.solving.solve import Prepared
 
 LIMITED_START_OPTIONS: dict[str, object] = {"ipopt.bound_mult_init_method": "mu-based"}
 """IPOPT options of the solve from the reel-limited plan (unless the problem's options set them)."""
@@ -76,22 +80,22 @@ def limited_guess(problem: Problem, duration_s: float) -> Callable[[Transcriptio
     return make
 
 
-def first_solve(problem: Problem, n: int, kwargs: dict, solve: Callable[..., Solution]) -> Solution:
-    """``solve(problem, intervals=n, **kwargs)`` from the reel-limited plan with mu-based bound
-    multipliers where it applies (see the module docstring), else (or where that is not optimal)
-    from the problem's own guess; the timings of every solve made."""
-    from planner.solving.solve import solver_options
+def first_solve(problem: Problem, kwargs: dict, prep: Prepared) -> Solution:
+    """A solve of the build ``prep`` (of ``problem`` with the request ``kwargs``) from the
+    reel-limited plan with mu-based bound multipliers where it applies (see the module docstring),
+    else (or where that is not optimal) from the problem's own guess; the timings of every solve
+    made, the build counted once."""
+    from planner.solving.solve import solve_prepared, solver_options
 
     duration = limited_duration_s(problem)
     backend = kwargs.get("backend") or problem.solver.backend
     if duration is None or backend != "ipopt":
-        return solve(problem, intervals=n, **kwargs)
+        return solve_prepared(prep)
     own = kwargs.get("options") or {}
     chosen = solver_options(problem, own, backend)
     extra = {k: v for k, v in LIMITED_START_OPTIONS.items() if k not in chosen}
-    sol = solve(problem, intervals=n, guess=limited_guess(problem, duration),
-                **{**kwargs, "options": {**own, **extra}})
+    sol = solve_prepared(prep.with_options(extra), guess=limited_guess(problem, duration))
     if sol.status == "optimal":
         return sol
-    again = solve(problem, intervals=n, **kwargs)
+    again = solve_prepared(prep.counted())
     return dataclasses.replace(again, timings=merged(sol.timings, again.timings))

@@ -317,10 +317,11 @@ def plain_floor(problem: Problem) -> Problem:
 
 
 def margin_solve(problem: Problem, n: int, kwargs: dict,
-                 solve: Callable[..., Solution]) -> tuple[Solution, str]:
+                 checkpoint: Callable[[], None] | None = None) -> tuple[Solution, str]:
     """The first solve from the simulated guess with the tension margin, by continuation: on the
     plain limits first, then with the margin warm-started from that optimum; and the start it
-    records.
+    records. ``kwargs`` go to :func:`planner.solving.solve.build`; ``checkpoint`` is called after
+    each solve.
 
     The tension limits are a nonconvex constraint and the problem has several local optima: on
     the plain limits and with the margin the same simulated guess can lead IPOPT to different
@@ -332,11 +333,30 @@ def margin_solve(problem: Problem, n: int, kwargs: dict,
     warm-started one is not, the plain solution is the pass's (its replay decides, and the
     repairs follow with the margin). The plain solve of a minimum-time problem starts from the
     reel-limited plan (:func:`planner.solving.free_time.first_solve`).
+
+    The margin tightens only the simple bounds of the tensions, so the mesh is built once
+    (:func:`~planner.solving.solve.build`) and every solve of the continuation is a call of its
+    solver with other bounds (:meth:`~planner.solving.solve.Prepared.without_margin`); the warm
+    start's IPOPT options need a second ``nlpsol`` on the same functions
+    (:meth:`~planner.solving.solve.Prepared.warm`, milliseconds). The solutions are those of
+    separate builds: the same NLP, bounds, starting points and options.
     """
-    plain = first_solve(plain_floor(problem), n, kwargs, solve)
+    from planner.solving.solve import build, solve_prepared
+
+    def after(sol: Solution) -> Solution:
+        if checkpoint is not None:
+            checkpoint()
+        return sol
+
+    built = build(problem, intervals=n, **kwargs)
+    if isinstance(built, Solution):  # the request fails a necessary condition: its report
+        return after(built), "simulated guess"
+    plain = after(first_solve(problem, kwargs, built.without_margin()))  # its timings count the build
+    built = built.counted()
     if plain.status != "optimal":
-        return solve(problem, intervals=n, **kwargs), "simulated guess"
-    sol = solve(problem, intervals=n, warm_start=plain, **kwargs)
+        sol = after(solve_prepared(built))
+        return dataclasses.replace(sol, timings=merged(plain.timings, sol.timings)), "simulated guess"
+    sol = after(solve_prepared(built.warm(), warm_start=plain))
     both = merged(plain.timings, sol.timings)
     if sol.status != "optimal":
         return dataclasses.replace(plain, timings=both), "simulated guess (plain limits)"
@@ -345,15 +365,21 @@ def margin_solve(problem: Problem, n: int, kwargs: dict,
 
 
 def _first_pass(problem: Problem, n: int, refine_tol: float | None, warm: Solution | None,
-                max_intervals: int, max_degree: int, kwargs: dict,
-                solve: Callable[..., Solution]) -> tuple[Checked, list[dict[str, object]]]:
+                max_intervals: int, max_degree: int, kwargs: dict, solve: Callable[..., Solution],
+                checkpoint: Callable[[], None] | None) -> tuple[Checked, list[dict[str, object]]]:
     """The first solve: on ``n`` uniform intervals (:func:`margin_solve` with the tension margin),
     or adaptive to ``refine_tol`` (refine.py)."""
     if refine_tol is None:
         if warm is None and problem.mesh.tension_margin:
-            sol, start = margin_solve(problem, n, kwargs, solve)
+            sol, start = margin_solve(problem, n, kwargs, checkpoint)
         elif warm is None:
-            sol, start = first_solve(problem, n, kwargs, solve), "simulated guess"
+            from planner.solving.solve import build
+
+            built = build(problem, intervals=n, **kwargs)
+            sol = built if isinstance(built, Solution) else first_solve(problem, kwargs, built)
+            if checkpoint is not None:
+                checkpoint()
+            start = "simulated guess"
         else:
             sol, start = solve(problem, intervals=n, warm_start=warm, **kwargs), "warm start"
         current = check(problem, sol)
@@ -410,7 +436,7 @@ def solve_verified(problem: Problem, *, intervals: int | None = None, refine_tol
     deadline = None if limit is None else time.monotonic() + float(limit)  # type: ignore[arg-type]
     began = time.perf_counter()
     current, history = _first_pass(problem, n, refine_tol, warm, max_intervals, refine_max_degree, kwargs,
-                                   solve)
+                                   solve, checkpoint)
     passes = [pass_timings(current, time.perf_counter() - began)]
     kwargs["degree"] = current.solution.degree
     breaks = current.solution.breaks_hill / current.solution.breaks_hill[-1]

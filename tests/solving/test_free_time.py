@@ -8,10 +8,11 @@ from typing import Any
 import numpy as np
 import pytest
 
+import planner.solving.solve as solve_module
 from planner.problem.files import load_problem
 from planner.problem.spec import Problem
 from planner.solving.free_time import LIMITED_START_OPTIONS, first_solve, limited_duration_s, limited_guess
-from planner.solving.solve import solve
+from planner.solving.solve import Prepared, build, solve
 from planner.solving.verified_solve import plain_floor
 from planner.transcription.guess_law import limited_reel, shortest_reel_duration_s
 
@@ -73,26 +74,41 @@ class _Sol:
     timings: dict[str, float]
 
 
-def test_first_solve_falls_back_to_the_problem_guess() -> None:
+@dataclasses.dataclass
+class _Prep:
+    """What :func:`first_solve` uses of a build: its solver with more options, and counted."""
+    options: dict[str, object] | None = None
+    counted_: bool = False
+
+    def with_options(self, options: dict[str, object]) -> _Prep:
+        return dataclasses.replace(self, options=options)
+
+    def counted(self) -> _Prep:
+        return dataclasses.replace(self, counted_=True)
+
+
+def test_first_solve_falls_back_to_the_problem_guess(monkeypatch: pytest.MonkeyPatch) -> None:
     """The solve from the reel-limited plan gets the guess function and the mu-based option; when it
-    is not optimal the problem's own guess is solved, the timings of both kept."""
+    is not optimal the build is solved from the problem's own guess, counted once, the timings of
+    both kept; an option the request sets itself is not overridden."""
     p = load_problem("deploy-min-time")
-    calls: list[dict[str, Any]] = []
+    calls: list[tuple[_Prep, Any]] = []
 
-    def fake(problem: Problem, **kwargs: Any) -> _Sol:
-        calls.append(kwargs)
-        return _Sol("failed" if "guess" in kwargs else "optimal", {"solve_s": 1.0})
+    def fake(prep: _Prep, *, warm_start: Any = None, guess: Any = None) -> _Sol:
+        calls.append((prep, guess))
+        return _Sol("failed" if guess is not None else "optimal", {"solve_s": 1.0})
 
-    out = first_solve(p, 7, {"options": {"tol": 1e-9}}, fake)
-    assert callable(calls[0]["guess"]) and calls[0]["options"] == {"tol": 1e-9, **LIMITED_START_OPTIONS}
-    assert calls[1] == {"intervals": 7, "options": {"tol": 1e-9}}
+    monkeypatch.setattr(solve_module, "solve_prepared", fake)
+    out = first_solve(p, {"options": {"tol": 1e-9}}, _Prep())  # type: ignore[arg-type]
+    assert callable(calls[0][1]) and calls[0][0].options == dict(LIMITED_START_OPTIONS)
+    assert calls[1] == (_Prep(counted_=True), None)
     assert out.status == "optimal" and out.timings["solve_s"] == 2.0
     calls.clear()
-    first_solve(load_problem("deploy"), 7, {}, fake)
-    assert calls == [{"intervals": 7}]
+    first_solve(load_problem("deploy"), {}, _Prep())  # type: ignore[arg-type]
+    assert calls == [(_Prep(), None)]
     calls.clear()
-    first_solve(p, 7, {"options": {"bound_mult_init_method": "constant"}}, fake)
-    assert calls[0]["options"] == {"bound_mult_init_method": "constant"}
+    first_solve(p, {"options": {"bound_mult_init_method": "constant"}}, _Prep())  # type: ignore[arg-type]
+    assert calls[0][0].options == {}
 
 
 def test_the_guess_spans_the_limited_duration() -> None:
@@ -110,7 +126,9 @@ def test_the_minimum_time_optimum_is_reached_in_few_iterations() -> None:
     problem's 30 intervals)."""
     p = plain_floor(load_problem("deploy-min-time"))
     own = solve(p, intervals=20)
-    fast = first_solve(p, 20, {}, solve)
+    built = build(p, intervals=20)
+    assert isinstance(built, Prepared)
+    fast = first_solve(p, {}, built)
     assert own.status == fast.status == "optimal"
     assert fast.objective == pytest.approx(own.objective, rel=1e-7)
     assert fast.iterations <= own.iterations / 3, (fast.iterations, own.iterations)
