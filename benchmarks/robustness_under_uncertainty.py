@@ -358,8 +358,8 @@ def scenario_lines(cases: dict[str, Any]) -> list[str]:
              "every scenario replayed, then the plan's Monte Carlo under the same file (on draws the "
              "scenarios were not made from). The price is the nominal scenario's objective on the shared "
              "plan against the nominal problem solved alone on the same mesh; `least replay` is the least "
-             "tension of any scenario's replay, in multiples of the floor; solve times on this 2-core "
-             "machine, load average 1-4 during the scenario runs (one other job at a time).", "",
+             "tension of any scenario's replay, in multiples of the floor; build and solve times are wall "
+             "times on this 2-core machine while other jobs ran (load average up to 8: upper bounds).", "",
              "| problem | uncertainty (criterion) | K | intervals | verified | mean objective "
              "| nominal alone | price | least replay | slack | below floor | least MC tension | build s "
              "| solve s "
