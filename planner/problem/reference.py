@@ -13,6 +13,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
@@ -20,8 +21,10 @@ import numpy as np
 from planner.errors import InputError
 from planner.physics.constants import Units
 from planner.physics.hill import L2_X
-from planner.physics.orbits import PeriodicOrbit, find_orbit
 from planner.problem.spec import OrbitSpec
+
+if TYPE_CHECKING:
+    from planner.physics.orbits import PeriodicOrbit
 
 SERIES_TOL = 1e-12
 """Target state error (Hill units) of the trigonometric interpolant at the midpoints between its
@@ -151,6 +154,8 @@ def reference_orbit(spec: OrbitSpec, units: Units) -> ReferenceOrbit:
         raise InputError(
             f"the {spec.family} reference orbit needs a parameter (ax_km, az_km or jacobi) and a value"
         )
+    from planner.physics.orbits import find_orbit  # the orbit solver, for periodic reference orbits
+
     orbit = find_orbit(spec.family, spec.parameter, spec.value, spec.branch, units)
     phase = spec.start_phase - math.floor(spec.start_phase)
     return ReferenceOrbit(spec.family, orbit.period, orbit, phase)

@@ -32,7 +32,6 @@ from pathlib import Path
 from planner.errors import ProblemFileError
 from planner.problem.reader import Table, parse_toml, read_bounded
 from planner.problem.spec import RobustSpec
-from planner.problem.uncertainty import MAX_SAMPLES, SHIPPED_UNCERTAINTY
 
 METHODS = ("backoff", "scenarios")
 CRITERIA = ("slack", "floor")
@@ -44,6 +43,8 @@ MAX_SCENARIOS = 64
 
 
 def _uncertainty(t: Table, source: str) -> str:
+    from planner.problem.uncertainty import SHIPPED_UNCERTAINTY  # uncertainty files: for robust plans only
+
     name = t.string("uncertainty", default="default") or "default"
     if name in SHIPPED_UNCERTAINTY:
         return name
@@ -73,6 +74,8 @@ def robust_section(t: Table | None, source: str) -> RobustSpec | None:
     p_max = t.number("max_slack_probability", default=0.01, check=lambda x: 0.0 < x < 1.0,
                      what="a probability in (0, 1)")
     criterion = t.choice("criterion", CRITERIA, "slack") or "slack"
+    from planner.problem.uncertainty import MAX_SAMPLES
+
     samples = t.integer("samples", 1, MAX_SAMPLES, 0) or None
     factor, steps, floor_max = 2.0, 8, None
     count, selection, seed = 8, "drawn", None

@@ -15,11 +15,13 @@ import dataclasses
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
 
 from planner.errors import InputError
+from planner.lazy import lazy_function
 from planner.problem.initial import InitialState, initial_state
 from planner.problem.precheck import Violation, necessary_conditions, summarize
 from planner.problem.reference import reference_orbit
@@ -31,7 +33,11 @@ from planner.timing import Stopwatch, merged
 from planner.transcription.blocks import BlockDerivatives, DerivativeCache, block_derivatives
 from planner.transcription.guess import Guess, naive_guess, starting_guess
 from planner.transcription.nlp import Transcription
-from planner.transcription.stage_form import StageForm, stage_form
+
+if TYPE_CHECKING:  # the stage form serves the fatrop backend only: imported at its first use
+    from planner.transcription.stage_form import StageForm, stage_form
+else:
+    stage_form = lazy_function("planner.transcription.stage_form", "stage_form")
 
 OPTIMAL_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 INFEASIBLE_STATUSES = ("Infeasible_Problem_Detected",)

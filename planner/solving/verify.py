@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.polynomial import legendre
@@ -50,12 +50,14 @@ from planner.problem.reference import reference_orbit
 from planner.problem.spec import Problem
 from planner.simulation.simulator import simulate, tension_on_grid
 from planner.simulation.trajectory import Trajectory
-from planner.solving.after_stop import AfterStop, after_stop
 from planner.solving.kkt import KKTReport, kkt_check
 from planner.solving.solution import Solution
 from planner.timing import Stopwatch
 from planner.transcription import radau as co
 from planner.transcription.nlp import Transcription
+
+if TYPE_CHECKING:
+    from planner.solving.after_stop import AfterStop
 
 STATE_RTOL = 1e-3
 """Relative accuracy claimed for the collocated states (and ``atol = STATE_RTOL x_ref``).
@@ -403,6 +405,8 @@ def verify(problem: Problem, solution: Solution, *, state_rtol: float = STATE_RT
         checks["tension_ceiling"] = t_max.tension_N <= (1.0 + TENSION_MARGIN) * ceiling
     stopped = None
     if problem.final.taut_after_stop:
+        from planner.solving.after_stop import after_stop  # the dense check, for the problems that ask
+
         stopped = after_stop(problem, reference_orbit(problem.orbit, units), traj, TENSION_MARGIN)
         checks["taut_after_stop"] = stopped.passed
     return Verification(

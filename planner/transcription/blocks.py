@@ -34,12 +34,18 @@ import os
 from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
 
-from planner.transcription.codegen import compiled
+from planner.lazy import lazy_function
 from planner.transcription.nlp import Transcription
+
+if TYPE_CHECKING:  # code generation is asked for by a few solves: imported at its first use
+    from planner.transcription.codegen import compiled
+else:
+    compiled = lazy_function("planner.transcription.codegen", "compiled")
 
 MAX_EVAL_THREADS = 4
 """Most threads that evaluate the mapped interval derivatives (:func:`eval_threads`)."""

@@ -20,10 +20,8 @@ import numpy as np
 from planner.errors import InputError
 from planner.physics import formation as fm
 from planner.physics import hill
-from planner.physics.rigid_spin import PEAK_PSI_SAMPLES, PSI_SAMPLES, rigid_spin_min_tensions
 from planner.problem.reference import reference_orbit
 from planner.problem.spec import Problem
-from planner.problem.taut import taut_orbit_times
 from planner.transcription.scaling import Scales, problem_scales
 
 TAUT_ORBIT_SAMPLES = 6
@@ -338,6 +336,9 @@ class PointModel:
         (:func:`planner.physics.rigid_spin.rigid_spin_min_tensions`),
         in tension scale units; rows named by :meth:`taut_after_stop_names`.
         """
+        # The taut-after-stop condition's modules, imported by the problems that ask for it.
+        from planner.physics.rigid_spin import rigid_spin_min_tensions
+
         q = self.unpack(xs, ca.DM.zeros(self.layout.nu), ca.DM.zeros(self.layout.nz), R_ref)
         cms = [q["R"], *self._taut_orbit_positions()]
         # The rigid-spin law is the planning model's (Hill's tide, no solar pressure): the stopped
@@ -349,6 +350,8 @@ class PointModel:
 
     def _taut_azimuths(self) -> list[int]:
         """Azimuth samples per CM position of :meth:`taut_after_stop` (more at the tidal peak)."""
+        from planner.physics.rigid_spin import PEAK_PSI_SAMPLES, PSI_SAMPLES
+
         n_orbit = len(self._taut_orbit_positions())
         return [PSI_SAMPLES] + ([PEAK_PSI_SAMPLES] if n_orbit else []) + [PSI_SAMPLES] * max(n_orbit - 1, 0)
 
@@ -362,5 +365,7 @@ class PointModel:
         ref = reference_orbit(self.problem.orbit, self.problem.units)
         if not np.isfinite(ref.period):
             return []
+        from planner.problem.taut import taut_orbit_times
+
         t = taut_orbit_times(ref, self.n_ref0, TAUT_ORBIT_SAMPLES)
         return [np.asarray(ref.state(ti), float).ravel()[0:3] for ti in t]

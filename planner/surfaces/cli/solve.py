@@ -50,7 +50,6 @@ from planner.surfaces.progress import IterationProgress, StageLines
 from planner.surfaces.results_folder import default_out_dir, load_summary
 from planner.surfaces.summary_table import summary_table
 from planner.surfaces.timings import startup_s, timings_table
-from planner.transcription import codegen
 from planner.transcription.blocks import DerivativeCache
 
 _HELP = """Solve a named maneuver or a problem file by Radau collocation and IPOPT, verify the optimum
@@ -195,10 +194,13 @@ def run(args: argparse.Namespace) -> int:
     loaded = time.perf_counter()
     if args.codegen:
         problem = dataclasses.replace(problem, solver=dataclasses.replace(problem.solver, codegen=True))
-    if problem.solver.codegen and (why := codegen.cache_problem()) is not None:
-        print(f"tetherplan: warning: code generation off: the cache {why} (TETHERPLAN_CACHE_DIR); "
-              "solving with uncompiled derivatives", file=sys.stderr)
-        problem = dataclasses.replace(problem, solver=dataclasses.replace(problem.solver, codegen=False))
+    if problem.solver.codegen:
+        from planner.transcription import codegen  # compiled derivatives: imported by the solves that ask
+
+        if (why := codegen.cache_problem()) is not None:
+            print(f"tetherplan: warning: code generation off: the cache {why} (TETHERPLAN_CACHE_DIR); "
+                  "solving with uncompiled derivatives", file=sys.stderr)
+            problem = dataclasses.replace(problem, solver=dataclasses.replace(problem.solver, codegen=False))
     out = Path(args.out) if args.out else default_out_dir(safe_name(problem.name))
     warm = _warm_start(args.warm_start, problem) if args.warm_start else None
     if args.time_limit_s is not None and (args.backend or problem.solver.backend) == "fatrop":

@@ -110,3 +110,41 @@ def test_argument_errors_load_nothing_heavy(argv: list[str], message: str, tmp_p
     code, loaded, out, err = probe(argv, tmp_path)
     assert (code, loaded, out) == (2, [], "")
     assert err.splitlines()[-1].startswith(message)
+
+
+SOLVE_LAZY = ("planner.physics.orbits", "planner.physics.orbits_continuation",
+              "planner.physics.orbits_families", "planner.physics.orbits_richardson",
+              "planner.physics.orbits_shooting", "planner.physics.rigid_spin", "planner.problem.taut",
+              "planner.problem.uncertainty", "planner.solving.after_stop", "planner.transcription.codegen",
+              "planner.transcription.stage_form")
+"""Modules a solve imports only when it uses them: the orbit solver (periodic reference orbits), the
+taut-after-stop condition and check, uncertainty files (robust plans), code generation and the stage
+form (the fatrop backend)."""
+
+
+def test_the_solve_command_defers_the_modules_a_plain_solve_never_calls(tmp_path: Path) -> None:
+    code = ("import sys\nimport planner.surfaces.cli.solve\n"
+            f"print([m for m in {SOLVE_LAZY!r} if m in sys.modules])")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path,
+                         timeout=120, check=True)
+    assert out.stdout.split("\n")[0] == "[]", out.stdout + out.stderr
+
+
+def test_the_deferred_modules_load_when_a_solve_uses_them(tmp_path: Path) -> None:
+    # A halo reference orbit (the orbit solver) and a [robust] table (uncertainty files), each reached
+    # through the solve's own modules.
+    robust = ROOT / "problems" / "robust" / "scenarios-fast-spin.toml"
+    code = ("import sys\nimport planner.surfaces.cli.solve\n"
+            "from planner.problem.files import load_problem\n"
+            "from planner.problem.reference import reference_orbit\n"
+            "from planner.problem.robust import load_robust\n"
+            "p = load_problem('deploy')\nref = reference_orbit(p.orbit, p.units)\n"
+            f"load_robust({str(robust)!r})\n"
+            f"print(ref.family, ref.orbit is not None,\n"
+            f"      sorted(m for m in {SOLVE_LAZY!r} if m in sys.modules))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path,
+                         timeout=300, check=True)
+    assert out.stdout.split("\n")[0] == "halo True " + str(sorted(
+        ["planner.physics.orbits", "planner.physics.orbits_continuation", "planner.physics.orbits_families",
+         "planner.physics.orbits_richardson", "planner.physics.orbits_shooting",
+         "planner.problem.uncertainty"])), out.stdout + out.stderr
