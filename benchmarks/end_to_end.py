@@ -25,7 +25,7 @@ import statistics
 import tempfile
 from pathlib import Path
 
-from fresh_process import command, timed
+from fresh_process import byte_compile, command, timed
 from machine_info import machine_summary
 from markdown_section import replace_section
 
@@ -115,7 +115,8 @@ def main() -> None:
               + "".join(f" --bench-intervals {n}" for n in args.bench_intervals)
               + (f" --solve-args {' '.join(args.solve_args)}" if args.solve_args else "") + "`: every case "
               f"solved {args.repeats} times, each by a fresh `tetherplan solve NAME --out DIR --quiet` "
-              "process; `wall_s` (median) and `min_s` timed from outside, start of the process to its "
+              "process (the package byte-compiled first, as an installed package is); `wall_s` "
+              "(median) and `min_s` timed from outside, start of the process to its "
               "exit, `cpu_s` the median CPU time (user and system) of the process; the other "
               "columns the medians of summary.json's `timings` (seconds; "
               "docs/outputs.md): start-up (interpreter and imports), problem load, reference orbit, "
@@ -127,6 +128,7 @@ def main() -> None:
     cases = [(name, list(args.solve_args)) for name in names]
     cases += [(BENCH, ["--intervals", str(n), *args.solve_args]) for n in args.bench_intervals]
     print(f"machine: {machine_summary()}", flush=True)
+    byte_compile()
     with tempfile.TemporaryDirectory(prefix="tetherplan-e2e-") as tmp:
         for name, extra in cases:
             rows.append(solve_case(name, args.repeats, extra, Path(tmp)))

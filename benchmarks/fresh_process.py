@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import compileall
 import os
 import subprocess
 import sys
@@ -9,6 +10,13 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+def byte_compile() -> None:
+    """Byte-compile the package (``planner/**/__pycache__``), as installing it does: with
+    ``PYTHONDONTWRITEBYTECODE`` set or in a fresh checkout, every process would otherwise compile
+    each of the package's modules from source again (about 0.1 s of its start-up)."""
+    compileall.compile_dir(ROOT / "planner", quiet=1)
 
 
 def command() -> list[str]:

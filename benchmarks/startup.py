@@ -24,7 +24,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from fresh_process import command, timed
+from fresh_process import byte_compile, command, timed
 from machine_info import machine_summary
 from markdown_section import replace_section
 
@@ -76,13 +76,15 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--write", type=Path, nargs="?", const=ROOT / "results" / "benchmarks.md",
                         default=None, help="replace the section in this file (default results/benchmarks.md)")
     args = parser.parse_args(argv)
+    byte_compile()
     load0 = os.getloadavg()[0]
     rows = [measure(label, [*command(), *cmd], args.repeats, heavy_imports(cmd)) for label, cmd in CASES]
     rows.append(measure(NUMPY[0], NUMPY[1], args.repeats, "-"))
     header = (f"Machine: {machine_summary()}; load average {load0:.1f} at the start and "
               f"{os.getloadavg()[0]:.1f} at the end. Produced by `python benchmarks/startup.py --repeats "
               f"{args.repeats} --write`: each case run {args.repeats} times, each a fresh process started "
-              "from the repository's directory; wall time from the start of the process to its exit "
+              "from the repository's directory (the package byte-compiled first, as an installed package "
+              "is); wall time from the start of the process to its exit "
               "(median and minimum), CPU time (user + system) from the process's resource usage; "
               "`imports`: which of CasADi, SciPy and matplotlib the command loaded (`-`: none).")
     section = markdown(rows, header)
