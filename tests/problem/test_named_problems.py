@@ -55,7 +55,7 @@ def test_named_problem_is_sound_and_documented(name: str, problems: dict[str, Pr
     assert text.startswith(f"# {name} -- ")
     header = [line for line in text.splitlines() if line.startswith("#")]
     assert len(header) >= 10  # the maneuver, its reasoning and the source of each number
-    assert 20 <= p.mesh.intervals <= 40 and p.mesh.degree == 3
+    assert 20 <= p.mesh.intervals <= 50 and p.mesh.degree == 3
     assert p.guess.law == "cosine"
     assert p.solver.backend == "ipopt" and p.solver.options_dict()["tol"] == 1.0e-8
     assert p.formation.masses_kg == (100.0, 100.0, 100.0)

@@ -14,36 +14,57 @@ from collections.abc import Callable
 
 import pytest
 
-from planner.problem.files import list_problems
+from planner.problem.files import list_problems, load_problem
 from planner.problem.spec import Problem
 from planner.solving.verified_solve import Checked
 
 COARSE = {
     "bench-planar-deploy": 40,
-    "deploy": 30,
-    "retrieve": 30,
+    "deploy": 50,
+    "retrieve": 35,
     "deploy-min-time": 20,
     "reshape": 20,
     "halo-hold": 30,
-    "deploy-fast-spin": 40,
+    "deploy-fast-spin": 45,
     "deploy-robust-spin": 40,
 }
 """Coarse meshes (intervals, Radau degree 3). Spin phase dominates the node error, which falls as
-h^5: deploy (5 revolutions), retrieve and halo-hold (one 179-day halo period at 10 n: scaled error
-1.67 at 20 intervals, 0.04 at 40, against a 1 % claim) need 30 intervals for a 1 % claim (the
-0.1 % one the repair loop's doubling reaches), reshape and deploy-min-time pass at 20.
-bench-planar-deploy starts from its own 40 intervals: at 20 the replay dips to 0.86 of the
-floor near the end; check points at 40 intervals give 0.9955 on the plain floor, and 1.0007
-with the tension margin (planner.transcription.margins), verified without a repair.
-deploy-fast-spin spins fastest while it is short (W L^2 conserved) and keeps its default 40
-(scaled error 0.11 against a 1 % claim, 1.1 against 0.1 %: refined to 80); deploy-robust-spin keeps
-its 40 too."""
+h^5. deploy (5 revolutions), retrieve and deploy-fast-spin (which spins fastest while it is short,
+W L^2 conserved) start from their own meshes, the least of those measured (steps of 5) on which
+the first solve meets the 0.1 % state claim: scaled error 0.47 at 50 intervals for deploy (0.79 at 45, 2.8 at 35), 0.78 at 35 for retrieve
+(1.7 at 30) and 0.62 at 45 for deploy-fast-spin (1.1 at 40). halo-hold (one 179-day halo period at
+10 n: scaled error 1.67 at 20 intervals, 0.04 at 40, against a 1 % claim) starts at 30, reshape and
+deploy-min-time at 20. bench-planar-deploy starts from its own 40
+intervals: at 20 the replay dips to 0.86 of the floor near the end; check points at 40 intervals
+give 0.9955 on the plain floor, and 1.0007 with the tension margin (planner.transcription.margins),
+verified without a repair. deploy-robust-spin keeps its 40."""
+
+OWN_MESH = ("bench-planar-deploy", "deploy", "deploy-fast-spin", "deploy-robust-spin", "reshape", "retrieve")
+"""The named problems whose coarse mesh is their own ``[mesh] intervals``: ``tetherplan solve NAME``
+verifies them on its first pass, without a repair."""
 
 KKT_TOL = 1e-6
 
 
 def test_every_named_problem_has_a_coarse_mesh() -> None:
     assert {name for name, _ in list_problems()} == set(COARSE)
+
+
+def test_own_mesh_problems_start_from_their_own_mesh() -> None:
+    own = {name for name in COARSE if load_problem(name).mesh.intervals == COARSE[name]}
+    assert own == set(OWN_MESH)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", [pytest.param(name, marks=pytest.mark.xdist_group(f"solve-{name}"))
+                                  for name in OWN_MESH])
+def test_named_problem_is_verified_on_its_own_mesh_without_a_repair(
+        name: str, verified_solve: Callable[[str, int], tuple[Problem, Checked]]) -> None:
+    # The shared solve of test_named_problem_solves_to_a_verified_optimum: one pass, no re-solve.
+    _, checked = verified_solve(name, COARSE[name])
+    assert checked.verified, f"{name}: {checked.note}"
+    assert checked.solution.mesh_history is None, f"{name}: {checked.solution.mesh_history}"
+    assert checked.timings["repair_passes"] == 0
 
 
 @pytest.mark.slow

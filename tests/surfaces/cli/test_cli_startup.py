@@ -24,11 +24,11 @@ PROBE = ("import sys\nfrom planner.surfaces.cli.main import main\n"
          "try:\n    rc = main(sys.argv[1:])\nexcept SystemExit as exc:\n    rc = exc.code\n"
          f"print('probe:', rc, [m for m in {HEAVY!r} if m in sys.modules], file=sys.stderr)\n")
 
-DEPLOY_LINE = "ok: deploy (3 satellites, 3 tethers, halo az_km=120000, 116.3 d, mesh 30x3)"
+DEPLOY_LINE = "ok: deploy (3 satellites, 3 tethers, halo az_km=120000, 116.3 d, mesh 50x3)"
 """``check deploy`` before: three 100 kg satellites, three tethers, the Az = 120,000 km northern halo,
-2/n = 116.3 days, 30 intervals of degree 3 (problems/deploy.toml)."""
+2/n = 116.3 days, 50 intervals of degree 3 (problems/deploy.toml)."""
 
-RETRIEVE_LINE = "ok: retrieve (3 satellites, 3 tethers, halo az_km=120000, 116.3 d, mesh 30x3)"
+RETRIEVE_LINE = "ok: retrieve (3 satellites, 3 tethers, halo az_km=120000, 116.3 d, mesh 35x3)"
 
 BENCH_LINE = "ok: bench-planar-deploy (3 satellites, 3 tethers, CM at L2, 116.3 d, mesh 40x3)"
 
