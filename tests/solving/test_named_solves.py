@@ -30,14 +30,14 @@ COARSE = {
 }
 """Coarse meshes (intervals, Radau degree 3). Spin phase dominates the node error, which falls as
 h^5. deploy (5 revolutions), retrieve and deploy-fast-spin (which spins fastest while it is short,
-W L^2 conserved) start from their own meshes, the least of those measured (steps of 5) on which
-the first solve meets the 0.1 % state claim: scaled error 0.47 at 50 intervals for deploy (0.79 at 45, 2.8 at 35), 0.78 at 35 for retrieve
+W L^2 conserved) start from their own meshes, on which the first solve meets the 0.1 % state claim:
+scaled error 0.47 at 50 intervals for deploy (0.79 at 45, 2.8 at 35), 0.78 at 35 for retrieve
 (1.7 at 30) and 0.62 at 45 for deploy-fast-spin (1.1 at 40). halo-hold (one 179-day halo period at
-10 n: scaled error 1.67 at 20 intervals, 0.04 at 40, against a 1 % claim) starts at 30, reshape and
-deploy-min-time at 20. bench-planar-deploy starts from its own 40
-intervals: at 20 the replay dips to 0.86 of the floor near the end; check points at 40 intervals
-give 0.9955 on the plain floor, and 1.0007 with the tension margin (planner.transcription.margins),
-verified without a repair. deploy-robust-spin keeps its 40."""
+10 n: scaled error 1.67 at 20 intervals, 0.04 at 40, against a 1 % claim) starts at 30, reshape
+and deploy-min-time at 20. bench-planar-deploy starts from its own 40 intervals: at 20 the replay
+dips to 0.86 of the floor near the end; check points at 40 intervals give 0.9955 on the plain
+floor, and 1.0007 with the tension margin (planner.transcription.margins), verified without a
+repair. deploy-robust-spin keeps its 40."""
 
 OWN_MESH = ("bench-planar-deploy", "deploy", "deploy-fast-spin", "deploy-robust-spin", "reshape", "retrieve")
 """The named problems whose coarse mesh is their own ``[mesh] intervals``: ``tetherplan solve NAME``
