@@ -1,8 +1,9 @@
 """One closed-loop sample of deploy against numbers recorded before its simulation was made cheaper.
 
-The reference outcomes below were recorded from revision 4ec62a0 (before the right-hand side's
-inputs were evaluated by index, the slack events shared one tension solve and the outcomes were
-vectorized): sample 0 of ``problems/uncertainty/default.toml`` (reel loop at a 12-hour tick,
+The reference outcomes below were recorded by the code of revision 4ec62a0 (before the right-hand
+side's inputs were evaluated by index, the slack events shared one tension solve and the outcomes
+were vectorized) on the committed plan ``results/deploy`` of 50 intervals: sample 0 of
+``problems/uncertainty/default.toml`` (reel loop at a 12-hour tick,
 continuous station keeping, ``rtol = 1e-8``) in the truth model ``full`` with its tethers made rigid,
 so the sample runs the whole 116 days (with unilateral tethers this plan chatters and fails halfway).
 The physics and the tolerances are unchanged, so the outcomes may differ only by the integration
@@ -30,19 +31,19 @@ DEPLOY = ROOT / "results" / "deploy"
 
 # Recorded from revision 4ec62a0 (see the module docstring): outcome -> (value, scale).
 REFERENCE = {
-    "min_tension_over_floor": (-477.44305478896257, 477.0),
-    "tether1_min_over_floor": (-360.9715694292054, 477.0),
-    "tether2_min_over_floor": (-470.76485502687825, 477.0),
-    "tether3_min_over_floor": (-477.44305478896257, 477.0),
-    "max_libration_deg": (93.5266365388431, 180.0),
-    "final_length_error_m": (0.006949684399387479, 2000.0),  # the final tether length, 2 km
-    "final_spin_error_fraction": (-1.8013874437014197, 1.0),
-    "max_cm_deviation_km": (6265.783605117504, 6265.0),
-    "sk_delta_v_mps": (56.57958537884426, 56.6),
+    "min_tension_over_floor": (-477.5569572171427, 477.0),
+    "tether1_min_over_floor": (-360.99492309922954, 477.0),
+    "tether2_min_over_floor": (-470.1810245999035, 477.0),
+    "tether3_min_over_floor": (-477.5569572171427, 477.0),
+    "max_libration_deg": (93.52837217635118, 180.0),
+    "final_length_error_m": (0.006967084905227239, 2000.0),  # the final tether length, 2 km
+    "final_spin_error_fraction": (-1.7430109629685675, 1.0),
+    "max_cm_deviation_km": (6265.775295665717, 6265.0),
+    "sk_delta_v_mps": (56.57944750309446, 56.6),
 }
 # Tensions (N) of tethers 1-3 at the middle and the end of the 101 band times, same revision.
-BAND_MIDDLE = [1.7005710762938025e-07, -4.531415451524257e-08, -2.939401662545341e-07]
-BAND_END = [9.073945620873955e-07, -5.576205675028925e-07, 1.4468910549309286e-06]
+BAND_MIDDLE = [1.7287982643901657e-07, -4.425532717941644e-08, -2.9734627560408927e-07]
+BAND_END = [8.598521021601022e-07, -5.403196073224699e-07, 1.3853448361833211e-06]
 
 
 @pytest.fixture(scope="module")
