@@ -167,8 +167,7 @@ def _run_parts(fn: Callable[[Task], TaskResult], spec: Any, run: Any, warm: byte
 def _dask(chains: Sequence[Chain], workers: int, scheduler: str | None,
           fn: Callable[[Task], TaskResult]) -> Iterator[TaskResult]:
     try:
-        from dask.distributed import Client, LocalCluster
-        from dask.distributed import wait as dask_wait
+        from dask.distributed import Client, LocalCluster, as_completed
     except ImportError as exc:  # pragma: no cover - dask is a declared dependency
         raise InputError("--executor dask needs dask[distributed]; install it or use --executor process"
                          ) from exc
@@ -186,16 +185,21 @@ def _dask(chains: Sequence[Chain], workers: int, scheduler: str | None,
     # Each distinct spec (a sweep, or a Monte Carlo study with its plan's solution, about 0.5 MB)
     # is sent to every worker once; the tasks carry a reference to it instead of a copy.
     scattered: dict[int, Any] = {}
+    # Every submitted future joins one completion queue, which hands back those finished since the
+    # last call; waiting on the whole pending list at every completion instead cost the client time
+    # quadratic in the number of tasks (a Monte Carlo submits all its samples at once).
+    finished = as_completed()
 
     def submit(task: Task) -> Any:
         key = id(task.spec)
         if key not in scattered:
             scattered[key] = client.scatter(task.spec, broadcast=True, hash=False)
-        return client.submit(_run_parts, fn, scattered[key], task.run, task.warm, pure=False)
+        future = client.submit(_run_parts, fn, scattered[key], task.run, task.warm, pure=False)
+        finished.add(future)
+        return future
 
     try:
-        yield from _drive(chains, submit,
-                          lambda futures: dask_wait(futures, return_when="FIRST_COMPLETED").done)
+        yield from _drive(chains, submit, lambda futures: finished.next_batch(block=True))
     finally:
         client.close()
         if cluster is not None:

@@ -70,16 +70,20 @@ def _record_drawers(monkeypatch: pytest.MonkeyPatch, log: Path) -> None:
     monkeypatch.setattr(plots, "draw", draw)
 
 
+def _drawers_of_a_solve(out: Path, log: Path, monkeypatch: pytest.MonkeyPatch) -> list[list]:
+    """Solve into ``out`` with every drawer recorded in ``log``: ``[pid, figure names]`` per drawer."""
+    _record_drawers(monkeypatch, log)
+    code, err = _solve(out)
+    assert code in (0, 1) and "figures could not be drawn" not in err, err
+    return [json.loads(line) for line in log.read_text().splitlines()]
+
+
 @needs_fork
 @pytest.mark.usefixtures("no_new_children")
 def test_the_figures_are_drawn_by_two_other_processes_as_this_one_draws_them(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    log = tmp_path / "drawers.log"
-    _record_drawers(monkeypatch, log)
     out = tmp_path / "out"
-    code, err = _solve(out)
-    assert code in (0, 1) and "figures could not be drawn" not in err, err
-    drawers = [json.loads(line) for line in log.read_text().splitlines()]
+    drawers = _drawers_of_a_solve(out, tmp_path / "drawers.log", monkeypatch)
     pids = {pid for pid, _ in drawers}
     assert os.getpid() not in pids and len(pids) == len(figure_process.GROUPS)
     assert sorted(name for _, names in drawers for name in names) == sorted(FIGURES)
@@ -148,12 +152,8 @@ def test_without_a_second_cpu_the_command_draws_the_figures_itself(tmp_path: Pat
                                                                    monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0})
     assert not figure_process.available()
-    log = tmp_path / "drawers.log"
-    _record_drawers(monkeypatch, log)
     out = tmp_path / "out"
-    code, err = _solve(out)
-    assert code in (0, 1) and "figures could not be drawn" not in err, err
-    drawers = [json.loads(line) for line in log.read_text().splitlines()]
+    drawers = _drawers_of_a_solve(out, tmp_path / "drawers.log", monkeypatch)
     assert drawers == [[os.getpid(), list(FIGURES)]]
     assert sorted(p.name for p in (out / "figures").iterdir()) == sorted(FIGURES)
 
