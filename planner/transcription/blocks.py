@@ -324,8 +324,7 @@ def block_derivatives(tr: Transcription, codegen: bool = False, threads: int | N
         h_rows.append(np.minimum(a, b))
         h_cols.append(np.maximum(a, b))
     if tail_row < tr.ng:
-        w = ca.SX.sym("w", tr.nw)
-        g_tail = tr.terminal_rows(w)
+        w, g_tail = tr.terminal_expression()
         cols = np.unique(ca.jacobian_sparsity(g_tail, w).get_triplet()[1]).astype(int)
         tail = ca.Function("tail_rows", [w[cols.tolist()]], [g_tail])
         d = cache.get(template_digest(tail, "tail"), functools.partial(_tail_derivatives, tail))

@@ -315,6 +315,9 @@ class Transcription:
         (:meth:`interval_template`), and the simple bounds; the flat expression graph of
         :attr:`nlp` is built when it is first asked for."""
         N, d = self.N, self.degree
+        self._built: dict[str, Any] = {}
+        """The flat graph, its row function and the terminal rows once built, shared with
+        :meth:`without_margin`'s copies."""
         self.templates: dict[tuple, tuple[ca.Function, RowPattern]] = {}
         """Check layout (:meth:`layout_key`) -> the template of its intervals' rows and their pattern."""
         lbg: list[np.ndarray] = []
@@ -339,7 +342,7 @@ class Transcription:
                 self.g_family += ["continuity of final time"] * (n_cont - self.nxd)
                 self.g_node += [(i + 1, 0)] * n_cont
         if self.problem.final.taut_after_stop:
-            n_tail = int(self.terminal_rows(ca.SX.sym("w", self.nw)).numel())
+            n_tail = int(self.terminal_expression()[1].numel())
             tmin = self.problem.units.force_n_to_rel(self.problem.bounds.tension_min_N) / self.scales.tension
             lbg.append(np.full(n_tail, tmin))
             ubg.append(np.full(n_tail, np.inf))
@@ -351,8 +354,6 @@ class Transcription:
                                                         self.reduction.keep, self.x_initial, self.tau_nominal,
                                                         self.tension_margin_N)
         self.ng = self.lbg.size
-        self._built: dict[str, Any] = {}
-        """The flat graph and its row function once built, shared with :meth:`without_margin`'s copies."""
 
     @property
     def nlp(self) -> dict[str, Any]:
@@ -404,6 +405,15 @@ class Transcription:
         rref = (self._r_ref(t_end) if self.free_time
                 else ca.DM(self._r_ref(np.array([t_end], float))[0]))
         return self.model.taut_after_stop(self.reduction.expand(w[self.ix[N - 1, d]]), rref)
+
+    def terminal_expression(self) -> tuple[ca.SX, ca.SX]:
+        """``(w, terminal_rows(w))`` on one SX symbol of the whole decision vector, built once (the
+        row count of the assembly and the terminal derivatives of
+        :func:`planner.transcription.blocks.block_derivatives` read the same graph)."""
+        if "terminal" not in self._built:
+            w = ca.SX.sym("w", self.nw)
+            self._built["terminal"] = (w, self.terminal_rows(w))
+        return cast(tuple[ca.SX, ca.SX], self._built["terminal"])
 
     def final_time_cost(self, w: ca.SX | ca.MX) -> ca.SX | ca.MX:
         """The objective's final-time term of ``w`` (``objective.final_time`` times ``tau_f``)."""
